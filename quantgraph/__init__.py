@@ -1,0 +1,34 @@
+"""quantgraph: receding-horizon Grover adaptive search for trajectory optimisation.
+
+Implements QuantGraph (arXiv 2512.15476) with JAX kernels: exact window QUBOs,
+an all-costs kernel, exact Grover simulation and GroverMin.  Importing the
+package enables JAX's float64 (costs with 1e8 terminal weights need it).
+"""
+
+import jax as _jax
+
+_jax.config.update("jax_enable_x64", True)
+
+from .encoding import ControlGrid, bits_from_index, index_from_bits  # noqa: E402
+from .systems import CartPole, LinearSystem, cart_pole, double_integrator, rollout  # noqa: E402
+from .costs import AngleCost, FunctionCost, QuadraticCost, SumCost  # noqa: E402
+from .problem import TrajectoryProblem  # noqa: E402
+from .qubo import Qubo, all_costs, evaluate, make_qubo, window_qubo  # noqa: E402
+from .windows import plan_cost, window_costs  # noqa: E402
+from .grover import marked_probability, outcome_probabilities, statevector  # noqa: E402
+from .gas import GasConfig, GasResult, durr_hoyer_bound, grover_min  # noqa: E402
+from .examples import double_integrator_problem  # noqa: E402
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ControlGrid", "bits_from_index", "index_from_bits",
+    "LinearSystem", "CartPole", "cart_pole", "double_integrator", "rollout",
+    "QuadraticCost", "AngleCost", "FunctionCost", "SumCost",
+    "TrajectoryProblem",
+    "Qubo", "make_qubo", "evaluate", "all_costs", "window_qubo",
+    "plan_cost", "window_costs",
+    "marked_probability", "outcome_probabilities", "statevector",
+    "GasConfig", "GasResult", "grover_min", "durr_hoyer_bound",
+    "double_integrator_problem",
+]

@@ -1,0 +1,261 @@
+"""GroverMin: Grover adaptive search for the minimum (paper Alg. 2).
+
+Keep a threshold ``τ`` and a rotation bound ``m``; each round draws
+``r ~ U{0, …, ⌈m⌉ − 1}``, applies ``r`` Grover iterations marking
+``{s : L(s) < τ}`` to the uniform superposition, measures a candidate and
+evaluates it classically.  On improvement ``τ ← L(cand)``, ``m ← 1``;
+otherwise ``m ← min(λ m, √N)`` (paper ``λ = 2``; Boyer–Brassard–Høyer–Tapp
+``6/5``; Dürr–Høyer ``8/7``).  The oracle queries of a round are its ``r``
+Grover iterations.  Stopping rules:
+
+* ``"stagnation"``: stop once ``patience·√N`` queries have been spent since
+  the last improvement (the default);
+* ``"cap_failures"``: stop after ``patience`` consecutive failures with ``m``
+  at its cap ``√N`` (the paper's rule);
+* ``"budget"``: run to the query budget.
+
+Every rule also stops at ``max_queries`` (default Dürr–Høyer's
+``22.5·√N + 1.4·lg²N``) and at ``max_rounds``.  The search is one
+``lax.while_loop`` over a pure ``gas_step``; randomness is the explicit key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from ._checks import check_window_size
+from .encoding import bits_from_index
+from . import grover
+
+STOP_RULES = ("stagnation", "cap_failures", "budget")
+GROWTH = {"paper": 2.0, "bbht": 6.0 / 5.0, "durr_hoyer": 8.0 / 7.0}
+
+# Status codes of a finished search.
+CONVERGED, BUDGET_SPENT, ROUNDS_SPENT = 0, 1, 2
+STATUS_NAMES = ("converged", "budget_spent", "rounds_spent")
+
+
+@dataclasses.dataclass(frozen=True)
+class GasConfig:
+    """Static settings of GroverMin (hashable; fixes the compiled program).
+
+    Args:
+      engine: ``"analytic"`` or ``"statevector"`` (``grover.py``).
+      growth: ``λ > 1``, a number or one of ``"paper"`` (2), ``"bbht"`` (6/5),
+        ``"durr_hoyer"`` (8/7).
+      stop: ``"stagnation"``, ``"cap_failures"`` or ``"budget"``.
+      patience: for ``"stagnation"``, queries since the last improvement in
+        units of ``√N``; for ``"cap_failures"``, consecutive failures at the cap.
+      max_queries: total-query cutoff; ``None`` is ``22.5·√N + 1.4·lg²N``.
+      max_rounds: measurement cutoff; ``None`` picks a bound the other rules
+        practically never reach.
+    """
+
+    engine: str = "analytic"
+    growth: float | str = 6.0 / 5.0
+    stop: str = "stagnation"
+    patience: float = 4.0
+    max_queries: float | None = None
+    max_rounds: int | None = None
+
+    def __post_init__(self):
+        if self.engine not in grover.ENGINES:
+            raise ValueError(f"engine must be one of {grover.ENGINES}, got {self.engine!r}")
+        growth = GROWTH.get(self.growth, self.growth) if isinstance(self.growth, str) else self.growth
+        if isinstance(growth, str):
+            raise ValueError(f"growth must be a number > 1 or one of {tuple(GROWTH)}, got {growth!r}")
+        if not (isinstance(growth, (int, float)) and math.isfinite(growth) and growth > 1):
+            raise ValueError(f"growth must be a finite number > 1, got {growth!r}")
+        object.__setattr__(self, "growth", float(growth))
+        if self.stop not in STOP_RULES:
+            raise ValueError(f"stop must be one of {STOP_RULES}, got {self.stop!r}")
+        if not (isinstance(self.patience, (int, float)) and math.isfinite(self.patience)
+                and self.patience > 0):
+            raise ValueError(f"patience must be a finite number > 0, got {self.patience!r}")
+        if self.max_queries is not None and not (
+                isinstance(self.max_queries, (int, float)) and self.max_queries > 0):
+            raise ValueError(f"max_queries must be None or a number > 0, got {self.max_queries!r}")
+        if self.max_rounds is not None and not (
+                isinstance(self.max_rounds, int) and not isinstance(self.max_rounds, bool)
+                and self.max_rounds >= 1):
+            raise ValueError(f"max_rounds must be None or an int >= 1, got {self.max_rounds!r}")
+
+    def query_budget(self, n_total: int) -> float:
+        """``max_queries``, or Dürr–Høyer's ``22.5·√N + 1.4·lg²N``."""
+        if self.max_queries is not None:
+            return float(self.max_queries)
+        return durr_hoyer_bound(n_total)
+
+    def round_limit(self, n_total: int) -> int:
+        """``max_rounds``, or a generous bound from the schedule and the patience."""
+        if self.max_rounds is not None:
+            return self.max_rounds
+        climb = math.log(max(math.sqrt(n_total), 2.0)) / math.log(self.growth)
+        per_improvement = climb + 4 * (self.patience if self.stop != "budget" else 22.5) + 8
+        return int(math.ceil(per_improvement * (math.log2(n_total) + 4)))
+
+
+class GasState(NamedTuple):
+    """Loop state of GroverMin; per-round history is padded past ``rounds``."""
+
+    key: jax.Array
+    threshold: jax.Array
+    m: jax.Array
+    best_index: jax.Array
+    best_cost: jax.Array
+    queries: jax.Array
+    since_improvement: jax.Array
+    failures_at_cap: jax.Array
+    rounds: jax.Array
+    status: jax.Array
+    done: jax.Array
+    history_threshold: jax.Array
+    history_rotations: jax.Array
+    history_cost: jax.Array
+
+
+class GasResult(NamedTuple):
+    """Outcome of one GroverMin search.
+
+    ``index``/``bits``/``cost``: the best string measured (``bits`` least
+    significant first); ``queries``: Grover iterations ``Σ r``; ``rounds``:
+    measurements; ``improved``: whether ``cost`` beat the start threshold;
+    ``status``: 0 converged (stopping rule), 1 query budget spent, 2 round
+    limit; ``threshold_history``/``rotations``/``candidate_costs``: per round
+    (``τ`` after the round, ``r``, the measured cost), padded with NaN / -1
+    beyond ``rounds``.
+    """
+
+    index: jax.Array
+    bits: jax.Array
+    cost: jax.Array
+    queries: jax.Array
+    rounds: jax.Array
+    improved: jax.Array
+    status: jax.Array
+    threshold_history: jax.Array
+    rotations: jax.Array
+    candidate_costs: jax.Array
+
+
+def prepare(costs: jax.Array, engine: str):
+    """The engine's data for a window: the analytic table or the costs themselves."""
+    return grover.analytic_table(costs) if engine == "analytic" else costs
+
+
+def measure(data, key, threshold, rotations, engine: str) -> jax.Array:
+    """One measurement after ``rotations`` Grover iterations."""
+    if engine == "analytic":
+        return grover.analytic_sample(data, key, threshold, rotations)
+    return grover.statevector_sample(data, key, threshold, rotations)
+
+
+def gas_init(key, threshold, n_total: int, config: GasConfig) -> GasState:
+    rounds = config.round_limit(n_total)
+    return GasState(
+        key=key, threshold=jnp.asarray(threshold, jnp.float64), m=jnp.float64(1.0),
+        best_index=jnp.int64(0), best_cost=jnp.float64(jnp.inf), queries=jnp.int64(0),
+        since_improvement=jnp.int64(0), failures_at_cap=jnp.int64(0), rounds=jnp.int64(0),
+        status=jnp.int32(CONVERGED), done=jnp.bool_(False),
+        history_threshold=jnp.full(rounds, jnp.nan), history_rotations=jnp.full(rounds, -1, jnp.int64),
+        history_cost=jnp.full(rounds, jnp.nan))
+
+
+def gas_step(state: GasState, costs: jax.Array, data, config: GasConfig) -> GasState:
+    """One round: draw ``r``, measure, evaluate, update ``τ`` and ``m``, test the stop."""
+    n_total = costs.shape[0]
+    cap = math.sqrt(n_total)
+    key, k_rot, k_meas = jax.random.split(state.key, 3)
+    r = jnp.floor(jax.random.uniform(k_rot) * jnp.ceil(state.m)).astype(jnp.int64)
+    index = measure(data, k_meas, state.threshold, r, config.engine)
+    cost = costs[index]
+    success = cost < state.threshold
+    better = cost < state.best_cost
+    threshold = jnp.where(success, cost, state.threshold)
+    m = jnp.where(success, 1.0, jnp.minimum(config.growth * state.m, cap))
+    queries = state.queries + r
+    since = jnp.where(success, 0, state.since_improvement + r)
+    at_cap = (~success) & (state.m >= cap)
+    failures_at_cap = jnp.where(at_cap, state.failures_at_cap + 1, 0)
+    rounds = state.rounds + 1
+
+    if config.stop == "stagnation":
+        converged = since >= config.patience * cap
+    elif config.stop == "cap_failures":
+        converged = failures_at_cap >= config.patience
+    else:
+        converged = jnp.bool_(False)
+    budget_spent = queries >= config.query_budget(n_total)
+    rounds_spent = rounds >= state.history_threshold.shape[0]
+    status = jnp.where(converged, CONVERGED, jnp.where(budget_spent, BUDGET_SPENT, ROUNDS_SPENT))
+    slot = state.rounds
+    return GasState(
+        key=key, threshold=threshold, m=m,
+        best_index=jnp.where(better, index, state.best_index),
+        best_cost=jnp.where(better, cost, state.best_cost),
+        queries=queries, since_improvement=since, failures_at_cap=failures_at_cap,
+        rounds=rounds, status=status.astype(jnp.int32),
+        done=converged | budget_spent | rounds_spent,
+        history_threshold=state.history_threshold.at[slot].set(threshold),
+        history_rotations=state.history_rotations.at[slot].set(r),
+        history_cost=state.history_cost.at[slot].set(cost))
+
+
+def grover_min(costs, key, threshold=jnp.inf, config: GasConfig = GasConfig()) -> GasResult:
+    """Grover adaptive search for the minimum of ``costs``.
+
+    Args:
+      costs: ``(2**n,)`` every string's cost (``+inf`` = never marked); no NaN.
+      key: a JAX PRNG key.
+      threshold: start threshold ``τ₀`` (``+inf``: a cold start).
+      config: ``GasConfig``.
+    Returns:
+      ``GasResult`` (always the best string measured, even if it did not beat ``τ₀``).
+    """
+    if not isinstance(config, GasConfig):
+        raise TypeError(f"config must be a GasConfig, got {type(config).__name__}")
+    costs = jnp.asarray(costs)
+    if costs.ndim != 1 or costs.shape[0] < 2 or costs.shape[0] & (costs.shape[0] - 1):
+        raise ValueError(f"costs must be a 1-D array of 2**n entries (n >= 1), got shape "
+                         f"{tuple(costs.shape)}")
+    if not jnp.issubdtype(costs.dtype, jnp.floating):
+        costs = costs.astype(jnp.float64)
+    check_window_size(int(costs.shape[0]).bit_length() - 1, 24, "grover_min")
+    if not isinstance(costs, jax.core.Tracer) and bool(jnp.any(jnp.isnan(costs))):
+        raise ValueError("costs must not contain NaN (use +inf for strings never to be marked)")
+    threshold = jnp.asarray(threshold, jnp.float64)
+    if threshold.ndim != 0:
+        raise ValueError(f"threshold must be a scalar, got shape {tuple(threshold.shape)}")
+    if not isinstance(threshold, jax.core.Tracer) and bool(jnp.isnan(threshold)):
+        raise ValueError("threshold must not be NaN (use +inf for a cold start)")
+    return _grover_min(costs, key, threshold, config)
+
+
+@partial(jax.jit, static_argnums=(3,))
+def _grover_min(costs, key, threshold, config):
+    return grover_min_traced(costs, key, threshold, config)
+
+
+def grover_min_traced(costs, key, threshold, config: GasConfig) -> GasResult:
+    """``grover_min`` without checks, for use inside ``jit``/``vmap``/``scan``."""
+    n_total = costs.shape[0]
+    data = prepare(costs, config.engine)
+    state = gas_init(key, threshold, n_total, config)
+    state = jax.lax.while_loop(lambda s: ~s.done, lambda s: gas_step(s, costs, data, config), state)
+    return GasResult(
+        index=state.best_index, bits=bits_from_index(state.best_index, n_total.bit_length() - 1),
+        cost=state.best_cost, queries=state.queries, rounds=state.rounds,
+        improved=state.best_cost < threshold, status=state.status,
+        threshold_history=state.history_threshold, rotations=state.history_rotations,
+        candidate_costs=state.history_cost)
+
+
+def durr_hoyer_bound(n_total: int) -> float:
+    """Dürr–Høyer's expected-query bound ``22.5·√N + 1.4·lg²N``."""
+    return 22.5 * math.sqrt(n_total) + 1.4 * math.log2(n_total) ** 2

@@ -1,0 +1,88 @@
+"""Receding-horizon window costs by rollout (any system, any cost).
+
+The window at time ``t`` optimises ``u_t … u_{t+N_c−1}``; beyond it the tail
+policy holds ``u_{t+N_c−1}`` until ``T``, and the cost runs over the whole
+predictive horizon plus the terminal cost (paper eq. MPC_objective)::
+
+    J_t(u) = Σ_{k=t}^{T−1} ℓ_k(x_k, u_{min(k, t+N_c−1)}) + φ(x_T),   x_t = x.
+
+A string whose predicted states ``x_{t+1} … x_T`` leave the state box, or
+whose cost is not a number, costs ``+inf``: it is never marked.  The rollout
+is a fixed-length ``lax.scan`` over ``T`` steps, masked for ``k ≥ T``, so the
+window start ``t`` may be traced (no recompilation per window).
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+
+from ._checks import as_float_array, check_shape, check_window_size
+from .problem import TrajectoryProblem
+
+
+def plan_cost(problem: TrajectoryProblem, x: jax.Array, t, plan: jax.Array) -> jax.Array:
+    """Window cost ``J_t`` of one plan ``(N_c, n_u)`` from state ``x`` (``+inf`` if infeasible).
+
+    Pure and differentiable in the problem's arrays, ``x`` and ``plan``.
+    """
+    n_c = plan.shape[0]
+    horizon = problem.horizon
+    system, cost = problem.system, problem.cost
+
+    def advance(carry, j):
+        state, total, feasible = carry
+        k = t + j
+        active = k < horizon
+        u = plan[jnp.minimum(j, n_c - 1)]
+        stage = cost.stage(state, u, jnp.minimum(k, horizon - 1))
+        nxt = system.step(state, u)
+        total = total + jnp.where(active, stage, 0.0)
+        feasible = feasible & jnp.where(active, problem.inside(nxt), True)
+        state = jnp.where(active, nxt, state)
+        return (state, total, feasible), None
+
+    init = (x, jnp.zeros((), dtype=x.dtype), jnp.bool_(True))
+    (x_final, total, feasible), _ = jax.lax.scan(advance, init, jnp.arange(horizon))
+    total = total + cost.terminal(x_final)
+    return jnp.where(feasible & ~jnp.isnan(total), total, jnp.inf)
+
+
+def window_costs(problem: TrajectoryProblem, x, t, control_horizon: int,
+                 batch_size: int = 4096) -> jax.Array:
+    """Every string's window cost by vmapped rollouts; shape ``(2**n,)``, ``n = M·n_u·N_c``.
+
+    Args:
+      problem: any ``TrajectoryProblem`` (nonlinear systems and costs allowed).
+      x: ``(n_x,)`` the state at time ``t``.
+      t: window start, ``0 ≤ t ≤ T − N_c``.
+      control_horizon: ``N_c``.
+      batch_size: strings rolled out at once (bounds the working memory).
+    Returns:
+      float64 costs indexed by string index; ``+inf`` where infeasible.
+    """
+    n_c = problem.check_window(t, control_horizon)
+    x = as_float_array("x", x, ndim=1)
+    check_shape("x", x, ((problem.n_states,),))
+    n = problem.window_bits(n_c)
+    check_window_size(n, 8, "window_costs")
+    return _window_costs(problem, x, jnp.asarray(t), n_c, int(batch_size))
+
+
+@partial(jax.jit, static_argnums=(3, 4))
+def _window_costs(problem, x, t, n_c, batch_size):
+    return window_costs_traced(problem, x, t, n_c, batch_size)
+
+
+def window_costs_traced(problem, x, t, n_c: int, batch_size: int = 4096) -> jax.Array:
+    """``window_costs`` without checks, for use inside ``jit``/``scan`` (``t`` may be traced)."""
+    n = problem.window_bits(n_c)
+    grid = problem.grid
+
+    def one(index):
+        return plan_cost(problem, x, t, grid.controls_from_index(index, n_c))
+
+    indices = jnp.arange(2**n, dtype=jnp.int64)
+    return jax.lax.map(one, indices, batch_size=min(batch_size, 2**n))

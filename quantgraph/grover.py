@@ -142,11 +142,11 @@ def _pivot(sample, values, cap, n_total, bound):
 def count_marked(table: AnalyticTable, threshold) -> jax.Array:
     """``t = #{s : L(s) < τ}`` from the smallest level that holds all of them."""
     depth = _depth(table, threshold)
-    sorted_count = lambda: jnp.searchsorted(table.sorted_values, threshold, side="left")
+    sorted_count = lambda: jnp.searchsorted(table.sorted_values, threshold, side="left").astype(jnp.int64)
     if table.pivots.shape[0] == 0:
         return sorted_count()
     scans = [table.costs] + [values for values, _, _ in table.levels]
-    branches = [(lambda v=v: jnp.sum(v < threshold)) for v in scans] + [sorted_count]
+    branches = [(lambda v=v: jnp.sum(v < threshold, dtype=jnp.int64)) for v in scans] + [sorted_count]
     return jax.lax.switch(depth, branches)
 
 

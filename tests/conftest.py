@@ -1,0 +1,56 @@
+"""Shared helpers: independent numpy references (never the library's own code)."""
+
+import numpy as np
+import pytest
+
+import quantgraph  # noqa: F401  (enables float64)
+
+
+def numpy_controls(index, bits, n_u, steps, u_min, u_max):
+    """Decode string indices into controls ``(len(index), steps, n_u)`` bit by bit."""
+    index = np.asarray(index, dtype=np.int64)
+    out = np.zeros((index.size, steps, n_u))
+    delta = (np.asarray(u_max, float) - np.asarray(u_min, float)) / (2**bits - 1)
+    for k in range(steps):
+        for i in range(n_u):
+            level = np.zeros(index.size)
+            for m in range(bits):
+                j = (k * n_u + i) * bits + m
+                level += ((index >> j) & 1) * 2.0**m
+            out[:, k, i] = np.broadcast_to(u_min, (n_u,))[i] + delta[i] * level
+    return out
+
+
+def numpy_window_costs(A, B, Qs, Rs, P, xrefs, urefs, x, t, T, n_c, bits, u_min, u_max,
+                       bounds=None):
+    """Brute-force receding-horizon window costs by explicit numpy rollouts.
+
+    ``Qs``/``Rs``/``urefs`` are per stage (T rows), ``xrefs`` has T + 1 rows.
+    """
+    n_u = B.shape[1]
+    n = bits * n_u * n_c
+    U = numpy_controls(np.arange(2**n), bits, n_u, n_c, u_min, u_max)
+    X = np.tile(np.asarray(x, float), (2**n, 1))
+    J = np.zeros(2**n)
+    ok = np.ones(2**n, bool)
+    for k in range(t, T):
+        u = U[:, min(k - t, n_c - 1), :]
+        dx = X - xrefs[k]
+        du = u - urefs[k]
+        J += np.einsum("si,ij,sj->s", dx, Qs[k], dx) + np.einsum("si,ij,sj->s", du, Rs[k], du)
+        X = X @ A.T + u @ B.T
+        if bounds is not None:
+            ok &= np.all((X >= bounds[0]) & (X <= bounds[1]), axis=1)
+    dx = X - xrefs[T]
+    J += np.einsum("si,ij,sj->s", dx, P, dx)
+    return np.where(ok, J, np.inf)
+
+
+def random_spd(rng, n, scale=1.0):
+    M = rng.normal(size=(n, n))
+    return scale * (M @ M.T / n + 0.1 * np.eye(n))
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20251215)

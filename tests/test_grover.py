@@ -1,0 +1,101 @@
+"""Grover engines against the closed form and against each other."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import quantgraph as qg
+from quantgraph import grover
+
+
+def _thresholds(costs):
+    s = np.sort(costs)
+    return [s[0] - 1.0, s[0] + 1e-12, s[len(s) // 3], s[-1], s[-1] + 1.0, np.inf]
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 5, 8, 10])
+def test_engines_agree_and_match_closed_form(rng, n):
+    N = 2**n
+    costs = rng.integers(0, 7, size=N).astype(float)  # ties included
+    costs[rng.integers(0, N)] = np.inf                 # a never-marked string
+    analytic = jax.jit(lambda c, th, r: grover.outcome_probabilities(c, th, r, "analytic"))
+    state = jax.jit(lambda c, th, r: grover.outcome_probabilities(c, th, r, "statevector"))
+    for th in _thresholds(costs):
+        t = int(np.sum(costs < th))
+        theta = math.asin(math.sqrt(t / N))
+        for r in range(int(math.pi / 4 * math.sqrt(N)) + 1):
+            pa, ps = np.asarray(analytic(costs, th, r)), np.asarray(state(costs, th, r))
+            assert np.max(np.abs(pa - ps)) <= 1e-10
+            marked = costs < th
+            closed = math.sin((2 * r + 1) * theta) ** 2
+            np.testing.assert_allclose(ps[marked].sum(), closed, atol=1e-10)
+            assert abs(ps.sum() - 1.0) <= 1e-10
+            if 0 < t < N:  # uniform within each set
+                assert np.ptp(ps[marked]) <= 1e-12 and np.ptp(ps[~marked]) <= 1e-12
+
+
+def _chi2_pvalue(counts, probs):
+    from scipy.stats import chisquare  # scipy arrives with qiskit
+    keep = probs > 0
+    assert counts[~keep].sum() == 0
+    expected = probs[keep] * counts.sum()
+    return chisquare(counts[keep], expected).pvalue
+
+
+@pytest.mark.parametrize("sorted_cap_bits", [16, 5])
+def test_analytic_sampler_draws_the_exact_distribution(rng, monkeypatch, sorted_cap_bits):
+    """Sampling frequencies against the closed form (chi-squared, 1 % level).
+
+    With ``SORTED_CAP_BITS = 5`` a 2**10-string table has nested levels
+    (1024 -> 64 -> 32), exercising the pivot levels and rejection draws.
+    """
+    monkeypatch.setattr(grover, "SORTED_CAP_BITS", sorted_cap_bits)
+    N = 2**10
+    costs = rng.normal(size=N)
+    costs[:8] = np.inf
+    table = grover.analytic_table(jnp.asarray(costs))
+    assert (len(table.levels) >= 1) == (sorted_cap_bits == 5)
+    draws = 40_000
+    keys = jax.random.split(jax.random.key(7), draws)
+    s = np.sort(costs)
+    for th, r in [(s[3], 5), (s[40], 2), (s[100], 1), (s[600], 0), (s[900], 3), (np.inf, 4)]:
+        assert int(grover.count_marked(table, th)) == int(np.sum(costs < th))
+        idx = np.asarray(jax.jit(jax.vmap(lambda k: grover.analytic_sample(table, k, th, r)))(keys))
+        probs = np.asarray(grover.outcome_probabilities(costs, th, r))
+        marked = costs < th
+        # set-level frequency, then uniformity inside each set over coarse bins
+        p_marked = probs[marked].sum()
+        freq = marked[idx].mean()
+        assert abs(freq - p_marked) <= 4 * math.sqrt(p_marked * (1 - p_marked) / draws) + 1e-9
+        counts = np.bincount(idx, minlength=N)
+        bins = np.arange(N) // 32
+        pvalue = _chi2_pvalue(np.bincount(bins, counts), np.bincount(bins, probs))
+        assert pvalue > 0.01, (th, r, pvalue)
+
+
+def test_table_counts_every_threshold_with_levels(rng, monkeypatch):
+    monkeypatch.setattr(grover, "SORTED_CAP_BITS", 6)
+    costs = np.round(rng.normal(size=2**12), 1)  # many ties
+    table = grover.analytic_table(jnp.asarray(costs))
+    assert len(table.levels) == 1 and table.pivots.shape == (2,)
+    counter = jax.jit(lambda th: grover.count_marked(table, th))
+    for th in np.concatenate([np.unique(costs), [-np.inf, np.inf]]):
+        assert int(counter(th)) == int(np.sum(costs < th))
+
+
+def test_statevector_sampler_matches_its_distribution(rng):
+    N = 2**6
+    costs = rng.normal(size=N)
+    th, r = np.sort(costs)[5], 2
+    keys = jax.random.split(jax.random.key(3), 20_000)
+    idx = np.asarray(jax.vmap(lambda k: grover.statevector_sample(jnp.asarray(costs), k, th, r))(keys))
+    probs = np.asarray(grover.outcome_probabilities(costs, th, r, "statevector"))
+    assert _chi2_pvalue(np.bincount(idx, minlength=N), probs) > 0.01
+
+
+def test_unknown_engine_is_refused():
+    with pytest.raises(ValueError, match="engine must be one of"):
+        grover.outcome_probabilities(jnp.zeros(4), 1.0, 1, "quantum")

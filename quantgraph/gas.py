@@ -106,6 +106,7 @@ class GasState(NamedTuple):
 
     key: jax.Array
     threshold: jax.Array
+    marked_count: jax.Array
     m: jax.Array
     best_index: jax.Array
     best_cost: jax.Array
@@ -149,17 +150,26 @@ def prepare(costs: jax.Array, engine: str):
     return grover.analytic_table(costs) if engine == "analytic" else costs
 
 
-def measure(data, key, threshold, rotations, engine: str) -> jax.Array:
+def measure(data, key, threshold, rotations, marked_count, engine: str) -> jax.Array:
     """One measurement after ``rotations`` Grover iterations."""
     if engine == "analytic":
-        return grover.analytic_sample(data, key, threshold, rotations)
+        return grover.analytic_sample(data, key, threshold, rotations, marked_count)
     return grover.statevector_sample(data, key, threshold, rotations)
 
 
-def gas_init(key, threshold, n_total: int, config: GasConfig) -> GasState:
+def count(data, threshold, engine: str) -> jax.Array:
+    """The analytic engine's ``t`` for a threshold, cached per threshold (0 otherwise)."""
+    if engine == "analytic":
+        return grover.count_marked(data, threshold)
+    return jnp.int64(0)
+
+
+def gas_init(key, threshold, data, n_total: int, config: GasConfig) -> GasState:
     rounds = config.round_limit(n_total)
+    threshold = jnp.asarray(threshold, jnp.float64)
     return GasState(
-        key=key, threshold=jnp.asarray(threshold, jnp.float64), m=jnp.float64(1.0),
+        key=key, threshold=threshold, marked_count=count(data, threshold, config.engine),
+        m=jnp.float64(1.0),
         best_index=jnp.int64(0), best_cost=jnp.float64(jnp.inf), queries=jnp.int64(0),
         since_improvement=jnp.int64(0), failures_at_cap=jnp.int64(0), rounds=jnp.int64(0),
         status=jnp.int32(CONVERGED), done=jnp.bool_(False),
@@ -173,7 +183,7 @@ def gas_step(state: GasState, costs: jax.Array, data, config: GasConfig) -> GasS
     cap = math.sqrt(n_total)
     key, k_rot, k_meas = jax.random.split(state.key, 3)
     r = jnp.floor(jax.random.uniform(k_rot) * jnp.ceil(state.m)).astype(jnp.int64)
-    index = measure(data, k_meas, state.threshold, r, config.engine)
+    index = measure(data, k_meas, state.threshold, r, state.marked_count, config.engine)
     cost = costs[index]
     success = cost < state.threshold
     better = cost < state.best_cost
@@ -195,8 +205,10 @@ def gas_step(state: GasState, costs: jax.Array, data, config: GasConfig) -> GasS
     rounds_spent = rounds >= state.history_threshold.shape[0]
     status = jnp.where(converged, CONVERGED, jnp.where(budget_spent, BUDGET_SPENT, ROUNDS_SPENT))
     slot = state.rounds
+    marked_count = jax.lax.cond(success, lambda: count(data, threshold, config.engine),
+                                lambda: state.marked_count)
     return GasState(
-        key=key, threshold=threshold, m=m,
+        key=key, threshold=threshold, marked_count=marked_count, m=m,
         best_index=jnp.where(better, index, state.best_index),
         best_cost=jnp.where(better, cost, state.best_cost),
         queries=queries, since_improvement=since, failures_at_cap=failures_at_cap,
@@ -246,7 +258,7 @@ def grover_min_traced(costs, key, threshold, config: GasConfig) -> GasResult:
     """``grover_min`` without checks, for use inside ``jit``/``vmap``/``scan``."""
     n_total = costs.shape[0]
     data = prepare(costs, config.engine)
-    state = gas_init(key, threshold, n_total, config)
+    state = gas_init(key, threshold, data, n_total, config)
     state = jax.lax.while_loop(lambda s: ~s.done, lambda s: gas_step(s, costs, data, config), state)
     return GasResult(
         index=state.best_index, bits=bits_from_index(state.best_index, n_total.bit_length() - 1),

@@ -15,12 +15,16 @@ and within each set the outcome is uniform (DESIGN.md §2).  Two engines:
   real state (``O(N·r)``); the general engine and the cross-check.
 
 For ``N > 2**16`` the analytic table avoids sorting all ``N`` costs (XLA's CPU
-sort is slow): it keeps nested levels, each holding every cost below a pivot
-(a sample quantile), 16× smaller than the one above, and sorts only the
-deepest.  Counting ``t`` for a threshold above the deepest pivot scans the
-smallest level that holds every marked cost; draws from such a level, and
-draws of unmarked strings, are by rejection from uniform proposals, which is
-exactly uniform.  The pivots only affect speed, never the distribution.
+sort handles about 2·10⁶ keys/s): for ``N > 2**16`` it sorts only the costs
+below a pivot (a sample quantile, chosen so that at most ``N/256``, within
+``[2**10, 2**14]``, lie below it).  Under ``vmap`` both sides of each branch
+run, so batched searches of windows over 16 bits pay a counting pass per
+round; windows up to 16 bits (the paper's) are sorted whole and never branch.  For a
+threshold at or below the pivot ``t`` is a binary search and a marked draw a
+uniform rank; above it ``t`` is one counting pass (done once per threshold:
+GroverMin caches it) and draws are by rejection from uniform proposals, which
+is exactly uniform.  Unmarked draws are by rejection too (acceptance
+``1 − t/N``).  The pivot only affects speed, never the distribution.
 """
 
 from __future__ import annotations
@@ -30,9 +34,11 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-SORTED_CAP_BITS = 16   # a table of at most 2**16 costs is sorted whole
-LEVEL_RATIO_BITS = 4   # each level is 2**4 = 16x smaller than the one above
-PROPOSALS = 64         # candidates per rejection-sampling batch
+WHOLE_SORT_BITS = 16   # a table of at most 2**16 costs is sorted whole
+SORTED_CAP_BITS = 14   # above that, at most 2**14 costs below the pivot are sorted
+SAMPLE = 2**14         # costs sampled to place the pivot
+ROW = 16               # row width of the blocked compaction
+PROPOSALS = 256        # candidates per rejection-sampling batch
 ENGINES = ("analytic", "statevector")
 
 
@@ -76,86 +82,106 @@ def outcome_probabilities(costs: jax.Array, threshold, rotations, engine: str = 
 class AnalyticTable(NamedTuple):
     """Costs prepared for ``O(log N)`` measurements (see the module docstring).
 
-    ``levels`` are the intermediate unsorted levels ``(values, index, count)``,
-    padded with ``+inf``; ``pivots`` ``(L,)`` the level bounds (non-increasing),
-    the last for the sorted level; ``sorted_values``/``sorted_index`` the
-    deepest level sorted (all ``N`` costs when ``N ≤ 2**16``).
+    ``sorted_values``/``sorted_index``: every cost below ``pivot``, sorted and
+    padded with ``+inf`` (all ``N`` costs, ``pivot = +inf``, when ``N ≤ 2**16``).
     """
 
     costs: jax.Array
-    pivots: jax.Array
-    levels: tuple
+    pivot: jax.Array
     sorted_values: jax.Array
     sorted_index: jax.Array
 
+    @property
+    def whole(self) -> bool:
+        """Static: the sorted part holds every string."""
+        return self.sorted_values.shape[0] == self.costs.shape[0]
+
 
 def analytic_table(costs: jax.Array) -> AnalyticTable:
-    """Prepare the analytic engine's table (one pass per level, one small sort)."""
+    """Prepare the analytic engine's table: two counting passes and one small sort."""
     n_total = costs.shape[0]
-    caps = _level_caps(n_total)
-    if not caps:
+    if n_total <= 2**WHOLE_SORT_BITS:
         values, index = jax.lax.sort_key_val(costs, jnp.arange(n_total, dtype=jnp.int64))
-        return AnalyticTable(costs, jnp.zeros((0,)), (), values, index)
-    sample = jnp.sort(costs[jax.random.randint(jax.random.key(0), (2**14,), 0, n_total)])
-    values, index, bound = costs, jnp.arange(n_total, dtype=jnp.int64), jnp.inf
-    pivots, levels = [], []
-    for cap in caps:
-        pivot = _pivot(sample, values, cap, n_total, bound)
-        (keep,) = jnp.nonzero(values < pivot, size=cap, fill_value=values.shape[0])
-        padded_values = jnp.concatenate([values, jnp.array([jnp.inf])])
-        padded_index = jnp.concatenate([index, jnp.array([-1], dtype=jnp.int64)])
-        values, index = padded_values[keep], padded_index[keep]
-        bound = pivot
-        pivots.append(pivot)
-        levels.append((values, index, jnp.sum(values < pivot)))
-    sorted_values, sorted_index = jax.lax.sort_key_val(values, index)
-    return AnalyticTable(costs, jnp.stack(pivots), tuple(levels[:-1]), sorted_values, sorted_index)
+        return AnalyticTable(costs, jnp.float64(jnp.inf), values, index)
+    cap = _sorted_cap(n_total)
+    pivot, row_counts = _pivot(costs, cap)
+    values, index = _compact_below(costs, pivot, row_counts, cap)
+    values, index = jax.lax.sort_key_val(values, index)
+    return AnalyticTable(costs, pivot, values, index)
 
 
-def _level_caps(n_total: int) -> list[int]:
-    """Static sizes of the levels below the full table, the last one sorted."""
-    caps, size = [], n_total
-    while size > 2**SORTED_CAP_BITS:
-        size = max(size >> LEVEL_RATIO_BITS, 2**SORTED_CAP_BITS)
-        caps.append(size)
-    return caps
+def _sorted_cap(n_total: int) -> int:
+    """Costs kept below the pivot: ``N/256`` within ``[2**10, 2**16]``.
+
+    Balances the sort (``∝ cap``) against the counting passes for thresholds
+    above the pivot (about ``ln(N/2cap)`` passes of ``N``).
+    """
+    bits = n_total.bit_length() - 1
+    return 2 ** min(max(bits - 8, 10), SORTED_CAP_BITS)
 
 
-def _pivot(sample, values, cap, n_total, bound):
-    """Largest sample quantile near ``cap/2`` whose level holds at most ``cap`` costs."""
-    rank0 = max(int(sample.shape[0] * cap / (2 * n_total)), 1)
+def _pivot(costs, cap):
+    """Largest sample quantile near ``cap/2`` with at most ``cap`` costs below it.
+
+    Returns the pivot and the per-row counts of costs below it (rows of ``ROW``).
+    """
+    n_total = costs.shape[0]
+    sample = jnp.sort(costs[jax.random.randint(jax.random.key(0), (SAMPLE,), 0, n_total)])
+    rank0 = max(int(SAMPLE * cap / (2 * n_total)), 1)
+    rows = costs.reshape(-1, ROW)
+
+    def counts(pivot):
+        return jnp.sum(rows < pivot, axis=1, dtype=jnp.int32)
 
     def too_many(state):
-        rank, pivot = state
-        return jnp.sum(values < pivot) > cap
+        return jnp.sum(state[2]) > cap
 
     def lower(state):
-        rank, _ = state
-        rank = rank // 2
-        return rank, jnp.where(rank > 0, jnp.minimum(sample[rank], bound), -jnp.inf)
+        rank = state[0] // 2
+        pivot = jnp.where(rank > 0, sample[rank], -jnp.inf)
+        return rank, pivot, counts(pivot)
 
-    start = jnp.minimum(sample[rank0], bound)
-    _, pivot = jax.lax.while_loop(too_many, lower, (jnp.int64(rank0), start))
-    return pivot
+    start = sample[rank0]
+    _, pivot, row_counts = jax.lax.while_loop(too_many, lower, (jnp.int64(rank0), start, counts(start)))
+    return pivot, row_counts
+
+
+def _compact_below(costs, pivot, row_counts, cap):
+    """The (at most ``cap``) costs below ``pivot`` and their indices, padded with ``+inf``/-1.
+
+    Blocked: first the rows holding any, then the entries inside those rows,
+    so the prefix sums run over ``N/ROW`` and ``cap·ROW`` entries, not ``N``.
+    """
+    rows = costs.reshape(-1, ROW)
+    n_rows = rows.shape[0]
+    width = min(cap, n_rows)
+    (hit_rows,) = jnp.nonzero(row_counts > 0, size=width, fill_value=n_rows)
+    padded = jnp.concatenate([rows, jnp.full((1, ROW), jnp.inf)])
+    values = padded[hit_rows]
+    index = hit_rows[:, None] * ROW + jnp.arange(ROW, dtype=jnp.int64)
+    (flat,) = jnp.nonzero((values < pivot).reshape(-1), size=cap, fill_value=width * ROW)
+    values = jnp.concatenate([values.reshape(-1), jnp.array([jnp.inf])])[flat]
+    index = jnp.concatenate([index.reshape(-1), jnp.array([-1], dtype=jnp.int64)])[flat]
+    return values, index
 
 
 def count_marked(table: AnalyticTable, threshold) -> jax.Array:
-    """``t = #{s : L(s) < τ}`` from the smallest level that holds all of them."""
-    depth = _depth(table, threshold)
+    """``t = #{s : L(s) < τ}``: binary search at or below the pivot, else one pass."""
     sorted_count = lambda: jnp.searchsorted(table.sorted_values, threshold, side="left").astype(jnp.int64)
-    if table.pivots.shape[0] == 0:
+    if table.whole:
         return sorted_count()
-    scans = [table.costs] + [values for values, _, _ in table.levels]
-    branches = [(lambda v=v: jnp.sum(v < threshold, dtype=jnp.int64)) for v in scans] + [sorted_count]
-    return jax.lax.switch(depth, branches)
+    return jax.lax.cond(threshold <= table.pivot, sorted_count,
+                        lambda: _count_below(table.costs, threshold))
 
 
-def _depth(table: AnalyticTable, threshold) -> jax.Array:
-    return jnp.sum(threshold <= table.pivots)
+def _count_below(values, threshold) -> jax.Array:
+    """``#{values < τ}``; int32 accumulation (2x faster on XLA:CPU) when it cannot overflow."""
+    dtype = jnp.int32 if values.shape[0] < 2**31 else jnp.int64
+    return jnp.sum(values < threshold, dtype=dtype).astype(jnp.int64)
 
 
-def _reject(key, values, index, count, accept):
-    """Uniform draw among the first ``count`` entries whose value passes ``accept``."""
+def _reject(key, costs, accept):
+    """Uniform draw of a string whose cost passes ``accept`` (uniform proposals)."""
 
     def missing(state):
         return state[1] < 0
@@ -163,41 +189,40 @@ def _reject(key, values, index, count, accept):
     def propose(state):
         key, _ = state
         key, sub = jax.random.split(key)
-        slots = jax.random.randint(sub, (PROPOSALS,), 0, count)
-        ok = accept(values[slots])
+        slots = jax.random.randint(sub, (PROPOSALS,), 0, costs.shape[0], dtype=jnp.int64)
+        ok = accept(costs[slots])
         first = jnp.argmax(ok)
-        return key, jnp.where(ok[first], index[slots[first]], -1)
+        return key, jnp.where(ok[first], slots[first], -1)
 
     _, found = jax.lax.while_loop(missing, propose, (key, jnp.int64(-1)))
     return found
 
 
-def analytic_sample(table: AnalyticTable, key, threshold, rotations) -> jax.Array:
-    """Measure after ``r`` iterations: exact draw from ``outcome_probabilities``."""
+def analytic_sample(table: AnalyticTable, key, threshold, rotations, marked_count=None) -> jax.Array:
+    """Measure after ``r`` iterations: exact draw from ``outcome_probabilities``.
+
+    ``marked_count``: ``t`` for this threshold if the caller has it (saves a pass).
+    """
     n_total = table.costs.shape[0]
-    t = count_marked(table, threshold)
+    t = count_marked(table, threshold) if marked_count is None else marked_count
     p = marked_probability(t, n_total, rotations)
     k_set, k_member = jax.random.split(key)
     marked = (t == n_total) | ((t > 0) & (jax.random.uniform(k_set) < p))
     u = jax.random.uniform(k_member)
-    whole = table.pivots.shape[0] == 0
 
     def draw_marked():
-        rank = jnp.minimum((u * t).astype(jnp.int64), jnp.maximum(t - 1, 0))
-        in_sorted = lambda: table.sorted_index[rank]
-        if whole:
+        in_sorted = lambda: table.sorted_index[
+            jnp.minimum((u * t).astype(jnp.int64), jnp.maximum(t - 1, 0))]
+        if table.whole:
             return in_sorted()
-        below = lambda v: v < threshold
-        levels = [(table.costs, jnp.arange(n_total, dtype=jnp.int64), n_total)] + list(table.levels)
-        branches = [(lambda lv=lv: _reject(k_member, lv[0], lv[1], lv[2], below)) for lv in levels]
-        return jax.lax.switch(_depth(table, threshold), branches + [in_sorted])
+        return jax.lax.cond(threshold <= table.pivot, in_sorted,
+                            lambda: _reject(k_member, table.costs, lambda v: v < threshold))
 
     def draw_unmarked():
-        if whole:
+        if table.whole:
             rank = t + jnp.minimum((u * (n_total - t)).astype(jnp.int64), n_total - t - 1)
             return table.sorted_index[rank]
-        return _reject(k_member, table.costs, jnp.arange(n_total, dtype=jnp.int64), n_total,
-                       lambda v: ~(v < threshold))
+        return _reject(k_member, table.costs, lambda v: ~(v < threshold))
 
     return jax.lax.cond(marked, draw_marked, draw_unmarked)
 

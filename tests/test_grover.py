@@ -49,15 +49,18 @@ def _chi2_pvalue(counts, probs):
 def test_analytic_sampler_draws_the_exact_distribution(rng, monkeypatch, sorted_cap_bits):
     """Sampling frequencies against the closed form (chi-squared, 1 % level).
 
-    With ``SORTED_CAP_BITS = 5`` a 2**10-string table has nested levels
-    (1024 -> 64 -> 32), exercising the pivot levels and rejection draws.
+    With ``WHOLE_SORT_BITS = SORTED_CAP_BITS = 5`` a 2**10-string table sorts only the 32 or
+    fewer costs below its pivot, exercising the counting pass and the
+    rejection draws above the pivot.
     """
     monkeypatch.setattr(grover, "SORTED_CAP_BITS", sorted_cap_bits)
+    monkeypatch.setattr(grover, "WHOLE_SORT_BITS", sorted_cap_bits)
     N = 2**10
     costs = rng.normal(size=N)
     costs[:8] = np.inf
     table = grover.analytic_table(jnp.asarray(costs))
-    assert (len(table.levels) >= 1) == (sorted_cap_bits == 5)
+    assert table.whole == (sorted_cap_bits == 16)
+    assert int(np.sum(np.isfinite(np.asarray(table.sorted_values)))) <= 2**sorted_cap_bits
     draws = 40_000
     keys = jax.random.split(jax.random.key(7), draws)
     s = np.sort(costs)
@@ -76,14 +79,28 @@ def test_analytic_sampler_draws_the_exact_distribution(rng, monkeypatch, sorted_
         assert pvalue > 0.01, (th, r, pvalue)
 
 
-def test_table_counts_every_threshold_with_levels(rng, monkeypatch):
+def test_table_counts_every_threshold_above_and_below_the_pivot(rng, monkeypatch):
     monkeypatch.setattr(grover, "SORTED_CAP_BITS", 6)
+    monkeypatch.setattr(grover, "WHOLE_SORT_BITS", 6)
     costs = np.round(rng.normal(size=2**12), 1)  # many ties
     table = grover.analytic_table(jnp.asarray(costs))
-    assert len(table.levels) == 1 and table.pivots.shape == (2,)
+    assert not table.whole
+    kept = np.asarray(table.sorted_values)
+    assert np.all(np.sort(costs[costs < float(table.pivot)]) == kept[np.isfinite(kept)])
+    np.testing.assert_array_equal(costs[np.asarray(table.sorted_index)[np.isfinite(kept)]],
+                                  kept[np.isfinite(kept)])
     counter = jax.jit(lambda th: grover.count_marked(table, th))
     for th in np.concatenate([np.unique(costs), [-np.inf, np.inf]]):
         assert int(counter(th)) == int(np.sum(costs < th))
+
+
+def test_gas_on_a_large_window_uses_the_pivot_table_and_finds_the_minimum(rng):
+    n = 18
+    Q = rng.normal(size=(n, n))
+    costs = qg.all_costs(qg.make_qubo((Q + Q.T) / 2, rng.normal(size=n), 0.0))
+    wins = sum(float(qg.grover_min(costs, jax.random.key(s)).cost) == float(jnp.min(costs))
+               for s in range(20))
+    assert wins >= 19
 
 
 def test_statevector_sampler_matches_its_distribution(rng):

@@ -1,0 +1,236 @@
+"""Speed benchmarks; writes BENCHMARKS.md (run: `make bench` or `python experiments/benchmark.py`).
+
+Every ratio is measured side by side in one run on one machine; each number
+is the median of several repetitions after compilation.  Sections:
+
+1. numpy copy bandwidth (the memory ceiling of this machine);
+2. ``all_costs`` output throughput for n = 16, 20, 22, 24 (target ≥ 25 % of copy);
+3. one statevector Grover iteration (JAX) against the same iteration
+   gate-level on Aer's statevector simulator, n = 12, 16, 20 (target ≥ 100×);
+4. a whole analytic GroverMin search at n = 20, 24 against ``all_costs`` alone
+   (target ≤ 3×);
+5. GroverMin success and queries/√N per n (default config, 2000 keys).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import quantgraph as qg
+from quantgraph.gas import GasConfig, grover_min_traced
+
+ROOT = Path(__file__).resolve().parents[1]
+
+NOTES = """
+* `all_costs` is one matrix product whose output is the only `O(2^n)` buffer;
+  it runs at the speed of the simplest XLA:CPU elementwise op that makes a
+  new array (measured separately: `x * 2` on 2^24 doubles takes about as
+  long). A fresh output pays first-touch page faults (glibc maps allocations
+  over 32 MiB anew each time), which is why it is compared both with a copy
+  into a preallocated array and with `a.copy()`. At n = 20 the output fits in
+  the cache and the kernel outruns the DRAM copy.
+* GroverMin at n = 24 spends its time in the table (a sample sort, two
+  counting passes, a blocked compaction, a sort of at most 2^14 costs) and in
+  about ln(N / 2^15) counting passes for thresholds above the pivot. XLA:CPU
+  compare-and-count runs at about a quarter of the memory bandwidth here
+  (numpy's `count_nonzero` is about 2.5x faster), and its sort handles about
+  2·10^6 keys/s, so a full sort (≈ 9.5 s at 2^24) is out of the question.
+  At n = 20 `all_costs` (cache resident, about a millisecond) is an unfair
+  yardstick: the search is a few hundred while-loop rounds of tens of µs.
+"""
+
+
+def median_time(fn, reps: int = 7) -> float:
+    """Median wall time of ``fn()`` over ``reps`` runs, after one warm-up run."""
+    fn()
+    times = []
+    for _ in range(reps):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def random_qubo(n: int, seed: int) -> qg.Qubo:
+    rng = np.random.default_rng(seed)
+    Q = rng.normal(size=(n, n))
+    return qg.make_qubo((Q + Q.T) / 2, rng.normal(size=n), 0.0)
+
+
+def copy_bandwidth() -> tuple[float, float]:
+    """(into a preallocated array, into a fresh array) in bytes moved (read + write) per s."""
+    src = np.random.default_rng(0).random(2**24)
+    dst = np.empty_like(src)
+    pre = median_time(lambda: np.copyto(dst, src))
+    fresh = median_time(lambda: src.copy())
+    return 2 * src.nbytes / pre, 2 * src.nbytes / fresh
+
+
+def bench_all_costs(bandwidth: float, fresh_bandwidth: float) -> list[str]:
+    rows = ["| n | strings | time (ms) | output GB/s | % of copy (prealloc) | % of copy (fresh) |",
+            "|---|---|---|---|---|---|"]
+    met = []
+    for n in (16, 20, 22, 24):
+        qubo = random_qubo(n, n)
+        t = median_time(lambda: qg.all_costs(qubo).block_until_ready())
+        rate = 8 * 2**n / t
+        met.append((n, rate >= 0.25 * bandwidth, rate >= 0.25 * fresh_bandwidth))
+        rows.append(f"| {n} | {2**n} | {t * 1e3:.2f} | {rate / 1e9:.2f} | {100 * rate / bandwidth:.0f} % "
+                    f"| {100 * rate / fresh_bandwidth:.0f} % |")
+    rows += ["", "Target ≥ 25 % met against the preallocated copy for n = "
+             f"{_list(n for n, a, _ in met if a)}; against the fresh-array copy for n = "
+             f"{_list(n for n, _, b in met if b)}."]
+    return rows
+
+
+def _list(items) -> str:
+    items = [str(i) for i in items]
+    return ", ".join(items) if items else "none"
+
+
+def aer_grover_iteration_time(costs: np.ndarray, threshold: float) -> float:
+    """Seconds per Grover iteration on AerSimulator (statevector), gate level.
+
+    Oracle: the diagonal ``±1`` phase of the marked set (Aer's native
+    ``diagonal``); diffusion: ``H X (multi-controlled Z) X H``.  The time per
+    iteration is the slope between circuits of 1 and 5 iterations.
+    """
+    from qiskit import QuantumCircuit, transpile
+    from qiskit.circuit.library import DiagonalGate
+    from qiskit_aer import AerSimulator
+
+    n = int(math.log2(costs.size))
+    oracle = DiagonalGate(list(np.where(costs < threshold, -1.0, 1.0)))
+    sim = AerSimulator(method="statevector")
+
+    def circuit(iterations):
+        qc = QuantumCircuit(n)
+        qc.h(range(n))
+        for _ in range(iterations):
+            qc.append(oracle, range(n))
+            qc.h(range(n))
+            qc.x(range(n))
+            qc.h(n - 1)
+            qc.mcx(list(range(n - 1)), n - 1)
+            qc.h(n - 1)
+            qc.x(range(n))
+            qc.h(range(n))
+        qc.save_statevector()
+        return transpile(qc, sim, optimization_level=0)
+
+    short, long = circuit(1), circuit(5)
+    t1 = median_time(lambda: sim.run(short).result(), reps=3)
+    t5 = median_time(lambda: sim.run(long).result(), reps=3)
+    return max((t5 - t1) / 4, 1e-9)
+
+
+def bench_grover_iteration() -> list[str]:
+    rows = ["| n | JAX statevector (ms / iteration) | Aer gate level (ms / iteration) | speed-up |",
+            "|---|---|---|---|"]
+    step = jax.jit(lambda c, th, r: qg.statevector(c, th, r))
+    for n in (12, 16, 20):
+        costs = np.asarray(qg.all_costs(random_qubo(n, n)))
+        threshold = float(np.sort(costs)[max(1, costs.size // 1000)])
+        c = jnp.asarray(costs)
+        t1 = median_time(lambda: step(c, threshold, 1).block_until_ready())
+        t11 = median_time(lambda: step(c, threshold, 11).block_until_ready())
+        jax_iter = max((t11 - t1) / 10, 1e-9)
+        aer_iter = aer_grover_iteration_time(costs, threshold)
+        rows.append(f"| {n} | {jax_iter * 1e3:.4f} | {aer_iter * 1e3:.3f} | {aer_iter / jax_iter:.0f}× |")
+    return rows
+
+
+def bench_gas_vs_all_costs() -> list[str]:
+    rows = ["| n | all_costs (ms) | GroverMin, analytic, incl. table (ms) | ratio | rounds | queries/√N | found min |",
+            "|---|---|---|---|---|---|---|"]
+    met = []
+    for n in (20, 24):
+        qubo = random_qubo(n, n)
+        costs = qg.all_costs(qubo)
+        t_costs = median_time(lambda: qg.all_costs(qubo).block_until_ready())
+        key = jax.random.key(1)
+        t_gas = median_time(lambda: qg.grover_min(costs, key).cost.block_until_ready(), reps=5)
+        res = qg.grover_min(costs, key)
+        found = float(res.cost) == float(jnp.min(costs))
+        met.append((n, t_gas <= 3 * t_costs))
+        rows.append(f"| {n} | {t_costs * 1e3:.1f} | {t_gas * 1e3:.1f} | {t_gas / t_costs:.1f}× | "
+                    f"{int(res.rounds)} | {int(res.queries) / math.sqrt(2**n):.2f} | {found} |")
+    rows += ["", f"Target ≤ 3× met for n = {_list(n for n, ok in met if ok)}; missed for n = "
+             f"{_list(n for n, ok in met if not ok)}."]
+    return rows
+
+
+def gas_statistics(keys: int = 2000) -> list[str]:
+    rows = ["| n | success (true minimum) | mean queries / √N | Dürr–Høyer budget / √N |",
+            "|---|---|---|---|"]
+    search = jax.jit(jax.vmap(lambda c, k: grover_min_traced(c, k, jnp.inf, GasConfig()),
+                              in_axes=(None, 0)))
+    for n in range(8, 17):
+        costs = qg.all_costs(random_qubo(n, 1000 + n))
+        res = search(costs, jax.random.split(jax.random.key(n), keys))
+        success = float(np.mean(np.asarray(res.cost) == float(jnp.min(costs))))
+        q = float(np.mean(res.queries)) / math.sqrt(2**n)
+        rows.append(f"| {n} | {success:.4f} | {q:.2f} | {qg.durr_hoyer_bound(2**n) / math.sqrt(2**n):.1f} |")
+    return rows
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+            f"jax {jax.__version__} ({jax.default_backend()})")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md", help="report file")
+    args = parser.parse_args(argv)
+    sections = []
+    bandwidth, fresh = copy_bandwidth()
+    sections.append(("Memory ceiling", [
+        f"numpy copy of 128 MiB, bytes read + written per second: into a preallocated array "
+        f"**{bandwidth / 1e9:.1f} GB/s**; into a fresh array (`a.copy()`, pays first-touch page "
+        f"faults like any new JAX output) **{fresh / 1e9:.1f} GB/s**."]))
+    print(sections[-1][1][0], flush=True)
+    for title, fn in (("all_costs throughput (target ≥ 25 % of copy bandwidth)",
+                       lambda: bench_all_costs(bandwidth, fresh)),
+                      ("One Grover iteration: JAX statevector vs Aer gate level (target ≥ 100×)",
+                       bench_grover_iteration),
+                      ("Whole analytic GroverMin vs all_costs alone (target ≤ 3×)", bench_gas_vs_all_costs),
+                      ("GroverMin default config: 2000 keys per n, random QUBOs", gas_statistics)):
+        rows = fn()
+        print(f"\n{title}\n" + "\n".join(rows), flush=True)
+        sections.append((title, rows))
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                            text=True).stdout.strip()
+    text = ["# Benchmarks", "",
+            f"Command: `python experiments/benchmark.py` (commit {commit or 'unknown'}). "
+            f"Machine: {machine()}. Medians after compilation; ratios measured side by side in this run.",
+            ""]
+    for title, rows in sections:
+        text += [f"## {title}", "", *rows, ""]
+    text += ["## Why the misses", "", NOTES.strip(), ""]
+    tmp = args.out.with_suffix(".tmp")
+    tmp.write_text("\n".join(text))
+    tmp.replace(args.out)
+    print(f"\nwrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -17,6 +17,8 @@ from .qubo import Qubo, all_costs, evaluate, make_qubo, window_qubo  # noqa: E40
 from .windows import plan_cost, window_costs  # noqa: E402
 from .grover import marked_probability, outcome_probabilities, statevector  # noqa: E402
 from .gas import GasConfig, GasResult, durr_hoyer_bound, grover_min  # noqa: E402
+from .solver import (LocalResult, QuantGraphConfig, Solution, local_stage, solve,  # noqa: E402
+                     solve_batch, trajectory_cost)
 from .examples import double_integrator_problem  # noqa: E402
 
 __version__ = "0.1.0"
@@ -30,5 +32,7 @@ __all__ = [
     "plan_cost", "window_costs",
     "marked_probability", "outcome_probabilities", "statevector",
     "GasConfig", "GasResult", "grover_min", "durr_hoyer_bound",
+    "QuantGraphConfig", "LocalResult", "Solution", "local_stage", "solve", "solve_batch",
+    "trajectory_cost",
     "double_integrator_problem",
 ]

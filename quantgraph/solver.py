@@ -1,0 +1,349 @@
+"""QuantGraph (paper Alg. 1): a local stage, then a receding-horizon global stage.
+
+**Local stage.**  For ``k = 0 … T−1`` GroverMin over the ``2^(M_loc·n_u)``
+one-step controls minimises ``ℓ_local,k = ℓ_k(x_k, u) + φ(f(x_k, u))`` (for a
+quadratic cost ``φ(x) = (x − x_T^ref)ᵀ P (x − x_T^ref)``, the paper's
+definition); the dynamics step with the chosen input.  Its trajectory's true
+cost ``J_loc = Σ ℓ_k + φ(x_T)`` is the threshold ``τ₀``.
+
+**Global stage.**  For ``t = 0 … T − N_c``: every string's window cost at the
+current state (exact QUBO for LTI + quadratic without a state box, rollouts
+otherwise: the same numbers), GroverMin from a threshold set by the policy,
+apply the first input to the true dynamics; the last window's whole plan is
+applied, so exactly ``T`` controls result.  Threshold policies:
+
+* ``"paper"``: Alg. 1 as written: ``τ`` starts at ``τ₀`` and is carried,
+  ``τ ← min(τ, ℓ_min)``; a window where nothing beats ``τ`` keeps the best
+  string it measured (recorded in ``Solution.fallback``).  Costs of different
+  windows are compared, so ``τ`` can exclude a window's optimum.
+* ``"shifted"`` (default): the previous plan shifted by one step, its last
+  input held, is an incumbent string of the new window; its cost there is
+  ``τ``, and if GroverMin finds nothing better the incumbent is kept.  At
+  ``t = 0`` the incumbent is the local stage's first ``N_c`` inputs (if any).
+* ``"cold"``: ``τ = +∞`` every window.
+
+The loop over windows is one ``lax.scan`` per run of windows with equal bits.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._checks import check_int, check_window_size
+from .encoding import ControlGrid
+from .gas import GasConfig, grover_min_traced
+from .problem import TrajectoryProblem
+from .qubo import all_costs_traced, window_qubo_traced
+from .systems import rollout
+from .windows import window_costs_traced
+
+POLICIES = ("paper", "shifted", "cold")
+
+
+@dataclasses.dataclass(frozen=True)
+class QuantGraphConfig:
+    """Static settings of the solver.
+
+    Args:
+      local_bits: ``M_loc`` bits per input of the local stage, or ``None`` (no local stage).
+      global_bits: ``M`` of the global stage: one int, or one per window start
+        ``t = 0 … T − N_c`` (a tuple).
+      control_horizon: ``N_c``.
+      policy: ``"paper"``, ``"shifted"`` or ``"cold"``.
+      gas: ``GasConfig`` of every search (picks the engine).
+    """
+
+    local_bits: int | None = None
+    global_bits: int | tuple[int, ...] = 6
+    control_horizon: int = 2
+    policy: str = "shifted"
+    gas: GasConfig = GasConfig()
+
+    def __post_init__(self):
+        if self.local_bits is not None:
+            check_int("local_bits", self.local_bits, 1, 31)
+        if isinstance(self.global_bits, (list, tuple)):
+            object.__setattr__(self, "global_bits", tuple(
+                check_int("global_bits entry", b, 1, 31) for b in self.global_bits))
+            if not self.global_bits:
+                raise ValueError("global_bits must not be empty")
+        else:
+            check_int("global_bits", self.global_bits, 1, 31)
+        check_int("control_horizon", self.control_horizon, 1)
+        if self.policy not in POLICIES:
+            raise ValueError(f"policy must be one of {POLICIES}, got {self.policy!r}")
+        if not isinstance(self.gas, GasConfig):
+            raise TypeError(f"gas must be a GasConfig, got {type(self.gas).__name__}")
+
+    def bits_per_window(self, n_windows: int) -> tuple[int, ...]:
+        if isinstance(self.global_bits, tuple):
+            if len(self.global_bits) != n_windows:
+                raise ValueError(f"global_bits has {len(self.global_bits)} entries; the horizon has "
+                                 f"{n_windows} windows (t = 0 … T − N_c)")
+            return self.global_bits
+        return (self.global_bits,) * n_windows
+
+
+class LocalResult(NamedTuple):
+    """Local stage: states ``(T+1, n_x)``, controls ``(T, n_u)``, true cost ``J_loc``,
+    per-step queries and rounds ``(T,)``."""
+
+    xs: jax.Array
+    us: jax.Array
+    cost: jax.Array
+    queries: jax.Array
+    rounds: jax.Array
+
+
+class Solution(NamedTuple):
+    """Closed loop of the global stage (``W = T − N_c + 1`` windows).
+
+    ``xs`` ``(T+1, n_x)``, ``us`` ``(T, n_u)``, ``cost`` the true closed-loop
+    cost by rollout, ``feasible`` whether ``xs`` stays in the state box;
+    per window ``(W,)``: ``queries``, ``rounds``, ``thresholds`` (start
+    threshold), ``window_cost`` (chosen string's window cost),
+    ``window_min`` (the window's exact optimum), ``window_optimal``,
+    ``improved`` (GroverMin beat the start threshold), ``fallback``
+    (nothing beat it: the incumbent (``shifted``) or the best measured string
+    (``paper``) was kept); ``plans`` ``(W, N_c, n_u)``; ``local`` the
+    ``LocalResult`` or ``None``.
+    """
+
+    xs: jax.Array
+    us: jax.Array
+    cost: jax.Array
+    feasible: jax.Array
+    queries: jax.Array
+    rounds: jax.Array
+    thresholds: jax.Array
+    window_cost: jax.Array
+    window_min: jax.Array
+    window_optimal: jax.Array
+    improved: jax.Array
+    fallback: jax.Array
+    plans: jax.Array
+    local: LocalResult | None
+
+
+def trajectory_cost(problem: TrajectoryProblem, xs: jax.Array, us: jax.Array) -> jax.Array:
+    """``Σ_k ℓ_k(x_k, u_k) + φ(x_T)`` of a trajectory."""
+    ks = jnp.arange(us.shape[0])
+    stages = jax.vmap(problem.cost.stage)(xs[:-1], us, ks)
+    return jnp.sum(stages) + problem.cost.terminal(xs[-1])
+
+
+def trajectory_feasible(problem: TrajectoryProblem, xs: jax.Array) -> jax.Array:
+    return jnp.all(jax.vmap(problem.inside)(xs))
+
+
+def with_bits(problem: TrajectoryProblem, bits: int) -> TrajectoryProblem:
+    """The same problem on a grid of ``bits`` per input."""
+    grid = problem.grid
+    return dataclasses.replace(problem, grid=ControlGrid(grid.u_min, grid.u_max, bits))
+
+
+# ------------------------------------------------------------------ local stage
+def local_stage(problem: TrajectoryProblem, key, config: QuantGraphConfig) -> LocalResult:
+    """One-step GroverMin per time step (any system). See the module docstring."""
+    _check_config(problem, config)
+    if config.local_bits is None:
+        raise ValueError("config.local_bits is None: this configuration has no local stage")
+    return _local_stage(problem, key, config)
+
+
+@partial(jax.jit, static_argnums=(2,))
+def _local_stage(problem, key, config):
+    return local_stage_traced(problem, key, config)
+
+
+def local_costs_traced(problem: TrajectoryProblem, x, k) -> jax.Array:
+    """``ℓ_local,k`` of every one-step control string (``+inf`` if ``f(x, u)`` leaves the box)."""
+    grid = problem.grid
+    n = grid.window_bits(1)
+
+    def one(index):
+        u = grid.controls_from_index(index, 1)[0]
+        nxt = problem.system.step(x, u)
+        value = problem.cost.stage(x, u, k) + problem.cost.terminal(nxt)
+        return jnp.where(problem.inside(nxt) & ~jnp.isnan(value), value, jnp.inf)
+
+    return jax.vmap(one)(jnp.arange(2**n, dtype=jnp.int64))
+
+
+def local_stage_traced(problem, key, config: QuantGraphConfig) -> LocalResult:
+    local = with_bits(problem, config.local_bits)
+
+    def step(x, inputs):
+        k, key_k = inputs
+        costs = local_costs_traced(local, x, k)
+        res = grover_min_traced(costs, key_k, jnp.inf, config.gas)
+        u = local.grid.controls_from_index(res.index, 1)[0]
+        return problem.system.step(x, u), (u, res.queries, res.rounds)
+
+    keys = jax.random.split(key, problem.horizon)
+    _, (us, queries, rounds) = jax.lax.scan(step, problem.x0, (jnp.arange(problem.horizon), keys))
+    xs = rollout(problem.system, problem.x0, us)
+    return LocalResult(xs, us, trajectory_cost(problem, xs, us), queries, rounds)
+
+
+# ------------------------------------------------------------------ global stage
+def global_window_costs(problem: TrajectoryProblem, x, t, n_c: int) -> jax.Array:
+    """Window costs by the exact QUBO where one exists, by rollouts otherwise."""
+    if problem.is_lti_quadratic and problem.state_bounds is None:
+        return all_costs_traced(window_qubo_traced(problem, x, t, n_c))
+    return window_costs_traced(problem, x, t, n_c)
+
+
+def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraphConfig(),
+          search: str = "gas") -> Solution:
+    """QuantGraph on ``problem``: optional local stage, then the receding-horizon global stage.
+
+    Args:
+      problem: a ``TrajectoryProblem`` (its grid's bounds are used; bits come from ``config``).
+      key: a JAX PRNG key.
+      config: ``QuantGraphConfig``.
+      search: ``"gas"`` (GroverMin) or ``"exhaustive"`` (the exact optimum of every
+        window: the classical receding-horizon baseline, ``2**n`` evaluations each).
+    """
+    _check_config(problem, config)
+    if search not in ("gas", "exhaustive"):
+        raise ValueError(f"search must be 'gas' or 'exhaustive', got {search!r}")
+    return _solve(problem, key, config, search)
+
+
+@partial(jax.jit, static_argnums=(2, 3))
+def _solve(problem, key, config, search):
+    return solve_traced(problem, key, config, search)
+
+
+def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas") -> Solution:
+    """``solve`` without checks, for ``jit``/``vmap``."""
+    n_c = config.control_horizon
+    horizon = problem.horizon
+    n_windows = horizon - n_c + 1
+    key_local, key_global = jax.random.split(key)
+    local = local_stage_traced(problem, key_local, config) if config.local_bits is not None else None
+
+    n_u = problem.n_inputs
+    if local is not None:
+        incumbent = local.us[:n_c]
+        has_incumbent = jnp.bool_(True)
+        tau = local.cost
+    else:
+        incumbent = jnp.zeros((n_c, n_u))
+        has_incumbent = jnp.bool_(False)
+        tau = jnp.float64(jnp.inf)
+
+    carry = (problem.x0, tau, incumbent, has_incumbent)  # incumbent: a plan for the next window
+    keys = jax.random.split(key_global, n_windows)
+    outputs = []
+    for bits, start, stop in _segments(config.bits_per_window(n_windows)):
+        segment = with_bits(problem, bits)
+        body = partial(_window_step, segment, n_c, config, search)
+        ts = jnp.arange(start, stop)
+        carry, out = jax.lax.scan(body, carry, (ts, keys[start:stop]))
+        outputs.append(out)
+    out = jax.tree.map(lambda *parts: jnp.concatenate(parts), *outputs)
+    plans = out["plan"]
+    us = jnp.concatenate([plans[:-1, 0], plans[-1]])
+    xs = rollout(problem.system, problem.x0, us)
+    return Solution(
+        xs=xs, us=us, cost=trajectory_cost(problem, xs, us),
+        feasible=trajectory_feasible(problem, xs),
+        queries=out["queries"], rounds=out["rounds"], thresholds=out["threshold"],
+        window_cost=out["cost"], window_min=out["min"], window_optimal=out["cost"] <= out["min"],
+        improved=out["improved"], fallback=out["fallback"], plans=plans, local=local)
+
+
+def _segments(bits: tuple[int, ...]):
+    """Runs of equal bits: ``(bits, start, stop)``."""
+    start = 0
+    for i in range(1, len(bits) + 1):
+        if i == len(bits) or bits[i] != bits[start]:
+            yield bits[start], start, i
+            start = i
+
+
+def _window_step(problem, n_c, config, search, carry, inputs):
+    x, tau, incumbent, has_incumbent = carry
+    t, key = inputs
+    grid = problem.grid
+    costs = global_window_costs(problem, x, t, n_c)
+    best = jnp.argmin(costs)
+    window_min = costs[best]
+
+    incumbent_index = grid.index_from_levels(grid.nearest_levels(incumbent))
+    incumbent_cost = jnp.where(has_incumbent, costs[incumbent_index], jnp.inf)
+    if config.policy == "paper":
+        start = tau
+    elif config.policy == "shifted":
+        start = incumbent_cost
+    else:
+        start = jnp.float64(jnp.inf)
+
+    if search == "exhaustive":
+        index, improved = best, window_min < start
+        queries = rounds = jnp.int64(0)
+    else:
+        res = grover_min_traced(costs, key, start, config.gas)
+        index, improved, queries, rounds = res.index, res.improved, res.queries, res.rounds
+    fallback = ~improved
+    if config.policy == "shifted":
+        index = jnp.where(improved | ~has_incumbent, index, incumbent_index)
+        fallback = fallback & has_incumbent
+    chosen_cost = costs[index]
+    plan = grid.controls_from_index(index, n_c)
+    x_next = problem.system.step(x, plan[0])
+    tau_next = jnp.minimum(tau, chosen_cost)
+    next_incumbent = jnp.concatenate([plan[1:], plan[-1:]])  # shift one step, hold the last
+    out = dict(plan=plan, cost=chosen_cost, min=window_min, queries=queries, rounds=rounds,
+               threshold=start, improved=improved, fallback=fallback)
+    return (x_next, tau_next, next_incumbent, jnp.bool_(True)), out
+
+
+def _check_config(problem: TrajectoryProblem, config: QuantGraphConfig) -> None:
+    if not isinstance(problem, TrajectoryProblem):
+        raise TypeError(f"problem must be a TrajectoryProblem, got {type(problem).__name__}")
+    if not isinstance(config, QuantGraphConfig):
+        raise TypeError(f"config must be a QuantGraphConfig, got {type(config).__name__}")
+    n_c = config.control_horizon
+    if n_c > problem.horizon:
+        raise ValueError(f"control_horizon must be <= the horizon T={problem.horizon}, got {n_c}")
+    n_windows = problem.horizon - n_c + 1
+    for bits in sorted(set(config.bits_per_window(n_windows))):
+        check_window_size(bits * problem.n_inputs * n_c, 24, f"global stage (M={bits}, N_c={n_c})")
+    if config.local_bits is not None:
+        check_window_size(config.local_bits * problem.n_inputs, 24, f"local stage (M={config.local_bits})")
+
+
+def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = QuantGraphConfig(),
+                search: str = "gas") -> Solution:
+    """``vmap`` of ``solve`` over ``keys`` ``(B,)``; fields gain a leading axis ``B``.
+
+    With several devices the keys are sharded over them (``jax.sharding``);
+    results are identical to one device.
+    """
+    _check_config(problem, config)
+    if search not in ("gas", "exhaustive"):
+        raise ValueError(f"search must be 'gas' or 'exhaustive', got {search!r}")
+    keys = jnp.asarray(keys) if not isinstance(keys, jax.Array) else keys
+    if keys.ndim < 1 or keys.shape[0] == 0:
+        raise ValueError(f"keys must be a non-empty batch of PRNG keys, got shape {tuple(keys.shape)}")
+    devices = jax.devices()
+    if len(devices) > 1 and keys.shape[0] % len(devices) == 0:
+        from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+        mesh = Mesh(np.array(devices), ("seeds",))
+        keys = jax.device_put(keys, NamedSharding(mesh, PartitionSpec("seeds")))
+    return _solve_batch(problem, keys, config, search)
+
+
+@partial(jax.jit, static_argnums=(2, 3))
+def _solve_batch(problem, keys, config, search):
+    return jax.vmap(lambda k: solve_traced(problem, k, config, search))(keys)

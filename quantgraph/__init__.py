@@ -19,6 +19,8 @@ from .grover import marked_probability, outcome_probabilities, statevector  # no
 from .gas import GasConfig, GasResult, durr_hoyer_bound, grover_min  # noqa: E402
 from .solver import (LocalResult, QuantGraphConfig, Solution, local_stage, solve,  # noqa: E402
                      solve_batch, trajectory_cost)
+from .graphs import (GraphSolution, WeightedDAG, dag_shortest_path, paper_static_graph,  # noqa: E402
+                     solve_graph)
 from .examples import double_integrator_problem  # noqa: E402
 
 __version__ = "0.1.0"
@@ -34,5 +36,6 @@ __all__ = [
     "GasConfig", "GasResult", "grover_min", "durr_hoyer_bound",
     "QuantGraphConfig", "LocalResult", "Solution", "local_stage", "solve", "solve_batch",
     "trajectory_cost",
+    "WeightedDAG", "GraphSolution", "solve_graph", "dag_shortest_path", "paper_static_graph",
     "double_integrator_problem",
 ]

@@ -21,7 +21,7 @@ from .solver import (LocalResult, QuantGraphConfig, Solution, local_stage, solve
                      solve_batch, trajectory_cost)
 from .graphs import (GraphSolution, WeightedDAG, dag_shortest_path, paper_static_graph,  # noqa: E402
                      solve_graph)
-from .examples import double_integrator_problem  # noqa: E402
+from .examples import cart_pole_bits, cart_pole_problem, double_integrator_problem  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -37,5 +37,5 @@ __all__ = [
     "QuantGraphConfig", "LocalResult", "Solution", "local_stage", "solve", "solve_batch",
     "trajectory_cost",
     "WeightedDAG", "GraphSolution", "solve_graph", "dag_shortest_path", "paper_static_graph",
-    "double_integrator_problem",
+    "double_integrator_problem", "cart_pole_problem", "cart_pole_bits",
 ]

@@ -1,55 +1,29 @@
 """The ``quantgraph`` command.
 
-``quantgraph demo``: one window of the paper's double integrator (``M = 6``,
-``N_c = 2``: 4096 strings) searched by GroverMin over several seeds; prints
-the found and the true minimum and the oracle queries.
+  quantgraph demo                      the double integrator, paper config, 10 seeds:
+                                       a summary table and a mean ± σ figure (LS and GS)
+  quantgraph run PROBLEM [options]     static-graph | double-integrator | cart-pole
+
+Bad input exits with code 2 and one line on stderr.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
+import json
+import os
 import sys
+from pathlib import Path
+
+POLICIES = ("paper", "shifted", "cold")
+STATE_NAMES = {"double-integrator": ("q [m]", "q̇ [m/s]"),
+               "cart-pole": ("q [m]", "θ [rad]", "q̇ [m/s]", "θ̇ [rad/s]")}
+DT = {"double-integrator": 0.1, "cart-pole": 0.05}
 
 
-def _demo(args) -> int:
-    import jax
-    import numpy as np
-
-    import quantgraph as qg
-
-    problem = qg.double_integrator_problem(bits=args.bits)
-    qubo = qg.window_qubo(problem, problem.x0, 0, args.control_horizon)
-    costs = qg.all_costs(qubo)
-    n = qubo.n_bits
-    best = int(np.argmin(np.asarray(costs)))
-    true_min = float(costs[best])
-    print(f"Double integrator, paper config: window t=0, M={args.bits}, N_c={args.control_horizon}: "
-          f"{n} bits, N = {2**n} strings")
-    print(f"true minimum (exhaustive): {true_min:.6g} at string {best} "
-          f"(u = {np.asarray(problem.grid.controls_from_index(best, args.control_horizon)).ravel()})")
-    print(f"{'seed':>4}  {'found cost':>14}  {'optimal':>7}  {'queries':>7}  {'rounds':>6}")
-    queries = []
-    for seed in range(args.seeds):
-        res = qg.grover_min(costs, jax.random.key(seed))
-        queries.append(int(res.queries))
-        print(f"{seed:>4}  {float(res.cost):>14.6g}  {str(float(res.cost) == true_min):>7}  "
-              f"{int(res.queries):>7}  {int(res.rounds):>6}")
-    print(f"mean queries {np.mean(queries):.1f} = {np.mean(queries) / math.sqrt(2**n):.2f}·√N; "
-          f"exhaustive search evaluates N = {2**n}; Dürr–Høyer budget {qg.durr_hoyer_bound(2**n):.0f}")
-    return 0
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="quantgraph", description=__doc__.split("\n\n")[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="search one double-integrator window with GroverMin")
-    demo.add_argument("--seeds", type=_positive_int, default=10, help="number of keys (default 10)")
-    demo.add_argument("--bits", type=_positive_int, default=6, help="bits per control M (default 6)")
-    demo.add_argument("--control-horizon", type=_positive_int, default=2,
-                      help="window length N_c (default 2)")
-    demo.set_defaults(run=_demo)
-    return parser
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line on stderr, exit code 2
+        self.exit(2, f"{self.prog}: error: {message}\n")
 
 
 def _positive_int(text: str) -> int:
@@ -60,6 +34,104 @@ def _positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
     return value
+
+
+def _progress(total: int, enabled: bool, desc: str):
+    if not enabled:
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit="seed", file=sys.stderr)
+    return bar.update, bar.close
+
+
+def _run(problem: str, seeds: int, policy: str, out: Path | None, show_progress: bool):
+    from . import paper
+
+    update, close = _progress(seeds, show_progress, problem)
+    try:
+        if problem == "static-graph":
+            summary, arrays = paper.run_static_graph(seeds, progress=update)
+        elif problem == "double-integrator":
+            summary, arrays = paper.run_double_integrator(seeds, policy, progress=update)
+        else:
+            summary, arrays = paper.run_cart_pole(seeds, policy, progress=update)
+    finally:
+        close()
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        _write_json(out / f"{problem}.json", summary)
+        if arrays:
+            from .plotting import plot_closed_loops
+
+            figure = plot_closed_loops(arrays, STATE_NAMES[problem], DT[problem], out / f"{problem}.png",
+                                       title=f"{problem}: mean ± σ over {seeds} seeds")
+            summary["figure"] = str(figure)
+    return summary
+
+
+def _write_json(path: Path, data) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=2))
+    os.replace(tmp, path)
+
+
+def _print_table(summary: dict) -> None:
+    width = max(len(k) for k in summary)
+    for key, value in summary.items():
+        if key == "paths":
+            for row in value:
+                print(f"{'path':<{width}}  {row['path']:<18} {row['cost']:g}")
+            continue
+        if isinstance(value, float):
+            value = f"{value:.6g}"
+        elif isinstance(value, list):
+            value = "[" + ", ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in value) + "]"
+        print(f"{key:<{width}}  {value}")
+
+
+def _cmd_demo(args) -> int:
+    summary = _run("double-integrator", args.seeds, "shifted", args.out, sys.stderr.isatty())
+    print(f"QuantGraph on the paper's double integrator ({args.seeds} seeds): local stage M=10, "
+          f"global stage M=6, N_c=2, policy 'shifted'\n")
+    _print_table(summary)
+    return 0
+
+
+def _cmd_run(args) -> int:
+    summary = _run(args.problem, args.seeds, args.policy, args.out,
+                   sys.stderr.isatty() and not args.json)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        _print_table(summary)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="quantgraph", description=__doc__.split("\n\n")[0],
+                     formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n", 1)[1])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    demo = sub.add_parser("demo", help="double integrator, paper config: summary and figure")
+    demo.add_argument("--seeds", type=_positive_int, default=10, help="number of seeds (default 10)")
+    demo.add_argument("--out", type=Path, default=Path("results"),
+                      help="folder for the summary JSON and the figure (default ./results)")
+    demo.set_defaults(run=_cmd_demo)
+
+    run = sub.add_parser("run", help="run one of the paper's experiments",
+                         description="Run one of the paper's experiments over several seeds.")
+    run.add_argument("problem", choices=("static-graph", "double-integrator", "cart-pole"),
+                     help="which experiment (configurations as in the authors' scripts)")
+    run.add_argument("--seeds", type=_positive_int, default=10, help="number of seeds (default 10)")
+    run.add_argument("--policy", choices=POLICIES, default="shifted",
+                     help="threshold policy of the global stage: 'paper' carries tau across windows "
+                          "(Alg. 1), 'shifted' (default) starts each window from the previous plan "
+                          "shifted by one step, 'cold' starts every window at +inf; ignored for the graph")
+    run.add_argument("--out", type=Path, default=None,
+                     help="folder to write <problem>.json and, for trajectories, <problem>.png")
+    run.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    run.set_defaults(run=_cmd_run)
+    return parser
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -7,6 +7,8 @@ the grid, subject to ``x_{k+1} = f(x_k, u_k)`` and, optionally, the state box
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -55,6 +57,15 @@ class TrajectoryProblem:
             cost.check_dims(n_x, n_u, horizon)
         if self.state_bounds is not None:
             set_field(self, "state_bounds", _bounds(self.state_bounds, n_x, x0))
+
+    def with_bits(self, bits: int) -> "TrajectoryProblem":
+        """The same problem on a grid of ``bits`` per input (works inside ``jit``)."""
+        grid = ControlGrid(self.grid.u_min, self.grid.u_max, bits)
+        clone = object.__new__(TrajectoryProblem)
+        for field in dataclasses.fields(self):
+            object.__setattr__(clone, field.name, getattr(self, field.name))
+        object.__setattr__(clone, "grid", grid)
+        return clone
 
     @property
     def n_states(self) -> int:

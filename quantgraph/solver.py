@@ -36,7 +36,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import check_int, check_window_size
-from .encoding import ControlGrid
 from .gas import GasConfig, grover_min_traced
 from .problem import TrajectoryProblem
 from .qubo import all_costs_traced, window_qubo_traced
@@ -142,12 +141,6 @@ def trajectory_feasible(problem: TrajectoryProblem, xs: jax.Array) -> jax.Array:
     return jnp.all(jax.vmap(problem.inside)(xs))
 
 
-def with_bits(problem: TrajectoryProblem, bits: int) -> TrajectoryProblem:
-    """The same problem on a grid of ``bits`` per input."""
-    grid = problem.grid
-    return dataclasses.replace(problem, grid=ControlGrid(grid.u_min, grid.u_max, bits))
-
-
 # ------------------------------------------------------------------ local stage
 def local_stage(problem: TrajectoryProblem, key, config: QuantGraphConfig) -> LocalResult:
     """One-step GroverMin per time step (any system). See the module docstring."""
@@ -177,7 +170,7 @@ def local_costs_traced(problem: TrajectoryProblem, x, k) -> jax.Array:
 
 
 def local_stage_traced(problem, key, config: QuantGraphConfig) -> LocalResult:
-    local = with_bits(problem, config.local_bits)
+    local = problem.with_bits(config.local_bits)
 
     def step(x, inputs):
         k, key_k = inputs
@@ -193,11 +186,12 @@ def local_stage_traced(problem, key, config: QuantGraphConfig) -> LocalResult:
 
 
 # ------------------------------------------------------------------ global stage
-def global_window_costs(problem: TrajectoryProblem, x, t, n_c: int) -> jax.Array:
-    """Window costs by the exact QUBO where one exists, by rollouts otherwise."""
+def global_window_costs(problem: TrajectoryProblem, x, t, n_c: int, steps: int | None = None) -> jax.Array:
+    """Window costs by the exact QUBO where one exists, by rollouts otherwise
+    (``steps ≥ T − t``: the static rollout length)."""
     if problem.is_lti_quadratic and problem.state_bounds is None:
         return all_costs_traced(window_qubo_traced(problem, x, t, n_c))
-    return window_costs_traced(problem, x, t, n_c)
+    return window_costs_traced(problem, x, t, n_c, steps=steps)
 
 
 def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraphConfig(),
@@ -244,8 +238,8 @@ def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas") ->
     keys = jax.random.split(key_global, n_windows)
     outputs = []
     for bits, start, stop in _segments(config.bits_per_window(n_windows)):
-        segment = with_bits(problem, bits)
-        body = partial(_window_step, segment, n_c, config, search)
+        segment = problem.with_bits(bits)
+        body = partial(_window_step, segment, n_c, config, search, horizon - start)
         ts = jnp.arange(start, stop)
         carry, out = jax.lax.scan(body, carry, (ts, keys[start:stop]))
         outputs.append(out)
@@ -270,11 +264,11 @@ def _segments(bits: tuple[int, ...]):
             start = i
 
 
-def _window_step(problem, n_c, config, search, carry, inputs):
+def _window_step(problem, n_c, config, search, steps, carry, inputs):
     x, tau, incumbent, has_incumbent = carry
     t, key = inputs
     grid = problem.grid
-    costs = global_window_costs(problem, x, t, n_c)
+    costs = global_window_costs(problem, x, t, n_c, steps)
     best = jnp.argmin(costs)
     window_min = costs[best]
 

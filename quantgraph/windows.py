@@ -23,13 +23,17 @@ from ._checks import as_float_array, check_shape, check_window_size
 from .problem import TrajectoryProblem
 
 
-def plan_cost(problem: TrajectoryProblem, x: jax.Array, t, plan: jax.Array) -> jax.Array:
+def plan_cost(problem: TrajectoryProblem, x: jax.Array, t, plan: jax.Array,
+              steps: int | None = None) -> jax.Array:
     """Window cost ``J_t`` of one plan ``(N_c, n_u)`` from state ``x`` (``+inf`` if infeasible).
 
+    ``steps``: static length of the masked rollout, at least ``T − t``
+    (default ``T``); a caller that knows ``t ≥ t₀`` passes ``T − t₀``.
     Pure and differentiable in the problem's arrays, ``x`` and ``plan``.
     """
     n_c = plan.shape[0]
     horizon = problem.horizon
+    steps = horizon if steps is None else steps
     system, cost = problem.system, problem.cost
 
     def advance(carry, j):
@@ -45,7 +49,7 @@ def plan_cost(problem: TrajectoryProblem, x: jax.Array, t, plan: jax.Array) -> j
         return (state, total, feasible), None
 
     init = (x, jnp.zeros((), dtype=x.dtype), jnp.bool_(True))
-    (x_final, total, feasible), _ = jax.lax.scan(advance, init, jnp.arange(horizon))
+    (x_final, total, feasible), _ = jax.lax.scan(advance, init, jnp.arange(steps))
     total = total + cost.terminal(x_final)
     return jnp.where(feasible & ~jnp.isnan(total), total, jnp.inf)
 
@@ -76,13 +80,15 @@ def _window_costs(problem, x, t, n_c, batch_size):
     return window_costs_traced(problem, x, t, n_c, batch_size)
 
 
-def window_costs_traced(problem, x, t, n_c: int, batch_size: int = 4096) -> jax.Array:
-    """``window_costs`` without checks, for use inside ``jit``/``scan`` (``t`` may be traced)."""
+def window_costs_traced(problem, x, t, n_c: int, batch_size: int = 4096,
+                        steps: int | None = None) -> jax.Array:
+    """``window_costs`` without checks, for use inside ``jit``/``scan`` (``t`` may be traced;
+    ``steps`` as in ``plan_cost``)."""
     n = problem.window_bits(n_c)
     grid = problem.grid
 
     def one(index):
-        return plan_cost(problem, x, t, grid.controls_from_index(index, n_c))
+        return plan_cost(problem, x, t, grid.controls_from_index(index, n_c), steps)
 
     indices = jnp.arange(2**n, dtype=jnp.int64)
     return jax.lax.map(one, indices, batch_size=min(batch_size, 2**n))

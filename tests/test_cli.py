@@ -1,0 +1,56 @@
+"""The quantgraph command: JSON output, figures, help, and bad input (exit 2, one line)."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def _cli(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "quantgraph.cli", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_static_graph_json_reproduces_table_one():
+    proc = _cli("run", "static-graph", "--json", "--seeds", "3")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert sorted(p["cost"] for p in out["paths"]) == [18, 22, 23, 29, 34]
+    assert out["local_cost"] == 22 and out["pruned_fraction"] == pytest.approx(0.6)
+    assert out["best_cost"] == 18 and out["best_path"] == "a-d-e-f-g-h"
+    for key in ("problem", "seeds", "cost_mean", "cost_std", "queries_mean"):
+        assert key in out
+
+
+def test_double_integrator_json_and_figure(tmp_path):
+    proc = _cli("run", "double-integrator", "--json", "--seeds", "2", "--policy", "paper", "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    for key in ("problem", "seeds", "cost_mean", "cost_std", "final_state_mean", "queries_mean",
+                "window_optimal_fraction"):
+        assert key in out, key
+    assert out["seeds"] == 2 and out["policy"] == "paper" and len(out["final_state_mean"]) == 2
+    assert (tmp_path / "double-integrator.png").stat().st_size > 10_000
+    assert json.loads((tmp_path / "double-integrator.json").read_text())["cost_mean"] == out["cost_mean"]
+
+
+def test_help_explains_every_option():
+    proc = _cli("run", "--help")
+    assert proc.returncode == 0
+    for option in ("--seeds", "--policy", "--out", "--json", "static-graph", "cart-pole", "shifted"):
+        assert option in proc.stdout
+
+
+@pytest.mark.parametrize("args", [
+    ("run", "pendulum"),
+    ("run", "double-integrator", "--policy", "greedy"),
+    ("run", "double-integrator", "--seeds", "0"),
+    ("run", "double-integrator", "--seeds", "many"),
+    ("frobnicate",),
+])
+def test_bad_input_exits_2_with_one_line(args):
+    proc = _cli(*args)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "error" in lines[0] and "Traceback" not in proc.stderr

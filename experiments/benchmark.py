@@ -9,7 +9,8 @@ is the median of several repetitions after compilation.  Sections:
    gate-level on Aer's statevector simulator, n = 12, 16, 20 (target ≥ 100×);
 4. a whole analytic GroverMin search at n = 20, 24 against ``all_costs`` alone
    (target ≤ 3×);
-5. GroverMin success and queries/√N per n (default config, 2000 keys).
+5. GroverMin success and queries/√N per n (default config, 2000 keys);
+6. the paper's closed loops, 10 seeds, with and without compilation.
 """
 
 from __future__ import annotations
@@ -185,6 +186,29 @@ def gas_statistics(keys: int = 2000) -> list[str]:
     return rows
 
 
+def bench_closed_loops(seeds: int = 10) -> list[str]:
+    """Paper closed loops over ``seeds`` keys: first call (with compilation) and warm median."""
+    rows = ["| problem | seeds | first call incl. compilation (s) | warm (s) | warm per seed (s) | target |",
+            "|---|---|---|---|---|---|"]
+    cases = [("double integrator (LS M=10 + GS M=6, N_c=2)", qg.double_integrator_problem(),
+              qg.QuantGraphConfig(local_bits=10, global_bits=6, control_horizon=2), 3,
+              "< 1 s per seed warm"),
+             ("cart pole (M=5 then 7, N_c=2, T=60)", qg.cart_pole_problem(),
+              qg.QuantGraphConfig(global_bits=qg.cart_pole_bits(), control_horizon=2), 1,
+              "< 60 s for 10 seeds")]
+    for name, problem, config, reps, target in cases:
+        keys = jax.random.split(jax.random.key(0), seeds)
+        run = lambda: jax.block_until_ready(qg.solve_batch(problem, keys, config))
+        start = time.perf_counter()
+        run()
+        first = time.perf_counter() - start
+        warm = median_time(run, reps=reps)
+        rows.append(f"| {name} | {seeds} | {first:.2f} | {warm:.2f} | {warm / seeds:.3f} | {target} |")
+    rows += ["", "For scale: the issue quotes the authors' `double_int.py` at about 15 minutes per "
+             "window on this class of machine (about 3 h per closed loop); not measured here."]
+    return rows
+
+
 def machine() -> str:
     cpu = platform.processor() or platform.machine()
     try:
@@ -212,7 +236,8 @@ def main(argv=None) -> int:
                       ("One Grover iteration: JAX statevector vs Aer gate level (target ≥ 100×)",
                        bench_grover_iteration),
                       ("Whole analytic GroverMin vs all_costs alone (target ≤ 3×)", bench_gas_vs_all_costs),
-                      ("GroverMin default config: 2000 keys per n, random QUBOs", gas_statistics)):
+                      ("GroverMin default config: 2000 keys per n, random QUBOs", gas_statistics),
+                      ("Closed loops of the paper's experiments (solve_batch)", bench_closed_loops)):
         rows = fn()
         print(f"\n{title}\n" + "\n".join(rows), flush=True)
         sections.append((title, rows))

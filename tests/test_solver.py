@@ -157,3 +157,25 @@ def test_sharded_batch_is_identical_to_one_device(tmp_path):
 def test_bad_solver_input(build, match):
     with pytest.raises((ValueError, TypeError), match=match):
         build()
+
+
+def test_cart_pole_paper_config_gas_equals_exhaustive_and_reports_swing_up():
+    """GroverMin finds the exact window optimum in the cart pole's rollout windows.
+
+    The paper config does not swing up even with exhaustive window search
+    (experiments/cart_pole.py documents it and nearby variants); this test pins
+    that the search is not the cause and that the summary reports it.
+    """
+    from quantgraph.paper import run_cart_pole
+
+    summary, arrays = run_cart_pole(seeds=2)
+    assert summary["window_optimal_fraction"] >= 0.99
+    assert summary["feasible_fraction"] == 1.0
+    problem = qg.cart_pole_problem()
+    config = qg.QuantGraphConfig(global_bits=qg.cart_pole_bits(), control_horizon=2)
+    exhaustive = qg.solve(problem, jax.random.key(0), config, search="exhaustive")
+    xs, _ = arrays["GS"]
+    np.testing.assert_allclose(np.asarray(xs[0]), np.asarray(exhaustive.xs), atol=1e-9)
+    assert summary["swung_up_fraction"] == 0.0      # the documented negative result
+    assert summary["final_angle_wrapped_abs_max"] < 0.2   # reaches upright at T, too fast
+    assert summary["final_rate_abs_max"] > 1.0

@@ -1,0 +1,113 @@
+"""Cart-pole swing-up (paper Fig. 4): the paper config over seeds, and nearby variants.
+
+Run: `python experiments/cart_pole.py [--seeds 10] [--out experiments/results]`.
+
+1. The paper configuration (DESIGN.md §3) solved by QuantGraph over the seeds:
+   summary JSON and a mean ± σ figure of ``q, θ, q̇, θ̇, u``.
+2. Variants searched *exhaustively* in every window (the exact receding-horizon
+   optimum, so GroverMin cannot be the reason a variant fails): horizon,
+   step, control horizon, bits, state box, terminal weights.  Swing-up means
+   ``|wrap(θ_T)| < 0.1 rad`` and ``|θ̇_T| < 1 rad/s``.
+
+Writes ``cart-pole.json``, ``cart-pole.png`` and ``cart-pole-variants.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+import quantgraph as qg
+from quantgraph.paper import run_cart_pole, wrap_angle
+from quantgraph.plotting import plot_closed_loops
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# (label, horizon, dt, control horizon, coarse bits, fine bits, state box, terminal diag)
+PAPER_TERMINAL = (3000.0, 0.01, 1.0, 0.01)
+VARIANTS = [
+    ("paper (T=60, dt=0.05, N_c=2, M=5/7)", 60, 0.05, 2, 5, 7, True, PAPER_TERMINAL),
+    ("M=7 throughout (the script as written)", 60, 0.05, 2, 7, 7, True, PAPER_TERMINAL),
+    ("no state box", 60, 0.05, 2, 5, 7, False, PAPER_TERMINAL),
+    ("T=80 (4 s)", 80, 0.05, 2, 5, 7, True, PAPER_TERMINAL),
+    ("T=120 (6 s, the figure's span)", 120, 0.05, 2, 5, 7, True, PAPER_TERMINAL),
+    ("dt=0.1, T=60 (6 s)", 60, 0.1, 2, 5, 7, True, PAPER_TERMINAL),
+    ("N_c=3, M=5", 60, 0.05, 3, 5, 5, True, PAPER_TERMINAL),
+    ("terminal θ̇ weight 100", 60, 0.05, 2, 5, 7, True, (3000.0, 0.01, 1.0, 100.0)),
+    ("terminal q̇ 30, θ̇ 300", 60, 0.05, 2, 5, 7, True, (3000.0, 0.01, 30.0, 300.0)),
+]
+
+
+def variant_problem(horizon, dt, fine, box, terminal):
+    base = qg.cart_pole_problem(horizon=horizon, dt=dt, bits=fine)
+    R = np.full((horizon, 1, 1), 0.001)
+    R[-1] = 1e-4
+    quad = qg.QuadraticCost(np.diag([10.0, 0.001, 1.0, 0.001]), R, np.diag(terminal))
+    cost = quad + qg.AngleCost(100.0, 10000.0, index=1)
+    return qg.TrajectoryProblem(base.system, cost, base.grid, horizon, base.x0,
+                                state_bounds=base.state_bounds if box else None)
+
+
+def run_variants() -> list[dict]:
+    rows = []
+    for label, horizon, dt, n_c, coarse, fine, box, terminal in VARIANTS:
+        problem = variant_problem(horizon, dt, fine, box, terminal)
+        config = qg.QuantGraphConfig(global_bits=qg.cart_pole_bits(horizon, n_c, coarse, fine),
+                                     control_horizon=n_c)
+        start = time.perf_counter()
+        sol = jax.block_until_ready(qg.solve(problem, jax.random.key(0), config, search="exhaustive"))
+        x = np.asarray(sol.xs[-1])
+        theta = float(wrap_angle(x[1]))
+        rows.append({"variant": label, "final_q": float(x[0]), "final_theta_wrapped": theta,
+                     "final_q_dot": float(x[2]), "final_theta_dot": float(x[3]),
+                     "cost": float(sol.cost), "swung_up": abs(theta) < 0.1 and abs(x[3]) < 1.0,
+                     "seconds": time.perf_counter() - start})
+        print(f"{label}: θ_T={theta:+.3f} θ̇_T={x[3]:+.3f} swung up: {rows[-1]['swung_up']}", flush=True)
+    return rows
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seeds", type=int, default=10, help="seeds of the QuantGraph run (default 10)")
+    parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results", help="output folder")
+    args = parser.parse_args(argv)
+    if args.seeds < 1:
+        parser.error(f"--seeds must be >= 1, got {args.seeds}")
+    args.out.mkdir(parents=True, exist_ok=True)
+
+    summary, arrays = run_cart_pole(args.seeds)
+    plot_closed_loops(arrays, ("q [m]", "θ [rad]", "q̇ [m/s]", "θ̇ [rad/s]"), 0.05,
+                      args.out / "cart-pole.png", title=f"cart pole, paper config, {args.seeds} seeds")
+    summary["variants_exhaustive"] = run_variants()
+    tmp = args.out / ".cart-pole.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2))
+    os.replace(tmp, args.out / "cart-pole.json")
+
+    lines = ["| variant (exhaustive window search) | q_T | wrap(θ_T) | q̇_T | θ̇_T | cost | swung up |",
+             "|---|---|---|---|---|---|---|"]
+    for r in summary["variants_exhaustive"]:
+        lines.append(f"| {r['variant']} | {r['final_q']:+.3f} | {r['final_theta_wrapped']:+.3f} | "
+                     f"{r['final_q_dot']:+.3f} | {r['final_theta_dot']:+.3f} | {r['cost']:.0f} | "
+                     f"{'yes' if r['swung_up'] else 'no'} |")
+    head = (f"QuantGraph, paper config, {args.seeds} seeds: swung up in "
+            f"{summary['swung_up_fraction']:.0%}; |wrap(θ_T)| ≤ {summary['final_angle_wrapped_abs_max']:.3f} rad, "
+            f"|θ̇_T| ≤ {summary['final_rate_abs_max']:.3f} rad/s; window optimum found in "
+            f"{summary['window_optimal_fraction']:.1%} of windows; cost {summary['cost_mean']:.0f} ± "
+            f"{summary['cost_std']:.0f}.")
+    tmp = args.out / ".cart-pole-variants.md.tmp"
+    tmp.write_text(head + "\n\n" + "\n".join(lines) + "\n")
+    os.replace(tmp, args.out / "cart-pole-variants.md")
+    print(head)
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -25,24 +25,26 @@ import jax
 import numpy as np
 
 import quantgraph as qg
-from quantgraph.paper import run_cart_pole, wrap_angle
+from quantgraph.paper import CART_POLE_SWING_UP_HORIZON, run_cart_pole, wrap_angle
 from quantgraph.plotting import plot_closed_loops
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# (label, horizon, dt, control horizon, coarse bits, fine bits, state box, terminal diag)
+# (label, horizon, dt, control horizon, coarse bits, fine bits, state box, terminal diag,
+#  prediction horizon H: None = to T, the paper's objective)
 PAPER_TERMINAL = (3000.0, 0.01, 1.0, 0.01)
 VARIANTS = [
-    ("paper (T=60, dt=0.05, N_c=2, M=5/7)", 60, 0.05, 2, 5, 7, True, PAPER_TERMINAL),
-    ("M=7 throughout (the script as written)", 60, 0.05, 2, 7, 7, True, PAPER_TERMINAL),
-    ("no state box", 60, 0.05, 2, 5, 7, False, PAPER_TERMINAL),
-    ("T=80 (4 s)", 80, 0.05, 2, 5, 7, True, PAPER_TERMINAL),
-    ("T=120 (6 s, the figure's span)", 120, 0.05, 2, 5, 7, True, PAPER_TERMINAL),
-    ("dt=0.1, T=60 (6 s)", 60, 0.1, 2, 5, 7, True, PAPER_TERMINAL),
-    ("N_c=3, M=5", 60, 0.05, 3, 5, 5, True, PAPER_TERMINAL),
-    ("terminal θ̇ weight 100", 60, 0.05, 2, 5, 7, True, (3000.0, 0.01, 1.0, 100.0)),
-    ("terminal q̇ 30, θ̇ 300", 60, 0.05, 2, 5, 7, True, (3000.0, 0.01, 30.0, 300.0)),
-]
+    ("paper (T=60, dt=0.05, N_c=2, M=5/7)", 60, 0.05, 2, 5, 7, True, PAPER_TERMINAL, None),
+    ("M=7 throughout (the script as written)", 60, 0.05, 2, 7, 7, True, PAPER_TERMINAL, None),
+    ("no state box", 60, 0.05, 2, 5, 7, False, PAPER_TERMINAL, None),
+    ("T=80 (4 s)", 80, 0.05, 2, 5, 7, True, PAPER_TERMINAL, None),
+    ("T=120 (6 s, the figure's span)", 120, 0.05, 2, 5, 7, True, PAPER_TERMINAL, None),
+    ("dt=0.1, T=60 (6 s)", 60, 0.1, 2, 5, 7, True, PAPER_TERMINAL, None),
+    ("N_c=3, M=5", 60, 0.05, 3, 5, 5, True, PAPER_TERMINAL, None),
+    ("terminal θ̇ weight 100", 60, 0.05, 2, 5, 7, True, (3000.0, 0.01, 1.0, 100.0), None),
+    ("terminal q̇ 30, θ̇ 300", 60, 0.05, 2, 5, 7, True, (3000.0, 0.01, 30.0, 300.0), None),
+] + [(f"paper, prediction horizon H={H}", 60, 0.05, 2, 5, 7, True, PAPER_TERMINAL, H)
+     for H in (5, 10, 15, 20, 30)]
 
 
 def variant_problem(horizon, dt, fine, box, terminal):
@@ -57,20 +59,28 @@ def variant_problem(horizon, dt, fine, box, terminal):
 
 def run_variants() -> list[dict]:
     rows = []
-    for label, horizon, dt, n_c, coarse, fine, box, terminal in VARIANTS:
+    for label, horizon, dt, n_c, coarse, fine, box, terminal, H in VARIANTS:
         problem = variant_problem(horizon, dt, fine, box, terminal)
         config = qg.QuantGraphConfig(global_bits=qg.cart_pole_bits(horizon, n_c, coarse, fine),
-                                     control_horizon=n_c)
+                                     control_horizon=n_c, prediction_horizon=H)
         start = time.perf_counter()
         sol = jax.block_until_ready(qg.solve(problem, jax.random.key(0), config, search="exhaustive"))
         x = np.asarray(sol.xs[-1])
         theta = float(wrap_angle(x[1]))
         rows.append({"variant": label, "final_q": float(x[0]), "final_theta_wrapped": theta,
                      "final_q_dot": float(x[2]), "final_theta_dot": float(x[3]),
-                     "cost": float(sol.cost), "swung_up": abs(theta) < 0.1 and abs(x[3]) < 1.0,
+                     "cost": float(sol.cost), "feasible": bool(sol.feasible),
+                     "swung_up": bool(abs(theta) < 0.1 and abs(x[3]) < 1.0),
                      "seconds": time.perf_counter() - start})
         print(f"{label}: θ_T={theta:+.3f} θ̇_T={x[3]:+.3f} swung up: {rows[-1]['swung_up']}", flush=True)
     return rows
+
+
+def _describe(s: dict, label: str, seeds: int) -> str:
+    return (f"QuantGraph, {label}, {seeds} seeds: swung up in {s['swung_up_fraction']:.0%}; "
+            f"|wrap(θ_T)| ≤ {s['final_angle_wrapped_abs_max']:.3f} rad, |θ̇_T| ≤ {s['final_rate_abs_max']:.3f} "
+            f"rad/s; window optimum found in {s['window_optimal_fraction']:.1%} of windows; cost "
+            f"{s['cost_mean']:.0f} ± {s['cost_std']:.0f}; queries per closed loop {s['queries_mean']:.0f}.")
 
 
 def main(argv=None) -> int:
@@ -82,25 +92,27 @@ def main(argv=None) -> int:
         parser.error(f"--seeds must be >= 1, got {args.seeds}")
     args.out.mkdir(parents=True, exist_ok=True)
 
+    names = ("q [m]", "θ [rad]", "q̇ [m/s]", "θ̇ [rad/s]")
     summary, arrays = run_cart_pole(args.seeds)
-    plot_closed_loops(arrays, ("q [m]", "θ [rad]", "q̇ [m/s]", "θ̇ [rad/s]"), 0.05,
-                      args.out / "cart-pole.png", title=f"cart pole, paper config, {args.seeds} seeds")
+    plot_closed_loops(arrays, names, 0.05, args.out / "cart-pole.png",
+                      title=f"cart pole, paper config, {args.seeds} seeds")
+    nearest, near_arrays = run_cart_pole(args.seeds, prediction_horizon=CART_POLE_SWING_UP_HORIZON)
+    plot_closed_loops(near_arrays, names, 0.05, args.out / "cart-pole-swing-up.png",
+                      title=f"cart pole, prediction horizon {CART_POLE_SWING_UP_HORIZON}, {args.seeds} seeds")
+    summary["nearest_swing_up"] = nearest
     summary["variants_exhaustive"] = run_variants()
     tmp = args.out / ".cart-pole.json.tmp"
     tmp.write_text(json.dumps(summary, indent=2))
     os.replace(tmp, args.out / "cart-pole.json")
 
-    lines = ["| variant (exhaustive window search) | q_T | wrap(θ_T) | q̇_T | θ̇_T | cost | swung up |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| variant (exhaustive window search) | q_T | wrap(θ_T) | q̇_T | θ̇_T | cost | in box | swung up |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in summary["variants_exhaustive"]:
         lines.append(f"| {r['variant']} | {r['final_q']:+.3f} | {r['final_theta_wrapped']:+.3f} | "
                      f"{r['final_q_dot']:+.3f} | {r['final_theta_dot']:+.3f} | {r['cost']:.0f} | "
-                     f"{'yes' if r['swung_up'] else 'no'} |")
-    head = (f"QuantGraph, paper config, {args.seeds} seeds: swung up in "
-            f"{summary['swung_up_fraction']:.0%}; |wrap(θ_T)| ≤ {summary['final_angle_wrapped_abs_max']:.3f} rad, "
-            f"|θ̇_T| ≤ {summary['final_rate_abs_max']:.3f} rad/s; window optimum found in "
-            f"{summary['window_optimal_fraction']:.1%} of windows; cost {summary['cost_mean']:.0f} ± "
-            f"{summary['cost_std']:.0f}.")
+                     f"{'yes' if r['feasible'] else 'no'} | {'yes' if r['swung_up'] else 'no'} |")
+    head = "\n\n".join(_describe(s, label, args.seeds) for s, label in (
+        (summary, "paper config"), (nearest, f"prediction horizon H={CART_POLE_SWING_UP_HORIZON}")))
     tmp = args.out / ".cart-pole-variants.md.tmp"
     tmp.write_text(head + "\n\n" + "\n".join(lines) + "\n")
     os.replace(tmp, args.out / "cart-pole-variants.md")

@@ -45,7 +45,8 @@ def _progress(total: int, enabled: bool, desc: str):
     return bar.update, bar.close
 
 
-def _run(problem: str, seeds: int, policy: str, out: Path | None, show_progress: bool):
+def _run(problem: str, seeds: int, policy: str, out: Path | None, show_progress: bool,
+         prediction_horizon: int | None = None):
     from . import paper
 
     update, close = _progress(seeds, show_progress, problem)
@@ -53,9 +54,11 @@ def _run(problem: str, seeds: int, policy: str, out: Path | None, show_progress:
         if problem == "static-graph":
             summary, arrays = paper.run_static_graph(seeds, progress=update)
         elif problem == "double-integrator":
-            summary, arrays = paper.run_double_integrator(seeds, policy, progress=update)
+            summary, arrays = paper.run_double_integrator(seeds, policy, progress=update,
+                                                          prediction_horizon=prediction_horizon)
         else:
-            summary, arrays = paper.run_cart_pole(seeds, policy, progress=update)
+            summary, arrays = paper.run_cart_pole(seeds, policy, progress=update,
+                                                  prediction_horizon=prediction_horizon)
     finally:
         close()
     if out is not None:
@@ -100,7 +103,7 @@ def _cmd_demo(args) -> int:
 
 def _cmd_run(args) -> int:
     summary = _run(args.problem, args.seeds, args.policy, args.out,
-                   sys.stderr.isatty() and not args.json)
+                   sys.stderr.isatty() and not args.json, args.prediction_horizon)
     if args.json:
         print(json.dumps(summary))
     else:
@@ -127,6 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="threshold policy of the global stage: 'paper' carries tau across windows "
                           "(Alg. 1), 'shifted' (default) starts each window from the previous plan "
                           "shifted by one step, 'cold' starts every window at +inf; ignored for the graph")
+    run.add_argument("--prediction-horizon", type=_positive_int, default=None, metavar="H",
+                     help="each window predicts H steps (to min(t+H, T)) instead of to T, the paper's "
+                          "objective; the cart pole swings up with H=15 (default: the paper's)")
     run.add_argument("--out", type=Path, default=None,
                      help="folder to write <problem>.json and, for trajectories, <problem>.png")
     run.add_argument("--json", action="store_true", help="print one JSON object instead of a table")

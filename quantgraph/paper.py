@@ -58,10 +58,12 @@ def _closed_loop_summary(name, sol, seeds, config, extra=None) -> dict:
     return summary
 
 
-def run_double_integrator(seeds: int = 10, policy: str = "shifted", progress=None, gas=GasConfig()):
+def run_double_integrator(seeds: int = 10, policy: str = "shifted", progress=None, gas=GasConfig(),
+                          prediction_horizon=None):
     """Paper config (DESIGN.md §3) over ``seeds`` keys: summary and LS/GS trajectories."""
     problem = double_integrator_problem()
-    config = QuantGraphConfig(local_bits=10, global_bits=6, control_horizon=2, policy=policy, gas=gas)
+    config = QuantGraphConfig(local_bits=10, global_bits=6, control_horizon=2, policy=policy, gas=gas,
+                              prediction_horizon=prediction_horizon)
     sol = _solve_seeds(problem, config, seeds, progress)
     final = np.asarray(sol.xs[:, -1, 0])
     summary = _closed_loop_summary("double-integrator", sol, seeds, config, {
@@ -76,22 +78,28 @@ def run_double_integrator(seeds: int = 10, policy: str = "shifted", progress=Non
 
 
 CART_POLE_PAPER = dict(horizon=60, dt=0.05, control_horizon=2, coarse=5, fine=7)
+# The nearest configuration that swings up: the paper's, with each window predicting
+# 15 steps (0.75 s) instead of to T (experiments/cart_pole.py).
+CART_POLE_SWING_UP_HORIZON = 15
 
 
 def run_cart_pole(seeds: int = 10, policy: str = "shifted", progress=None, gas=GasConfig(),
                   horizon=CART_POLE_PAPER["horizon"], dt=CART_POLE_PAPER["dt"],
                   control_horizon=CART_POLE_PAPER["control_horizon"], coarse=CART_POLE_PAPER["coarse"],
-                  fine=CART_POLE_PAPER["fine"]):
-    """Cart-pole swing-up over ``seeds`` keys (no local stage)."""
+                  fine=CART_POLE_PAPER["fine"], prediction_horizon=None):
+    """Cart-pole swing-up over ``seeds`` keys (no local stage); ``prediction_horizon``
+    ``None`` is the paper's window to ``T``."""
     problem = cart_pole_problem(horizon=horizon, dt=dt, bits=fine)
     config = QuantGraphConfig(global_bits=cart_pole_bits(horizon, control_horizon, coarse, fine),
-                              control_horizon=control_horizon, policy=policy, gas=gas)
+                              control_horizon=control_horizon, policy=policy, gas=gas,
+                              prediction_horizon=prediction_horizon)
     sol = _solve_seeds(problem, config, seeds, progress)
     theta_T = wrap_angle(sol.xs[:, -1, 1])
     rate_T = np.asarray(sol.xs[:, -1, 3])
     swung = (np.abs(theta_T) < 0.1) & (np.abs(rate_T) < 1.0)
     summary = _closed_loop_summary("cart-pole", sol, seeds, config, {
         "horizon": horizon, "dt": dt, "control_horizon": control_horizon, "bits": [coarse, fine],
+        "prediction_horizon": prediction_horizon,
         "final_angle_wrapped_mean": float(np.mean(theta_T)),
         "final_angle_wrapped_abs_max": float(np.max(np.abs(theta_T))),
         "final_rate_abs_max": float(np.max(np.abs(rate_T))),

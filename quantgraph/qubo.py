@@ -130,11 +130,13 @@ def _window_qubo(problem, x, t, n_c):
     return window_qubo_traced(problem, x, t, n_c)
 
 
-def window_qubo_traced(problem, x, t, n_c: int) -> Qubo:
-    """``window_qubo`` without checks, for use inside ``jit``/``scan``."""
+def window_qubo_traced(problem, x, t, n_c: int, prediction_horizon: int | None = None) -> Qubo:
+    """``window_qubo`` without checks, for use inside ``jit``/``scan`` (``prediction_horizon``
+    as in ``windows.plan_cost``)."""
     A, B = problem.system.A, problem.system.B
     cost = problem.cost
     horizon = problem.horizon
+    end = horizon if prediction_horizon is None else jnp.minimum(t + prediction_horizon, horizon)
     n_x, n_u = A.shape[0], B.shape[1]
     n_v = n_c * n_u
 
@@ -147,7 +149,7 @@ def window_qubo_traced(problem, x, t, n_c: int) -> Qubo:
     def advance(carry, j):
         s, G, H, g, c0 = carry
         k = t + j
-        active = k < horizon
+        active = k < end
         kk = jnp.minimum(k, horizon - 1)
         Qk, Rk = cost.state_weight(kk), cost.input_weight(kk)
         d, ur = s - cost.state_ref(kk), cost.input_ref(kk)

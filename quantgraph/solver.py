@@ -56,6 +56,9 @@ class QuantGraphConfig:
       control_horizon: ``N_c``.
       policy: ``"paper"``, ``"shifted"`` or ``"cold"``.
       gas: ``GasConfig`` of every search (picks the engine).
+      prediction_horizon: ``None`` (the paper: every window predicts to ``T``)
+        or ``H ≥ N_c``: window ``t`` predicts to ``min(t + H, T)`` and charges the
+        terminal cost there (an extension of the paper's objective).
     """
 
     local_bits: int | None = None
@@ -63,6 +66,7 @@ class QuantGraphConfig:
     control_horizon: int = 2
     policy: str = "shifted"
     gas: GasConfig = GasConfig()
+    prediction_horizon: int | None = None
 
     def __post_init__(self):
         if self.local_bits is not None:
@@ -79,6 +83,8 @@ class QuantGraphConfig:
             raise ValueError(f"policy must be one of {POLICIES}, got {self.policy!r}")
         if not isinstance(self.gas, GasConfig):
             raise TypeError(f"gas must be a GasConfig, got {type(self.gas).__name__}")
+        if self.prediction_horizon is not None:
+            check_int("prediction_horizon", self.prediction_horizon, self.control_horizon)
 
     def bits_per_window(self, n_windows: int) -> tuple[int, ...]:
         if isinstance(self.global_bits, tuple):
@@ -186,12 +192,13 @@ def local_stage_traced(problem, key, config: QuantGraphConfig) -> LocalResult:
 
 
 # ------------------------------------------------------------------ global stage
-def global_window_costs(problem: TrajectoryProblem, x, t, n_c: int, steps: int | None = None) -> jax.Array:
+def global_window_costs(problem: TrajectoryProblem, x, t, n_c: int, steps: int | None = None,
+                        prediction_horizon: int | None = None) -> jax.Array:
     """Window costs by the exact QUBO where one exists, by rollouts otherwise
-    (``steps ≥ T − t``: the static rollout length)."""
+    (``steps``: the static rollout length, at least the steps predicted)."""
     if problem.is_lti_quadratic and problem.state_bounds is None:
-        return all_costs_traced(window_qubo_traced(problem, x, t, n_c))
-    return window_costs_traced(problem, x, t, n_c, steps=steps)
+        return all_costs_traced(window_qubo_traced(problem, x, t, n_c, prediction_horizon))
+    return window_costs_traced(problem, x, t, n_c, steps=steps, prediction_horizon=prediction_horizon)
 
 
 def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraphConfig(),
@@ -239,7 +246,10 @@ def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas") ->
     outputs = []
     for bits, start, stop in _segments(config.bits_per_window(n_windows)):
         segment = problem.with_bits(bits)
-        body = partial(_window_step, segment, n_c, config, search, horizon - start)
+        steps = horizon - start
+        if config.prediction_horizon is not None:
+            steps = min(steps, config.prediction_horizon)
+        body = partial(_window_step, segment, n_c, config, search, steps)
         ts = jnp.arange(start, stop)
         carry, out = jax.lax.scan(body, carry, (ts, keys[start:stop]))
         outputs.append(out)
@@ -268,7 +278,7 @@ def _window_step(problem, n_c, config, search, steps, carry, inputs):
     x, tau, incumbent, has_incumbent = carry
     t, key = inputs
     grid = problem.grid
-    costs = global_window_costs(problem, x, t, n_c, steps)
+    costs = global_window_costs(problem, x, t, n_c, steps, config.prediction_horizon)
     best = jnp.argmin(costs)
     window_min = costs[best]
 

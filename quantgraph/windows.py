@@ -24,22 +24,26 @@ from .problem import TrajectoryProblem
 
 
 def plan_cost(problem: TrajectoryProblem, x: jax.Array, t, plan: jax.Array,
-              steps: int | None = None) -> jax.Array:
+              steps: int | None = None, prediction_horizon: int | None = None) -> jax.Array:
     """Window cost ``J_t`` of one plan ``(N_c, n_u)`` from state ``x`` (``+inf`` if infeasible).
 
-    ``steps``: static length of the masked rollout, at least ``T − t``
-    (default ``T``); a caller that knows ``t ≥ t₀`` passes ``T − t₀``.
+    ``steps``: static length of the masked rollout, at least the steps the
+    window predicts (default ``T``); a caller that knows ``t ≥ t₀`` passes
+    ``T − t₀``.  ``prediction_horizon``: ``H``, or ``None`` for the paper's
+    window to ``T``; with ``H`` the window ends at ``min(t + H, T)`` and ``φ``
+    is charged there (an extension, not the paper's objective).
     Pure and differentiable in the problem's arrays, ``x`` and ``plan``.
     """
     n_c = plan.shape[0]
     horizon = problem.horizon
     steps = horizon if steps is None else steps
+    end = horizon if prediction_horizon is None else jnp.minimum(t + prediction_horizon, horizon)
     system, cost = problem.system, problem.cost
 
     def advance(carry, j):
         state, total, feasible = carry
         k = t + j
-        active = k < horizon
+        active = k < end
         u = plan[jnp.minimum(j, n_c - 1)]
         stage = cost.stage(state, u, jnp.minimum(k, horizon - 1))
         nxt = system.step(state, u)
@@ -81,14 +85,14 @@ def _window_costs(problem, x, t, n_c, batch_size):
 
 
 def window_costs_traced(problem, x, t, n_c: int, batch_size: int = 4096,
-                        steps: int | None = None) -> jax.Array:
+                        steps: int | None = None, prediction_horizon: int | None = None) -> jax.Array:
     """``window_costs`` without checks, for use inside ``jit``/``scan`` (``t`` may be traced;
-    ``steps`` as in ``plan_cost``)."""
+    ``steps`` and ``prediction_horizon`` as in ``plan_cost``)."""
     n = problem.window_bits(n_c)
     grid = problem.grid
 
     def one(index):
-        return plan_cost(problem, x, t, grid.controls_from_index(index, n_c), steps)
+        return plan_cost(problem, x, t, grid.controls_from_index(index, n_c), steps, prediction_horizon)
 
     indices = jnp.arange(2**n, dtype=jnp.int64)
     return jax.lax.map(one, indices, batch_size=min(batch_size, 2**n))

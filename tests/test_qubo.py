@@ -166,3 +166,20 @@ def test_window_too_large_for_memory_is_refused_before_allocating(monkeypatch):
     monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", str(2**20))
     with pytest.raises(ValueError, match="at most 17 bits fit"):
         qg.all_costs(qg.make_qubo(np.zeros((18, 18)), np.zeros(18)))
+
+
+@pytest.mark.parametrize("H", [2, 3, 5])
+def test_prediction_horizon_truncates_the_window_in_both_paths(rng, H):
+    T = 6
+    problem, arrays = _random_problem(rng, 2, 1, 3, 2, T, True, qg.ControlGrid(-1.0, 1.0, 3))
+    A, B, Qs, Rs, P, xrefs, urefs, x = arrays
+    for t in range(T - 1):
+        end = min(t + H, T)
+        refs = xrefs.copy()
+        refs[end] = xrefs[T]  # stages k < end use x_ref[k]; the terminal cost uses x_ref[T]
+        truth = numpy_window_costs(A, B, Qs, Rs, P, refs, urefs, x, t, end, 2, 3,
+                                   np.array([-1.0]), np.array([1.0]))
+        from_qubo = all_costs_traced(window_qubo_traced(problem, jnp.asarray(x), t, 2, H))
+        from_rollout = window_costs_traced(problem, jnp.asarray(x), t, 2, prediction_horizon=H)
+        np.testing.assert_allclose(from_qubo, truth, rtol=1e-9)
+        np.testing.assert_allclose(from_rollout, truth, rtol=1e-9)

@@ -179,3 +179,16 @@ def test_cart_pole_paper_config_gas_equals_exhaustive_and_reports_swing_up():
     assert summary["swung_up_fraction"] == 0.0      # the documented negative result
     assert summary["final_angle_wrapped_abs_max"] < 0.2   # reaches upright at T, too fast
     assert summary["final_rate_abs_max"] > 1.0
+
+
+def test_cart_pole_nearest_configuration_swings_up_in_every_seed():
+    """The paper config with a 15-step prediction horizon: 10 seeds, all swung up."""
+    from quantgraph.paper import CART_POLE_SWING_UP_HORIZON, run_cart_pole
+
+    summary, _ = run_cart_pole(seeds=10, prediction_horizon=CART_POLE_SWING_UP_HORIZON)
+    print(f"|wrap(θ_T)| ≤ {summary['final_angle_wrapped_abs_max']:.4f}, "
+          f"|θ̇_T| ≤ {summary['final_rate_abs_max']:.4f}")
+    assert summary["swung_up_fraction"] == 1.0
+    assert summary["final_angle_wrapped_abs_max"] < 0.1 and summary["final_rate_abs_max"] < 1.0
+    assert summary["feasible_fraction"] == 1.0
+    assert summary["window_optimal_fraction"] >= 0.99

@@ -144,9 +144,10 @@ def bench_grover_iteration() -> list[str]:
         costs = np.asarray(qg.all_costs(random_qubo(n, n)))
         threshold = float(np.sort(costs)[max(1, costs.size // 1000)])
         c = jnp.asarray(costs)
+        extra = max(10, 2 ** (24 - n))  # enough iterations to dwarf the dispatch time
         t1 = median_time(lambda: step(c, threshold, 1).block_until_ready())
-        t11 = median_time(lambda: step(c, threshold, 11).block_until_ready())
-        jax_iter = max((t11 - t1) / 10, 1e-9)
+        t_long = median_time(lambda: step(c, threshold, 1 + extra).block_until_ready())
+        jax_iter = max((t_long - t1) / extra, 1e-9)
         aer_iter = aer_grover_iteration_time(costs, threshold)
         rows.append(f"| {n} | {jax_iter * 1e3:.4f} | {aer_iter * 1e3:.3f} | {aer_iter / jax_iter:.0f}× |")
     return rows

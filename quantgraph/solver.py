@@ -202,7 +202,7 @@ def global_window_costs(problem: TrajectoryProblem, x, t, n_c: int, steps: int |
 
 
 def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraphConfig(),
-          search: str = "gas") -> Solution:
+          search: str = "gas", check: bool = True) -> Solution:
     """QuantGraph on ``problem``: optional local stage, then the receding-horizon global stage.
 
     Args:
@@ -211,19 +211,29 @@ def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraph
       config: ``QuantGraphConfig``.
       search: ``"gas"`` (GroverMin) or ``"exhaustive"`` (the exact optimum of every
         window: the classical receding-horizon baseline, ``2**n`` evaluations each).
+      check: compare every window's choice with that window's exhaustive optimum
+        (``window_min``, ``window_optimal``); ``False`` skips it (``window_min`` NaN,
+        ``window_optimal`` False: unchecked).
     """
     _check_config(problem, config)
+    _check_search(search, check)
+    return _solve(problem, key, config, search, check)
+
+
+def _check_search(search, check) -> None:
     if search not in ("gas", "exhaustive"):
         raise ValueError(f"search must be 'gas' or 'exhaustive', got {search!r}")
-    return _solve(problem, key, config, search)
+    if not isinstance(check, bool):
+        raise TypeError(f"check must be True or False, got {check!r}")
 
 
-@partial(jax.jit, static_argnums=(2, 3))
-def _solve(problem, key, config, search):
-    return solve_traced(problem, key, config, search)
+@partial(jax.jit, static_argnums=(2, 3, 4))
+def _solve(problem, key, config, search, check):
+    return solve_traced(problem, key, config, search, check)
 
 
-def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas") -> Solution:
+def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas",
+                 check: bool = True) -> Solution:
     """``solve`` without checks, for ``jit``/``vmap``."""
     n_c = config.control_horizon
     horizon = problem.horizon
@@ -249,7 +259,7 @@ def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas") ->
         steps = horizon - start
         if config.prediction_horizon is not None:
             steps = min(steps, config.prediction_horizon)
-        body = partial(_window_step, segment, n_c, config, search, steps)
+        body = partial(_window_step, segment, n_c, config, search, check, steps)
         ts = jnp.arange(start, stop)
         carry, out = jax.lax.scan(body, carry, (ts, keys[start:stop]))
         outputs.append(out)
@@ -274,13 +284,16 @@ def _segments(bits: tuple[int, ...]):
             start = i
 
 
-def _window_step(problem, n_c, config, search, steps, carry, inputs):
+def _window_step(problem, n_c, config, search, check, steps, carry, inputs):
     x, tau, incumbent, has_incumbent = carry
     t, key = inputs
     grid = problem.grid
     costs = global_window_costs(problem, x, t, n_c, steps, config.prediction_horizon)
-    best = jnp.argmin(costs)
-    window_min = costs[best]
+    if check or search == "exhaustive":
+        best = jnp.argmin(costs)
+        window_min = costs[best] if check else jnp.float64(jnp.nan)
+    else:
+        window_min = jnp.float64(jnp.nan)
 
     incumbent_index = grid.index_from_levels(grid.nearest_levels(incumbent))
     incumbent_cost = jnp.where(has_incumbent, costs[incumbent_index], jnp.inf)
@@ -327,15 +340,14 @@ def _check_config(problem: TrajectoryProblem, config: QuantGraphConfig) -> None:
 
 
 def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = QuantGraphConfig(),
-                search: str = "gas") -> Solution:
+                search: str = "gas", check: bool = True) -> Solution:
     """``vmap`` of ``solve`` over ``keys`` ``(B,)``; fields gain a leading axis ``B``.
 
     With several devices the keys are sharded over them (``jax.sharding``);
     results are identical to one device.
     """
     _check_config(problem, config)
-    if search not in ("gas", "exhaustive"):
-        raise ValueError(f"search must be 'gas' or 'exhaustive', got {search!r}")
+    _check_search(search, check)
     keys = jnp.asarray(keys) if not isinstance(keys, jax.Array) else keys
     if keys.ndim < 1 or keys.shape[0] == 0:
         raise ValueError(f"keys must be a non-empty batch of PRNG keys, got shape {tuple(keys.shape)}")
@@ -345,9 +357,9 @@ def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = Qua
 
         mesh = Mesh(np.array(devices), ("seeds",))
         keys = jax.device_put(keys, NamedSharding(mesh, PartitionSpec("seeds")))
-    return _solve_batch(problem, keys, config, search)
+    return _solve_batch(problem, keys, config, search, check)
 
 
-@partial(jax.jit, static_argnums=(2, 3))
-def _solve_batch(problem, keys, config, search):
-    return jax.vmap(lambda k: solve_traced(problem, k, config, search))(keys)
+@partial(jax.jit, static_argnums=(2, 3, 4))
+def _solve_batch(problem, keys, config, search, check):
+    return jax.vmap(lambda k: solve_traced(problem, k, config, search, check))(keys)

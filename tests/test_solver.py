@@ -192,3 +192,15 @@ def test_cart_pole_nearest_configuration_swings_up_in_every_seed():
     assert summary["final_angle_wrapped_abs_max"] < 0.1 and summary["final_rate_abs_max"] < 1.0
     assert summary["feasible_fraction"] == 1.0
     assert summary["window_optimal_fraction"] >= 0.99
+
+
+def test_check_false_skips_the_window_check_but_not_the_answer():
+    problem = qg.double_integrator_problem(bits=4)
+    config = qg.QuantGraphConfig(global_bits=4, control_horizon=2)
+    checked = qg.solve(problem, jax.random.key(1), config)
+    unchecked = qg.solve(problem, jax.random.key(1), config, check=False)
+    np.testing.assert_array_equal(checked.us, unchecked.us)
+    assert np.all(np.isnan(np.asarray(unchecked.window_min)))
+    assert not np.any(np.asarray(unchecked.window_optimal))
+    with pytest.raises(TypeError, match="check must be True or False"):
+        qg.solve(problem, jax.random.key(1), config, check="yes")

@@ -23,6 +23,9 @@ from .graphs import (GraphSolution, WeightedDAG, dag_shortest_path, paper_static
                      solve_graph)
 from .examples import cart_pole_bits, cart_pole_problem, double_integrator_problem  # noqa: E402
 
+# circuits (Qiskit/Aer), plotting (matplotlib) and reference (CasADi) import their
+# libraries themselves: `from quantgraph import circuits`.
+
 __version__ = "0.1.0"
 
 __all__ = [

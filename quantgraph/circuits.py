@@ -279,3 +279,62 @@ def simulate_rotations(window, threshold, max_rotations: int, value_qubits: int 
                                "qubits: the oracle did not uncompute")
         out[r] = probs[0]
     return out
+
+
+def depolarizing_noise(one_qubit: float, two_qubit: float):
+    """Aer noise model: depolarizing errors after every 1-qubit (``sx, x, rz``) and
+    2-qubit (``cx``) gate, with the given probabilities."""
+    from qiskit_aer.noise import NoiseModel, depolarizing_error
+
+    for name, p in (("one_qubit", one_qubit), ("two_qubit", two_qubit)):
+        if not (0 <= p <= 1):
+            raise ValueError(f"{name} must be a probability in [0, 1], got {p}")
+    model = NoiseModel(basis_gates=["cx", "rz", "sx", "x"])
+    if one_qubit > 0:
+        model.add_all_qubit_quantum_error(depolarizing_error(one_qubit, 1), ["sx", "x", "rz"])
+    if two_qubit > 0:
+        model.add_all_qubit_quantum_error(depolarizing_error(two_qubit, 2), ["cx"])
+    return model
+
+
+def tabulate(window, costs, start_threshold=np.inf, noise_model=None, optimization_level: int = 1):
+    """Outcome distributions of ``grover_circuit(window, τ, r)`` on Aer's density-matrix
+    simulator for every threshold GroverMin can reach from ``start_threshold`` and every
+    ``r < ⌈√N⌉``: a ``grover.Tabulated`` for ``GasConfig(engine="tabulated")``.
+
+    Circuits are transpiled to ``cx, rz, sx, x`` so that the noise model acts on every gate.
+    """
+    import jax.numpy as jnp
+    from qiskit import QuantumCircuit, transpile
+    from qiskit_aer import AerSimulator
+
+    from .grover import Tabulated
+
+    costs = np.asarray(costs, dtype=np.float64)
+    N = costs.size
+    R = int(math.ceil(math.sqrt(N)))
+    values = np.unique(np.concatenate([costs[np.isfinite(costs)], [start_threshold, np.inf]]))
+    sim = AerSimulator(method="density_matrix", noise_model=noise_model)
+    probs = np.empty((values.size, R, N))
+    for k, tau in enumerate(values):
+        arithmetic = isinstance(window, IntegerQubo)
+        level = int(min(tau, window.bounds()[1] + 1)) if arithmetic else tau
+        oracle = arithmetic_oracle(window, level) if arithmetic else lookup_oracle(window, tau)
+        n = window.n_bits if arithmetic else oracle.num_qubits
+        total = oracle.num_qubits
+        iteration = QuantumCircuit(total)
+        iteration.compose(oracle, range(total), inplace=True)
+        iteration.compose(diffusion(n), range(n), inplace=True)
+        iteration = transpile(iteration, basis_gates=["cx", "rz", "sx", "x"],
+                              optimization_level=optimization_level, seed_transpiler=0)
+        prep = QuantumCircuit(total)
+        prep.h(range(n))
+        qc = transpile(prep, basis_gates=["cx", "rz", "sx", "x"], optimization_level=0)
+        for r in range(R):
+            if r:
+                qc.compose(iteration, range(total), inplace=True)
+            qc.save_probabilities(list(range(n)), label=f"r{r}")
+        data = sim.run(qc).result().data(0)
+        for r in range(R):
+            probs[k, r] = np.asarray(data[f"r{r}"])
+    return Tabulated(jnp.asarray(costs), jnp.asarray(values), jnp.asarray(probs))

@@ -55,6 +55,7 @@ class GasConfig:
       max_queries: total-query cutoff; ``None`` is ``22.5·√N + 1.4·lg²N``.
       max_rounds: measurement cutoff; ``None`` picks a bound the other rules
         practically never reach.
+      fidelity: ``f`` of the global depolarizing model, ``0 < f ≤ 1`` (1: the ideal device).
     """
 
     engine: str = "analytic"
@@ -63,6 +64,7 @@ class GasConfig:
     patience: float = 4.0
     max_queries: float | None = None
     max_rounds: int | None = None
+    fidelity: float = 1.0
 
     def __post_init__(self):
         if self.engine not in grover.ENGINES:
@@ -73,6 +75,9 @@ class GasConfig:
         if not (isinstance(growth, (int, float)) and math.isfinite(growth) and growth > 1):
             raise ValueError(f"growth must be a finite number > 1, got {growth!r}")
         object.__setattr__(self, "growth", float(growth))
+        if not (isinstance(self.fidelity, (int, float)) and 0 < self.fidelity <= 1):
+            raise ValueError(f"fidelity must be a number in (0, 1], got {self.fidelity!r}")
+        object.__setattr__(self, "fidelity", float(self.fidelity))
         if self.stop not in STOP_RULES:
             raise ValueError(f"stop must be one of {STOP_RULES}, got {self.stop!r}")
         if not (isinstance(self.patience, (int, float)) and math.isfinite(self.patience)
@@ -147,14 +152,27 @@ class GasResult(NamedTuple):
 
 def prepare(costs: jax.Array, engine: str):
     """The engine's data for a window: the analytic table or the costs themselves."""
+    if engine == "tabulated":
+        raise ValueError("the tabulated engine samples given distributions: pass tabulated= to grover_min")
     return grover.analytic_table(costs) if engine == "analytic" else costs
 
 
-def measure(data, key, threshold, rotations, marked_count, engine: str) -> jax.Array:
-    """One measurement after ``rotations`` Grover iterations."""
+def measure(data, key, threshold, rotations, marked_count, engine: str, fidelity: float = 1.0) -> jax.Array:
+    """One measurement after ``rotations`` Grover iterations (global depolarizing noise:
+    with probability ``1 − f^r`` the outcome is uniform over all strings)."""
+    k_ideal, k_noise, k_uniform = jax.random.split(key, 3)
+    if engine == "tabulated":
+        return grover.tabulated_sample(data, key, threshold, rotations)
     if engine == "analytic":
-        return grover.analytic_sample(data, key, threshold, rotations, marked_count)
-    return grover.statevector_sample(data, key, threshold, rotations)
+        ideal = grover.analytic_sample(data, k_ideal, threshold, rotations, marked_count)
+        n_total = data.costs.shape[0]
+    else:
+        ideal = grover.statevector_sample(data, k_ideal, threshold, rotations)
+        n_total = data.shape[0]
+    if fidelity == 1.0:
+        return ideal
+    depolarized = jax.random.uniform(k_noise) >= fidelity ** rotations
+    return jnp.where(depolarized, jax.random.randint(k_uniform, (), 0, n_total, dtype=jnp.int64), ideal)
 
 
 def count(data, threshold, engine: str) -> jax.Array:
@@ -183,7 +201,7 @@ def gas_step(state: GasState, costs: jax.Array, data, config: GasConfig) -> GasS
     cap = math.sqrt(n_total)
     key, k_rot, k_meas = jax.random.split(state.key, 3)
     r = jnp.floor(jax.random.uniform(k_rot) * jnp.ceil(state.m)).astype(jnp.int64)
-    index = measure(data, k_meas, state.threshold, r, state.marked_count, config.engine)
+    index = measure(data, k_meas, state.threshold, r, state.marked_count, config.engine, config.fidelity)
     cost = costs[index]
     success = cost < state.threshold
     better = cost < state.best_cost
@@ -219,7 +237,8 @@ def gas_step(state: GasState, costs: jax.Array, data, config: GasConfig) -> GasS
         history_cost=state.history_cost.at[slot].set(cost))
 
 
-def grover_min(costs, key, threshold=jnp.inf, config: GasConfig = GasConfig()) -> GasResult:
+def grover_min(costs, key, threshold=jnp.inf, config: GasConfig = GasConfig(),
+               tabulated: grover.Tabulated | None = None) -> GasResult:
     """Grover adaptive search for the minimum of ``costs``.
 
     Args:
@@ -227,6 +246,7 @@ def grover_min(costs, key, threshold=jnp.inf, config: GasConfig = GasConfig()) -
       key: a JAX PRNG key.
       threshold: start threshold ``τ₀`` (``+inf``: a cold start).
       config: ``GasConfig``.
+      tabulated: the distributions for ``engine="tabulated"`` (``circuits.tabulate``).
     Returns:
       ``GasResult`` (always the best string measured, even if it did not beat ``τ₀``).
     """
@@ -246,18 +266,20 @@ def grover_min(costs, key, threshold=jnp.inf, config: GasConfig = GasConfig()) -
         raise ValueError(f"threshold must be a scalar, got shape {tuple(threshold.shape)}")
     if not isinstance(threshold, jax.core.Tracer) and bool(jnp.isnan(threshold)):
         raise ValueError("threshold must not be NaN (use +inf for a cold start)")
-    return _grover_min(costs, key, threshold, config)
+    if (config.engine == "tabulated") != (tabulated is not None):
+        raise ValueError("tabulated= goes with engine='tabulated' and only with it")
+    return _grover_min(costs, key, threshold, config, tabulated)
 
 
 @partial(jax.jit, static_argnums=(3,))
-def _grover_min(costs, key, threshold, config):
-    return grover_min_traced(costs, key, threshold, config)
+def _grover_min(costs, key, threshold, config, tabulated=None):
+    return grover_min_traced(costs, key, threshold, config, tabulated)
 
 
-def grover_min_traced(costs, key, threshold, config: GasConfig) -> GasResult:
+def grover_min_traced(costs, key, threshold, config: GasConfig, tabulated=None) -> GasResult:
     """``grover_min`` without checks, for use inside ``jit``/``vmap``/``scan``."""
     n_total = costs.shape[0]
-    data = prepare(costs, config.engine)
+    data = tabulated if config.engine == "tabulated" else prepare(costs, config.engine)
     state = gas_init(key, threshold, data, n_total, config)
     state = jax.lax.while_loop(lambda s: ~s.done, lambda s: gas_step(s, costs, data, config), state)
     return GasResult(

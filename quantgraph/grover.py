@@ -13,6 +13,8 @@ and within each set the outcome is uniform (DESIGN.md §2).  Two engines:
   member).  Exact for the ideal device.
 * ``"statevector"``: applies ``O_τ`` and ``D`` ``r`` times to a length-``N``
   real state (``O(N·r)``); the general engine and the cross-check.
+* ``"tabulated"``: samples from given distributions ``P[τ, r]`` (for example
+  Aer density-matrix runs under a gate-noise model: ``circuits.tabulate``).
 
 For ``N > 2**16`` the analytic table avoids sorting all ``N`` costs (XLA's CPU
 sort handles about 2·10⁶ keys/s): for ``N > 2**16`` it sorts only the costs
@@ -39,7 +41,7 @@ SORTED_CAP_BITS = 14   # above that, at most 2**14 costs below the pivot are sor
 SAMPLE = 2**14         # costs sampled to place the pivot
 ROW = 16               # row width of the blocked compaction
 PROPOSALS = 256        # candidates per rejection-sampling batch
-ENGINES = ("analytic", "statevector")
+ENGINES = ("analytic", "statevector", "tabulated")
 
 
 def marked_probability(marked: jax.Array, total: int, rotations: jax.Array) -> jax.Array:
@@ -61,9 +63,21 @@ def statevector(costs: jax.Array, threshold, rotations) -> jax.Array:
     return jax.lax.fori_loop(0, rotations, iterate, psi)
 
 
-def outcome_probabilities(costs: jax.Array, threshold, rotations, engine: str = "analytic") -> jax.Array:
-    """Distribution of the measured string after ``r`` iterations, ``(N,)``."""
+def outcome_probabilities(costs: jax.Array, threshold, rotations, engine: str = "analytic",
+                          fidelity=1.0) -> jax.Array:
+    """Distribution of the measured string after ``r`` iterations, ``(N,)``.
+
+    ``fidelity`` ``f``: global depolarizing noise, each iteration keeps the state
+    with probability ``f`` and otherwise leaves the maximally mixed state, so
+    ``p = f^r p_ideal + (1 − f^r)/N`` (marked mass ``f^r sin²((2r+1)θ) + (1 − f^r) t/N``).
+    """
     costs = jnp.asarray(costs)
+    keep = jnp.asarray(fidelity, jnp.float64) ** rotations
+    ideal = _ideal_probabilities(costs, threshold, rotations, engine)
+    return keep * ideal + (1.0 - keep) / costs.shape[0]
+
+
+def _ideal_probabilities(costs, threshold, rotations, engine):
     if engine == "statevector":
         return statevector(costs, threshold, rotations) ** 2
     if engine != "analytic":
@@ -232,3 +246,21 @@ def statevector_sample(costs: jax.Array, key, threshold, rotations) -> jax.Array
     cdf = jnp.cumsum(statevector(costs, threshold, rotations) ** 2)
     x = jax.random.uniform(key) * cdf[-1]
     return jnp.minimum(jnp.searchsorted(cdf, x, side="right"), costs.shape[0] - 1).astype(jnp.int64)
+
+
+class Tabulated(NamedTuple):
+    """Outcome distributions ``probs[k, r]`` ``(K, R, N)`` for the thresholds ``thresholds[k]``
+    (sorted; every value GroverMin's ``τ`` can take) and ``r = 0 … R − 1``."""
+
+    costs: jax.Array
+    thresholds: jax.Array
+    probs: jax.Array
+
+
+def tabulated_sample(table: Tabulated, key, threshold, rotations) -> jax.Array:
+    """Inverse-CDF draw from the tabulated distribution of ``(τ, r)``."""
+    k = jnp.clip(jnp.searchsorted(table.thresholds, threshold, side="left"), 0, table.thresholds.shape[0] - 1)
+    r = jnp.minimum(rotations, table.probs.shape[1] - 1)
+    cdf = jnp.cumsum(table.probs[k, r])
+    x = jax.random.uniform(key) * cdf[-1]
+    return jnp.minimum(jnp.searchsorted(cdf, x, side="right"), table.costs.shape[0] - 1).astype(jnp.int64)

@@ -138,3 +138,42 @@ def test_resources_grow_with_the_window():
 def test_bad_circuit_input(build, match):
     with pytest.raises((ValueError, TypeError), match=match):
         build()
+
+
+def test_tabulated_ideal_aer_equals_the_analytic_engine_and_drives_gas():
+    problem = qg.double_integrator_problem(bits=2)
+    costs = np.asarray(qg.window_costs(problem, problem.x0, 0, 2))
+    table = C.tabulate(costs, costs)
+    for k, tau in enumerate(np.asarray(table.thresholds)):
+        for r in range(table.probs.shape[1]):
+            np.testing.assert_allclose(table.probs[k, r], grover.outcome_probabilities(costs, tau, r), atol=1e-9)
+    res = qg.grover_min(costs, jax.random.key(0), config=qg.GasConfig(engine="tabulated"), tabulated=table)
+    assert float(res.cost) == costs.min()
+    with pytest.raises(ValueError, match="tabulated="):
+        qg.grover_min(costs, jax.random.key(0), config=qg.GasConfig(engine="tabulated"))
+
+
+def test_aer_gate_noise_beside_the_depolarizing_model():
+    """At p2 = 1e-2 (p1 = 1e-3) the global model with f from gate counts tracks Aer's marked
+    mass within 0.05 (it decays a little faster) and GroverMin still succeeds."""
+    from qiskit import QuantumCircuit, transpile
+
+    problem = qg.double_integrator_problem(bits=2)
+    costs = np.asarray(qg.window_costs(problem, problem.x0, 0, 2))
+    table = C.tabulate(costs, costs, noise_model=C.depolarizing_noise(1e-3, 1e-2))
+    it = QuantumCircuit(4)
+    it.compose(C.lookup_oracle(costs, np.median(costs)), range(4), inplace=True)
+    it.compose(C.diffusion(4), range(4), inplace=True)
+    ops = transpile(it, basis_gates=["cx", "rz", "sx", "x"], optimization_level=1, seed_transpiler=0).count_ops()
+    f = (1 - 1e-3) ** sum(v for k, v in ops.items() if k != "cx") * (1 - 1e-2) ** ops["cx"]
+    tau = np.unique(costs)[1]
+    k = int(np.searchsorted(np.asarray(table.thresholds), tau))
+    for r in (1, 2):
+        aer = float(np.asarray(table.probs[k, r])[costs < tau].sum())
+        model = float(np.asarray(grover.outcome_probabilities(costs, tau, r, fidelity=f))[costs < tau].sum())
+        ideal = float(np.asarray(grover.outcome_probabilities(costs, tau, r))[costs < tau].sum())
+        assert model - 0.01 <= aer < ideal and abs(aer - model) <= 0.05
+    keys = jax.random.split(jax.random.key(1), 300)
+    res = jax.vmap(lambda key: qg.gas.grover_min_traced(jax.numpy.asarray(costs), key, np.inf,
+                                                        qg.GasConfig(engine="tabulated"), table))(keys)
+    assert np.mean(np.asarray(res.cost) == costs.min()) >= 0.95

@@ -116,3 +116,29 @@ def test_statevector_sampler_matches_its_distribution(rng):
 def test_unknown_engine_is_refused():
     with pytest.raises(ValueError, match="engine must be one of"):
         grover.outcome_probabilities(jnp.zeros(4), 1.0, 1, "quantum")
+
+
+@pytest.mark.parametrize("fidelity", [0.9, 0.5])
+def test_depolarizing_model_mixes_towards_uniform(rng, fidelity):
+    N = 2**6
+    costs = rng.normal(size=N)
+    th = np.sort(costs)[3]
+    t = 3
+    for r in range(7):
+        for engine in ("analytic", "statevector"):
+            p = np.asarray(grover.outcome_probabilities(costs, th, r, engine, fidelity))
+            closed = fidelity**r * math.sin((2 * r + 1) * math.asin(math.sqrt(t / N))) ** 2 \
+                + (1 - fidelity**r) * t / N
+            assert abs(p[costs < th].sum() - closed) <= 1e-12 and abs(p.sum() - 1) <= 1e-12
+
+
+def test_noisy_gas_measurements_follow_the_model(rng):
+    from quantgraph.gas import measure, prepare
+    N = 2**6
+    costs = jnp.asarray(rng.normal(size=N))
+    th, r, f = float(np.sort(np.asarray(costs))[2]), 3, 0.7
+    table = prepare(costs, "analytic")
+    keys = jax.random.split(jax.random.key(1), 40_000)
+    idx = np.asarray(jax.vmap(lambda k: measure(table, k, th, r, None, "analytic", f))(keys))
+    probs = np.asarray(grover.outcome_probabilities(costs, th, r, "analytic", f))
+    assert _chi2_pvalue(np.bincount(idx, minlength=N), probs) > 0.01

@@ -338,3 +338,58 @@ def tabulate(window, costs, start_threshold=np.inf, noise_model=None, optimizati
         for r in range(R):
             probs[k, r] = np.asarray(data[f"r{r}"])
     return Tabulated(jnp.asarray(costs), jnp.asarray(values), jnp.asarray(probs))
+
+
+def verify_instances(max_qubits: int = 16, seed: int = 0):
+    """The gate-level agreement suite behind ``quantgraph verify``.
+
+    Instances: random integer QUBOs (2–6 variables), integer-scaled
+    double-integrator windows (``M = 2``, ``N_c = 1, 2``) with the arithmetic
+    oracle, and cart-pole windows (``M = 2``, ``N_c = 2``) with the lookup oracle;
+    each at thresholds below the minimum, at the median and above the maximum,
+    for every ``r ≤ ⌊π/4·√N⌋``.  Yields one dict per instance with the largest
+    ``|p_Aer − p_JAX|`` over both JAX engines, and whether it is ≤ 1e-9.
+    """
+    import time
+
+    from . import grover
+    from .examples import cart_pole_problem, double_integrator_problem
+    from .qubo import make_qubo, window_qubo
+    from .windows import window_costs
+
+    rng = np.random.default_rng(seed)
+    cases = []
+    for n in range(2, 7):
+        Q = rng.integers(-6, 7, size=(n, n)).astype(float)
+        qubo = make_qubo(np.triu(Q, 1), rng.integers(-6, 7, size=n).astype(float), 0.0)
+        cases.append((f"random integer QUBO, {n} variables", to_integer(qubo, scale=1.0)))
+    di = double_integrator_problem(bits=2)
+    for n_c in (1, 2):
+        cases.append((f"double integrator window t=0, M=2, N_c={n_c} (integer-scaled)",
+                      to_integer(window_qubo(di, di.x0, 0, n_c), max_coefficient=2**5)))
+    cp = cart_pole_problem(bits=2)
+    free = type(cp)(cp.system, cp.cost, cp.grid, cp.horizon, cp.x0)
+    for t in (0, 58):
+        cases.append((f"cart pole window t={t}, M=2, N_c=2 (lookup oracle)",
+                      np.asarray(window_costs(free, free.x0, t, 2))))
+    for name, window in cases:
+        costs = window.costs().astype(float) if isinstance(window, IntegerQubo) else window
+        finite = np.unique(costs[np.isfinite(costs)])
+        if isinstance(window, IntegerQubo):
+            taus = [int(finite[0]) - 1, int(np.median(finite)), int(finite[-1]) + 1]
+            qubits = window.n_bits + max(value_register_width(window, tau) for tau in taus)
+        else:
+            taus = [finite[0] - 1, float(np.median(finite)), finite[-1] + 1]
+            qubits = int(math.log2(costs.size))
+        if qubits > max_qubits:
+            continue
+        start, worst = time.perf_counter(), 0.0
+        r_max = int(math.pi / 4 * math.sqrt(costs.size))
+        for tau in taus:
+            aer = simulate_rotations(window, tau, r_max)
+            for r in range(r_max + 1):
+                for engine in ("analytic", "statevector"):
+                    jax_p = np.asarray(grover.outcome_probabilities(costs, tau, r, engine))
+                    worst = max(worst, float(np.max(np.abs(aer[r] - jax_p))))
+        yield {"instance": name, "qubits": qubits, "max_abs_dp": worst, "passed": worst <= 1e-9,
+               "seconds": time.perf_counter() - start}

@@ -3,6 +3,7 @@
   quantgraph demo                      the double integrator, paper config, 10 seeds:
                                        a summary table and a mean ± σ figure (LS and GS)
   quantgraph run PROBLEM [options]     static-graph | double-integrator | cart-pole
+  quantgraph verify [--max-qubits N]   Aer circuits against the JAX engines
 
 Bad input exits with code 2 and one line on stderr.
 """
@@ -111,6 +112,23 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _cmd_verify(args) -> int:
+    from .circuits import verify_instances
+
+    rows = []
+    for row in verify_instances(max_qubits=args.max_qubits):
+        rows.append(row)
+        if not args.json:
+            print(f"{row['instance']:<62} {row['qubits']:>3} qubits  max|Δp| {row['max_abs_dp']:.1e}  "
+                  f"{'pass' if row['passed'] else 'FAIL'}  ({row['seconds']:.1f} s)", flush=True)
+    if args.json:
+        print(json.dumps({"instances": rows, "passed": all(r["passed"] for r in rows)}))
+    if not rows:
+        print(f"quantgraph verify: error: no instance fits in --max-qubits {args.max_qubits}", file=sys.stderr)
+        return 2
+    return 0 if all(r["passed"] for r in rows) else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="quantgraph", description=__doc__.split("\n\n")[0],
                      formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n", 1)[1])
@@ -137,6 +155,15 @@ def build_parser() -> argparse.ArgumentParser:
                      help="folder to write <problem>.json and, for trajectories, <problem>.png")
     run.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     run.set_defaults(run=_cmd_run)
+
+    verify = sub.add_parser("verify", help="gate-level agreement: Aer circuits against the JAX engines",
+                            description="Simulate Grover circuits (arithmetic QuadraticFormGate oracle and "
+                                        "lookup oracle) on Aer and compare their outcome distributions "
+                                        "with the JAX statevector and analytic engines (pass: <= 1e-9).")
+    verify.add_argument("--max-qubits", type=_positive_int, default=16,
+                        help="skip instances with more qubits than this (default 16)")
+    verify.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    verify.set_defaults(run=_cmd_verify)
     return parser
 
 

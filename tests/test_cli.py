@@ -54,3 +54,16 @@ def test_bad_input_exits_2_with_one_line(args):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "error" in lines[0] and "Traceback" not in proc.stderr
+
+
+def test_verify_json_passes_on_small_instances():
+    proc = _cli("verify", "--max-qubits", "9", "--json")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["passed"] and len(out["instances"]) >= 3
+    assert all(r["qubits"] <= 9 and r["max_abs_dp"] <= 1e-9 for r in out["instances"])
+
+
+def test_verify_with_no_instance_that_fits_exits_2():
+    proc = _cli("verify", "--max-qubits", "2")
+    assert proc.returncode == 2 and "no instance fits" in proc.stderr

@@ -10,7 +10,8 @@ is the median of several repetitions after compilation.  Sections:
 4. a whole analytic GroverMin search at n = 20, 24 against ``all_costs`` alone
    (target ≤ 3×);
 5. GroverMin success and queries/√N per n (default config, 2000 keys);
-6. the paper's closed loops, 10 seeds, with and without compilation.
+6. the paper's closed loops, 10 seeds, with and without compilation;
+7. the Aer time per instance of the gate-level verification suite.
 """
 
 from __future__ import annotations
@@ -210,6 +211,18 @@ def bench_closed_loops(seeds: int = 10) -> list[str]:
     return rows
 
 
+def bench_verify() -> list[str]:
+    """Aer time per instance of the `quantgraph verify` suite."""
+    from quantgraph.circuits import verify_instances
+
+    rows = ["| instance | qubits | Aer + comparison (s) | max abs Δp |", "|---|---|---|---|"]
+    start = time.perf_counter()
+    for r in verify_instances(max_qubits=16):
+        rows.append(f"| {r['instance']} | {r['qubits']} | {r['seconds']:.2f} | {r['max_abs_dp']:.1e} |")
+    rows += ["", f"Whole suite: {time.perf_counter() - start:.1f} s."]
+    return rows
+
+
 def machine() -> str:
     cpu = platform.processor() or platform.machine()
     try:
@@ -238,7 +251,8 @@ def main(argv=None) -> int:
                        bench_grover_iteration),
                       ("Whole analytic GroverMin vs all_costs alone (target ≤ 3×)", bench_gas_vs_all_costs),
                       ("GroverMin default config: 2000 keys per n, random QUBOs", gas_statistics),
-                      ("Closed loops of the paper's experiments (solve_batch)", bench_closed_loops)):
+                      ("Closed loops of the paper's experiments (solve_batch)", bench_closed_loops),
+                      ("Gate-level verification on Aer (`quantgraph verify`)", bench_verify)):
         rows = fn()
         print(f"\n{title}\n" + "\n".join(rows), flush=True)
         sections.append((title, rows))

@@ -55,7 +55,7 @@ def test_arithmetic_oracle_on_random_integer_qubos(rng):
 
 
 def test_shot_sampling_passes_chi_squared(rng):
-    for i, qubo in enumerate(_random_integer_qubos(rng, count=6)):
+    for i, qubo in enumerate(_random_integer_qubos(rng, count=30)):
         iq = C.to_integer(qubo, scale=1.0)
         costs = iq.costs().astype(float)
         tau = _thresholds(costs)[2]

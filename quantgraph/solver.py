@@ -291,9 +291,7 @@ def _window_step(problem, n_c, config, search, check, steps, carry, inputs):
     costs = global_window_costs(problem, x, t, n_c, steps, config.prediction_horizon)
     if check or search == "exhaustive":
         best = jnp.argmin(costs)
-        window_min = costs[best] if check else jnp.float64(jnp.nan)
-    else:
-        window_min = jnp.float64(jnp.nan)
+    window_min = costs[best] if check else jnp.float64(jnp.nan)
 
     incumbent_index = grid.index_from_levels(grid.nearest_levels(incumbent))
     incumbent_cost = jnp.where(has_incumbent, costs[incumbent_index], jnp.inf)
@@ -305,7 +303,7 @@ def _window_step(problem, n_c, config, search, check, steps, carry, inputs):
         start = jnp.float64(jnp.inf)
 
     if search == "exhaustive":
-        index, improved = best, window_min < start
+        index, improved = best, costs[best] < start
         queries = rounds = jnp.int64(0)
     else:
         res = grover_min_traced(costs, key, start, config.gas)

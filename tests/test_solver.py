@@ -202,5 +202,8 @@ def test_check_false_skips_the_window_check_but_not_the_answer():
     np.testing.assert_array_equal(checked.us, unchecked.us)
     assert np.all(np.isnan(np.asarray(unchecked.window_min)))
     assert not np.any(np.asarray(unchecked.window_optimal))
+    exhaustive = qg.solve(problem, jax.random.key(1), config, search="exhaustive", check=False)
+    np.testing.assert_array_equal(exhaustive.us, qg.solve(problem, jax.random.key(1), config,
+                                                          search="exhaustive").us)
     with pytest.raises(TypeError, match="check must be True or False"):
         qg.solve(problem, jax.random.key(1), config, check="yes")

@@ -78,6 +78,8 @@ class GasConfig:
         if not (isinstance(self.fidelity, (int, float)) and 0 < self.fidelity <= 1):
             raise ValueError(f"fidelity must be a number in (0, 1], got {self.fidelity!r}")
         object.__setattr__(self, "fidelity", float(self.fidelity))
+        if self.engine == "tabulated" and self.fidelity != 1.0:
+            raise ValueError("fidelity must be 1 with engine='tabulated': the tables carry their own noise")
         if self.stop not in STOP_RULES:
             raise ValueError(f"stop must be one of {STOP_RULES}, got {self.stop!r}")
         if not (isinstance(self.patience, (int, float)) and math.isfinite(self.patience)

@@ -134,6 +134,9 @@ def test_other_stopping_rules(stop):
     (dict(patience=0), "patience must be"),
     (dict(max_queries=-1), "max_queries must be"),
     (dict(max_rounds=0), "max_rounds must be"),
+    (dict(fidelity=0.0), "fidelity must be a number in"),
+    (dict(fidelity=1.5), "fidelity must be a number in"),
+    (dict(engine="tabulated", fidelity=0.9), "carry their own noise"),
 ])
 def test_bad_config(kwargs, match):
     with pytest.raises(ValueError, match=match):

@@ -30,6 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import quantgraph as qg
+from quantgraph._io import write_text_atomic
 from quantgraph.gas import GasConfig, grover_min_traced
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,10 +45,10 @@ NOTES = """
   the cache and the kernel outruns the DRAM copy.
 * GroverMin at n = 24 spends its time in the table (a sample sort, two
   counting passes, a blocked compaction, a sort of at most 2^14 costs) and in
-  about ln(N / 2^15) counting passes for thresholds above the pivot. XLA:CPU
-  compare-and-count runs at about a quarter of the memory bandwidth here
-  (numpy's `count_nonzero` is about 2.5x faster), and its sort handles about
-  2·10^6 keys/s, so a full sort (≈ 9.5 s at 2^24) is out of the question.
+  about ln(N / 2^15) counting passes for thresholds above the pivot. XLA:CPU's
+  compare-and-count runs well below the memory bandwidth here (slower than
+  numpy's `count_nonzero`), and its sort is so slow that sorting all 2^24
+  costs would take longer than the whole search.
   At n = 20 `all_costs` (cache resident, about a millisecond) is an unfair
   yardstick: the search is a few hundred while-loop rounds of tens of µs.
 """
@@ -265,9 +266,7 @@ def main(argv=None) -> int:
     for title, rows in sections:
         text += [f"## {title}", "", *rows, ""]
     text += ["## Why the misses", "", NOTES.strip(), ""]
-    tmp = args.out.with_suffix(".tmp")
-    tmp.write_text("\n".join(text))
-    tmp.replace(args.out)
+    write_text_atomic(args.out, "\n".join(text))
     print(f"\nwrote {args.out}")
     return 0
 

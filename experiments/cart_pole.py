@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -25,6 +24,8 @@ import jax
 import numpy as np
 
 import quantgraph as qg
+from quantgraph._io import write_text_atomic
+from quantgraph.cli import positive_int
 from quantgraph.paper import CART_POLE_SWING_UP_HORIZON, run_cart_pole, wrap_angle
 from quantgraph.plotting import plot_closed_loops
 
@@ -85,11 +86,9 @@ def _describe(s: dict, label: str, seeds: int) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seeds", type=int, default=10, help="seeds of the QuantGraph run (default 10)")
+    parser.add_argument("--seeds", type=positive_int, default=10, help="seeds of the QuantGraph run (default 10)")
     parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results", help="output folder")
     args = parser.parse_args(argv)
-    if args.seeds < 1:
-        parser.error(f"--seeds must be >= 1, got {args.seeds}")
     args.out.mkdir(parents=True, exist_ok=True)
 
     names = ("q [m]", "θ [rad]", "q̇ [m/s]", "θ̇ [rad/s]")
@@ -101,9 +100,7 @@ def main(argv=None) -> int:
                       title=f"cart pole, prediction horizon {CART_POLE_SWING_UP_HORIZON}, {args.seeds} seeds")
     summary["nearest_swing_up"] = nearest
     summary["variants_exhaustive"] = run_variants()
-    tmp = args.out / ".cart-pole.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2))
-    os.replace(tmp, args.out / "cart-pole.json")
+    write_text_atomic(args.out / "cart-pole.json", json.dumps(summary, indent=2))
 
     lines = ["| variant (exhaustive window search) | q_T | wrap(θ_T) | q̇_T | θ̇_T | cost | in box | swung up |",
              "|---|---|---|---|---|---|---|---|"]
@@ -113,9 +110,7 @@ def main(argv=None) -> int:
                      f"{'yes' if r['feasible'] else 'no'} | {'yes' if r['swung_up'] else 'no'} |")
     head = "\n\n".join(_describe(s, label, args.seeds) for s, label in (
         (summary, "paper config"), (nearest, f"prediction horizon H={CART_POLE_SWING_UP_HORIZON}")))
-    tmp = args.out / ".cart-pole-variants.md.tmp"
-    tmp.write_text(head + "\n\n" + "\n".join(lines) + "\n")
-    os.replace(tmp, args.out / "cart-pole-variants.md")
+    write_text_atomic(args.out / "cart-pole-variants.md", head + "\n\n" + "\n".join(lines) + "\n")
     print(head)
     print("\n".join(lines))
     return 0

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 from pathlib import Path
 
@@ -18,6 +17,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import quantgraph as qg
+from quantgraph._io import write_text_atomic
+from quantgraph.cli import positive_int
 from quantgraph.gas import GasConfig, grover_min_traced
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -26,11 +27,9 @@ SCHEDULES = (("paper", "λ = 2 (paper)"), ("bbht", "λ = 6/5 (BBHT, default)"), 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--keys", type=int, default=500, help="searches per window (default 500)")
+    parser.add_argument("--keys", type=positive_int, default=500, help="searches per window (default 500)")
     parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results")
     args = parser.parse_args(argv)
-    if args.keys < 1:
-        parser.error(f"--keys must be >= 1, got {args.keys}")
     sizes = (8, 10, 12, 14, 16)
     lines = ["| schedule | " + " | ".join(f"n={n}: success, queries/√N" for n in sizes) + " |",
              "|---|" + "---|" * len(sizes)]
@@ -49,9 +48,7 @@ def main(argv=None) -> int:
         print(lines[-1], flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     text = (f"Stagnation stop, patience 4·√N; {args.keys} keys per window.\n\n" + "\n".join(lines) + "\n")
-    tmp = args.out / ".gas-schedules.md.tmp"
-    tmp.write_text(text)
-    os.replace(tmp, args.out / "gas-schedules.md")
+    write_text_atomic(args.out / "gas-schedules.md", text)
     print(text)
     return 0
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -24,6 +23,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import quantgraph as qg
+from quantgraph._io import write_text_atomic
+from quantgraph.cli import positive_int
 from quantgraph import circuits
 from quantgraph.gas import GasConfig, grover_min_traced
 
@@ -89,11 +90,9 @@ def run(keys: int) -> list[dict]:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--keys", type=int, default=1000, help="GroverMin runs per rate (default 1000)")
+    parser.add_argument("--keys", type=positive_int, default=1000, help="GroverMin runs per rate (default 1000)")
     parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results")
     args = parser.parse_args(argv)
-    if args.keys < 1:
-        parser.error(f"--keys must be >= 1, got {args.keys}")
     args.out.mkdir(parents=True, exist_ok=True)
     rows, g1, g2 = run(args.keys)
     for name, text in (("noise.json", json.dumps({"gates_1q": g1, "gates_2q": g2, "rows": rows}, indent=2)),
@@ -108,9 +107,7 @@ def main(argv=None) -> int:
                               f"{r['aer_marked_r1']:.3f} / {r['jax_marked_r1']:.3f} | "
                               f"{r['aer_marked_r2']:.3f} / {r['jax_marked_r2']:.3f} |"
                               for r in rows]) + "\n")):
-        tmp = args.out / f".{name}.tmp"
-        tmp.write_text(text)
-        os.replace(tmp, args.out / name)
+        write_text_atomic(args.out / name, text)
     print((args.out / "noise.md").read_text())
     return 0
 

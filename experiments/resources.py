@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -24,6 +23,7 @@ import numpy as np
 from qiskit import QuantumCircuit
 
 import quantgraph as qg
+from quantgraph._io import write_text_atomic
 from quantgraph import circuits
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -90,9 +90,7 @@ def main(argv=None) -> int:
             "level 1.\n\n" + "\n".join(table) + "\n\n" + "\n".join(f"- {line}" for line in lines) + "\n")
     for name, content in (("resources.json", json.dumps({"rows": rows, "fits": lines}, indent=2)),
                           ("resources.md", text)):
-        tmp = args.out / f".{name}.tmp"
-        tmp.write_text(content)
-        os.replace(tmp, args.out / name)
+        write_text_atomic(args.out / name, content)
     print(text)
     return 0
 

@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
+
+from ._io import write_text_atomic
 
 POLICIES = ("paper", "shifted", "cold")
 STATE_NAMES = {"double-integrator": ("q [m]", "q̇ [m/s]"),
@@ -27,7 +28,7 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _positive_int(text: str) -> int:
+def positive_int(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
@@ -75,9 +76,7 @@ def _run(problem: str, seeds: int, policy: str, out: Path | None, show_progress:
 
 
 def _write_json(path: Path, data) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2))
-    os.replace(tmp, path)
+    write_text_atomic(path, json.dumps(data, indent=2))
 
 
 def _print_table(summary: dict) -> None:
@@ -134,7 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
                      formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n", 1)[1])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     demo = sub.add_parser("demo", help="double integrator, paper config: summary and figure")
-    demo.add_argument("--seeds", type=_positive_int, default=10, help="number of seeds (default 10)")
+    demo.add_argument("--seeds", type=positive_int, default=10, help="number of seeds (default 10)")
     demo.add_argument("--out", type=Path, default=Path("results"),
                       help="folder for the summary JSON and the figure (default ./results)")
     demo.set_defaults(run=_cmd_demo)
@@ -143,12 +142,12 @@ def build_parser() -> argparse.ArgumentParser:
                          description="Run one of the paper's experiments over several seeds.")
     run.add_argument("problem", choices=("static-graph", "double-integrator", "cart-pole"),
                      help="which experiment (configurations as in the authors' scripts)")
-    run.add_argument("--seeds", type=_positive_int, default=10, help="number of seeds (default 10)")
+    run.add_argument("--seeds", type=positive_int, default=10, help="number of seeds (default 10)")
     run.add_argument("--policy", choices=POLICIES, default="shifted",
                      help="threshold policy of the global stage: 'paper' carries tau across windows "
                           "(Alg. 1), 'shifted' (default) starts each window from the previous plan "
                           "shifted by one step, 'cold' starts every window at +inf; ignored for the graph")
-    run.add_argument("--prediction-horizon", type=_positive_int, default=None, metavar="H",
+    run.add_argument("--prediction-horizon", type=positive_int, default=None, metavar="H",
                      help="each window predicts H steps (to min(t+H, T)) instead of to T, the paper's "
                           "objective; the cart pole swings up with H=15 (default: the paper's)")
     run.add_argument("--out", type=Path, default=None,
@@ -160,7 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
                             description="Simulate Grover circuits (arithmetic QuadraticFormGate oracle and "
                                         "lookup oracle) on Aer and compare their outcome distributions "
                                         "with the JAX statevector and analytic engines (pass: <= 1e-9).")
-    verify.add_argument("--max-qubits", type=_positive_int, default=16,
+    verify.add_argument("--max-qubits", type=positive_int, default=16,
                         help="skip instances with more qubits than this (default 16)")
     verify.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     verify.set_defaults(run=_cmd_verify)

@@ -7,10 +7,11 @@ component and of the input, with a ±σ band (paper Figs. 3 and 4).
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
+
+from ._io import atomic_path
 
 
 def plot_closed_loops(batches: dict, state_names, dt: float, path, title: str = "",
@@ -41,10 +42,7 @@ def plot_closed_loops(batches: dict, state_names, dt: float, path, title: str = 
     if title:
         axes[0].set_title(title)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    fig.savefig(tmp, dpi=120)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
     plt.close(fig)
-    os.replace(tmp, path)
-    return path
+    return Path(path)

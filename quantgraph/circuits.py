@@ -4,7 +4,8 @@
   and rounds: ``L̃(b) = Σ_{i<j} U_ij b_i b_j + Σ_j v_j b_j + w`` with integers
   ``U_ij = round(s (Q_ij + Q_ji))``, ``v_j = round(s (Q_jj + q_j))``, ``w = round(s c)``;
   it reports ``s``, the worst rounding error ``max_b |L̃(b)/s − L(b)|`` and
-  whether the argmin set survives.
+  whether the argmin set survives (by enumeration up to 24 bits; above that
+  both are reported as unchecked: NaN and ``None``).
 * **Arithmetic oracle** (Gilliam–Woerner–Gonciulea quantum dictionary, the
   paper's implicit oracle): ``QuadraticFormGate`` writes ``L̃(b) − τ`` into an
   ``m``-qubit value register in two's complement, ``Z`` on its sign qubit
@@ -35,8 +36,8 @@ class IntegerQubo(NamedTuple):
     v: np.ndarray
     w: int
     scale: float
-    max_error: float
-    argmin_preserved: bool
+    max_error: float            # NaN when not checked (more than 24 bits)
+    argmin_preserved: bool | None   # None when not checked
 
     @property
     def n_bits(self) -> int:
@@ -74,7 +75,7 @@ def to_integer(qubo, scale: float | None = None, max_coefficient: int = 2**8) ->
     U = np.rint(scale * pair).astype(np.int64)
     v = np.rint(scale * lin).astype(np.int64)
     w = int(np.rint(scale * c))
-    result = IntegerQubo(U, v, w, float(scale), 0.0, True)
+    result = IntegerQubo(U, v, w, float(scale), math.nan, None)
     if n <= 24:
         bits = (np.arange(2**n)[:, None] >> np.arange(n)) & 1
         exact = np.einsum("si,ij,sj->s", bits, Q, bits) + bits @ q + c

@@ -17,8 +17,7 @@ and within each set the outcome is uniform (DESIGN.md §2).  Two engines:
   Aer density-matrix runs under a gate-noise model: ``circuits.tabulate``).
 
 For ``N > 2**16`` the analytic table avoids sorting all ``N`` costs (XLA's CPU
-sort handles about 2·10⁶ keys/s): for ``N > 2**16`` it sorts only the costs
-below a pivot (a sample quantile, chosen so that at most ``N/256``, within
+sort is slow): it sorts only the costs below a pivot (a sample quantile, chosen so that at most ``N/256``, within
 ``[2**10, 2**14]``, lie below it).  Under ``vmap`` both sides of each branch
 run, so batched searches of windows over 16 bits pay a counting pass per
 round; windows up to 16 bits (the paper's) are sorted whole and never branch.  For a

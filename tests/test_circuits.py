@@ -177,3 +177,8 @@ def test_aer_gate_noise_beside_the_depolarizing_model():
     res = jax.vmap(lambda key: qg.gas.grover_min_traced(jax.numpy.asarray(costs), key, np.inf,
                                                         qg.GasConfig(engine="tabulated"), table))(keys)
     assert np.mean(np.asarray(res.cost) == costs.min()) >= 0.95
+
+
+def test_to_integer_beyond_enumeration_says_unchecked():
+    big = C.to_integer(qg.make_qubo(np.zeros((26, 26)), np.ones(26)), scale=1.0)
+    assert math.isnan(big.max_error) and big.argmin_preserved is None

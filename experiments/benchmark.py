@@ -11,7 +11,9 @@ is the median of several repetitions after compilation.  Sections:
    (target ≤ 3×);
 5. GroverMin success and queries/√N per n (default config, 2000 keys);
 6. the paper's closed loops, 10 seeds, with and without compilation;
-7. the Aer time per instance of the gate-level verification suite.
+7. the Aer time per instance of the gate-level verification suite;
+8. each full study (``quantgraph study NAME``) from an empty folder (target < 30 min each
+   for ``precision`` and ``queries``); ``--skip-studies`` leaves this section out.
 """
 
 from __future__ import annotations
@@ -224,6 +226,24 @@ def bench_verify() -> list[str]:
     return rows
 
 
+def bench_studies() -> list[str]:
+    """Wall time of every full study, run from an empty folder in a fresh process."""
+    import tempfile
+
+    from quantgraph.studies import STUDIES
+
+    rows = ["| study | cells | wall time | command |", "|---|---|---|---|"]
+    for name in STUDIES:
+        with tempfile.TemporaryDirectory() as out:
+            start = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "quantgraph.cli", "study", name, "--out", out], check=True,
+                           capture_output=True)
+            seconds = time.perf_counter() - start
+            cells = len((Path(out) / f"{name}.jsonl").read_text().splitlines())
+        rows.append(f"| {name} | {cells} | {seconds / 60:.1f} min ({seconds:.0f} s) | `quantgraph study {name}` |")
+    return rows
+
+
 def machine() -> str:
     cpu = platform.processor() or platform.machine()
     try:
@@ -238,6 +258,7 @@ def machine() -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md", help="report file")
+    parser.add_argument("--skip-studies", action="store_true", help="leave out the full studies (about 10 min)")
     args = parser.parse_args(argv)
     sections = []
     bandwidth, fresh = copy_bandwidth()
@@ -253,7 +274,10 @@ def main(argv=None) -> int:
                       ("Whole analytic GroverMin vs all_costs alone (target ≤ 3×)", bench_gas_vs_all_costs),
                       ("GroverMin default config: 2000 keys per n, random QUBOs", gas_statistics),
                       ("Closed loops of the paper's experiments (solve_batch)", bench_closed_loops),
-                      ("Gate-level verification on Aer (`quantgraph verify`)", bench_verify)):
+                      ("Gate-level verification on Aer (`quantgraph verify`)", bench_verify),
+                      ("Full studies from an empty folder (target < 30 min each)", bench_studies)):
+        if fn is bench_studies and args.skip_studies:
+            continue
         rows = fn()
         print(f"\n{title}\n" + "\n".join(rows), flush=True)
         sections.append((title, rows))

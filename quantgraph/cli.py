@@ -4,6 +4,8 @@
                                        a summary table and a mean ± σ figure (LS and GS)
   quantgraph run PROBLEM [options]     static-graph | double-integrator | cart-pole
   quantgraph verify [--max-qubits N]   Aer circuits against the JAX engines
+  quantgraph study NAME [--quick]      precision | queries | warm-start | noise: a resumable
+                                       sweep into --out (NAME.jsonl, .json, .md, .png)
 
 Bad input exits with code 2 and one line on stderr.
 """
@@ -128,6 +130,20 @@ def _cmd_verify(args) -> int:
     return 0 if all(r["passed"] for r in rows) else 1
 
 
+def _cmd_study(args) -> int:
+    from .studies import run_study
+
+    summary = run_study(args.name, args.out, quick=args.quick, progress=sys.stderr.isatty() and not args.json)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        stem = f"{args.name}-quick" if args.quick else args.name
+        print(summary["conclusion"])
+        print(f"\ncells: {args.out / (stem + '.jsonl')}; summary: {args.out / (stem + '.json')}, "
+              f"{args.out / (stem + '.md')}; figure: {summary['figure']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="quantgraph", description=__doc__.split("\n\n")[0],
                      formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n", 1)[1])
@@ -163,7 +179,27 @@ def build_parser() -> argparse.ArgumentParser:
                         help="skip instances with more qubits than this (default 16)")
     verify.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     verify.set_defaults(run=_cmd_verify)
+
+    from .studies import STUDIES
+
+    study = sub.add_parser("study", help="run or resume one of the studies (a sweep of cells)",
+                           description="Run one study as a sweep over a grid of cells (configuration × seed). "
+                                       "Each finished cell is appended to OUT/NAME.jsonl; running again skips "
+                                       "finished cells, so an interrupted sweep resumes.")
+    study.add_argument("name", choices=tuple(STUDIES), help="which study")
+    study.add_argument("--quick", action="store_true", help="a small grid (written to NAME-quick.*)")
+    study.add_argument("--out", type=Path, default=Path("results"), help="output folder (default ./results)")
+    study.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    study.set_defaults(run=_cmd_study)
     return parser
+
+
+def study_script(name: str, argv: list[str], out) -> int:
+    """``quantgraph study NAME`` for the scripts in experiments/, writing to ``out`` unless ``--out`` is given."""
+    argv = list(argv)
+    if not any(a == "--out" or a.startswith("--out=") for a in argv):
+        argv += ["--out", str(out)]
+    return main(["study", name, *argv])
 
 
 def main(argv: list[str] | None = None) -> int:

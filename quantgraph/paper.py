@@ -21,7 +21,7 @@ import numpy as np
 from .examples import cart_pole_bits, cart_pole_problem, double_integrator_problem
 from .gas import GasConfig
 from .graphs import paper_static_graph, solve_graph
-from .solver import QuantGraphConfig, solve
+from .solver import QuantGraphConfig, solve_batch
 
 PROBLEMS = ("static-graph", "double-integrator", "cart-pole")
 
@@ -32,14 +32,13 @@ def wrap_angle(theta):
 
 
 def _solve_seeds(problem, config, seeds: int, progress: Callable | None, search: str = "gas"):
-    """One compiled ``solve`` per seed (a progress bar can follow), stacked."""
+    """``solve_batch`` over ``seeds`` keys (one compiled program), as numpy arrays."""
     keys = jax.random.split(jax.random.key(2025), seeds)
-    sols = []
-    for i in range(seeds):
-        sols.append(jax.block_until_ready(solve(problem, keys[i], config, search)))
-        if progress:
+    sol = jax.device_get(solve_batch(problem, keys, config, search))
+    if progress:
+        for _ in range(seeds):
             progress()
-    return jax.tree.map(lambda *leaves: np.stack([np.asarray(leaf) for leaf in leaves]), *sols)
+    return sol
 
 
 def _closed_loop_summary(name, sol, seeds, config, extra=None) -> dict:

@@ -37,6 +37,7 @@ import numpy as np
 
 from ._checks import check_int, check_window_size
 from .gas import GasConfig, grover_min_traced
+from .grover import WHOLE_SORT_BITS
 from .problem import TrajectoryProblem
 from .qubo import all_costs_traced, window_qubo_traced
 from .systems import rollout
@@ -342,7 +343,9 @@ def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = Qua
     """``vmap`` of ``solve`` over ``keys`` ``(B,)``; fields gain a leading axis ``B``.
 
     With several devices the keys are sharded over them (``jax.sharding``);
-    results are identical to one device.
+    results are identical to one device.  Windows over ``grover.WHOLE_SORT_BITS``
+    bits are searched one key after another (``lax.map``) inside the compiled
+    program: under ``vmap`` their pivot tables' branches would both run every round.
     """
     _check_config(problem, config)
     _check_search(search, check)
@@ -360,4 +363,11 @@ def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = Qua
 
 @partial(jax.jit, static_argnums=(2, 3, 4))
 def _solve_batch(problem, keys, config, search, check):
-    return jax.vmap(lambda k: solve_traced(problem, k, config, search, check))(keys)
+    def one(key):
+        return solve_traced(problem, key, config, search, check)
+
+    n_windows = problem.horizon - config.control_horizon + 1
+    widest = max(config.bits_per_window(n_windows)) * problem.n_inputs * config.control_horizon
+    if search == "gas" and widest > WHOLE_SORT_BITS:
+        return jax.lax.map(one, keys)
+    return jax.vmap(one)(keys)

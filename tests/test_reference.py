@@ -58,3 +58,44 @@ def test_unsupported_inputs_are_refused():
         open_loop_optimum(problem)
     with pytest.raises(ValueError, match="control_horizon"):
         receding_horizon_optimum(qg.double_integrator_problem(), 0)
+
+
+def test_collocation_matches_the_riccati_solution_of_continuous_time_lq():
+    """ẋ = A_c x + B_c u, cost (1/dt)∫ eᵀQe + uᵀRu + e_Tᵀ P e_T: J* = e₀ᵀ S(0) e₀ with the
+    Riccati ODE −Ṡ = A_cᵀS + S A_c − S B_c (R/dt)⁻¹ B_cᵀ S + Q/dt, S(T) = P."""
+    import scipy.integrate
+
+    from quantgraph.reference import continuous_time_optimum
+
+    dt, T = 0.1, 8
+    Ac, Bc = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]])
+    Q, R, P, xr = np.diag([20.0, 5.0]), np.array([[0.1]]), 100 * np.eye(2), np.array([1.0, 0.0])
+    problem = qg.TrajectoryProblem(qg.LinearSystem.from_continuous(Ac, Bc, dt), qg.QuadraticCost(Q, R, P, xr),
+                                   qg.ControlGrid(-1e3, 1e3, 4), T, np.zeros(2))
+
+    def riccati(s, y):
+        S = y.reshape(2, 2)
+        return -(Ac.T @ S + S @ Ac - S @ Bc @ np.linalg.inv(R / dt) @ Bc.T @ S + Q / dt).ravel()
+
+    S0 = scipy.integrate.solve_ivp(riccati, (T * dt, 0.0), P.ravel(), rtol=1e-12, atol=1e-12).y[:, -1]
+    e0 = np.zeros(2) - xr
+    ref = continuous_time_optimum(problem, dt=dt, intervals_per_step=8)
+    assert ref.status == "Solve_Succeeded"
+    np.testing.assert_allclose(ref.cost, e0 @ S0.reshape(2, 2) @ e0, rtol=1e-6)
+    assert ref.xs.shape == (T + 1, 2) and ref.us.shape == (T, 1)
+
+
+def test_collocation_respects_bounds_and_the_window_optimum_bounds_the_grid():
+    from quantgraph.reference import continuous_time_optimum, window_optimum
+
+    problem = qg.double_integrator_problem()
+    ref = continuous_time_optimum(problem, dt=0.1)
+    assert np.all(np.abs(ref.us) <= 5.0) and abs(ref.xs[-1, 0] - 1.0) < 1e-3
+    plan, cost, status = window_optimum(problem, problem.x0, 0, 2)
+    discrete = qg.window_costs(problem, problem.x0, 0, 2)
+    assert np.all(np.abs(plan) <= 5.0) and cost <= float(np.min(discrete))
+    with pytest.raises(ValueError, match="dt must be > 0"):
+        continuous_time_optimum(problem)
+    with pytest.raises(ValueError, match="not the zero-order hold"):
+        continuous_time_optimum(qg.TrajectoryProblem(qg.LinearSystem(-np.eye(2), np.ones(2)), problem.cost,
+                                                     problem.grid, 3, np.zeros(2)), dt=0.1)

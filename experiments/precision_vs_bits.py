@@ -1,0 +1,15 @@
+"""Precision vs bits: window and closed-loop errors against CasADi references, and the budget view (does ε_q ≈ ε_c² hold?).
+
+Run: `python experiments/precision_vs_bits.py [--quick] [--out DIR]` (the same as
+`quantgraph study precision`, writing to experiments/results by default): a
+resumable sweep, `precision.jsonl` (one line per finished cell), `precision.json`,
+`precision.md` and `precision.png`.  Grid and summary: `quantgraph/studies.py`.
+"""
+
+import sys
+from pathlib import Path
+
+from quantgraph.cli import study_script
+
+if __name__ == "__main__":
+    sys.exit(study_script("precision", sys.argv[1:], Path(__file__).resolve().parent / "results"))

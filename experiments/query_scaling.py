@@ -1,0 +1,15 @@
+"""Query scaling: receding-horizon queries against T, monolithic GroverMin against M·T bits, exhaustive search and dynamic programming.
+
+Run: `python experiments/query_scaling.py [--quick] [--out DIR]` (the same as
+`quantgraph study queries`, writing to experiments/results by default): a
+resumable sweep, `queries.jsonl` (one line per finished cell), `queries.json`,
+`queries.md` and `queries.png`.  Grid and summary: `quantgraph/studies.py`.
+"""
+
+import sys
+from pathlib import Path
+
+from quantgraph.cli import study_script
+
+if __name__ == "__main__":
+    sys.exit(study_script("queries", sys.argv[1:], Path(__file__).resolve().parent / "results"))

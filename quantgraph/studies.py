@@ -247,8 +247,10 @@ def _precision_summarize(rows: list) -> dict:
     conclusion = (f"Precision vs bits (double integrator, N_c=2, M={table[0]['M']}…{table[-1]['M']}): the window "
                   f"error falls as 2^({alpha['slope']:.2f}·M) and GroverMin's queries per window grow as "
                   f"2^({beta['slope']:.2f}·M); at equal query budgets log ε_q ≈ {slope:.2f}·log ε_c "
-                  f"(paper: 2), and GroverMin is strictly better from Q = {budget['gas_better_from_budget']} "
-                  f"queries per window on. The closed-loop cost is not monotone in M (receding-horizon loops "
+                  f"(paper: 2), and GroverMin reaches a strictly smaller error "
+                  + (f"at every budget from Q = {budget['gas_better_from_budget']:.0f} queries per window on. "
+                     if budget["gas_better_from_budget"] else "at no budget from which it stays ahead on this grid. ")
+                  + f"The closed-loop cost is not monotone in M (receding-horizon loops "
                   f"do not bound each other): J − J_RH ranges "
                   f"{min(r['error_vs_receding'] for r in table if r['error_vs_receding'] is not None):+.3g} … "
                   f"{max(r['error_vs_receding'] for r in table if r['error_vs_receding'] is not None):+.3g}.")

@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # (label, horizon, dt, control horizon, coarse bits, fine bits, state box, terminal diag,
 #  prediction horizon H: None = to T, the paper's objective)
-PAPER_TERMINAL = (3000.0, 0.01, 1.0, 0.01)
+PAPER_TERMINAL = qg.examples.CART_POLE_TERMINAL
 VARIANTS = [
     ("paper (T=60, dt=0.05, N_c=2, M=5/7)", 60, 0.05, 2, 5, 7, True, PAPER_TERMINAL, None),
     ("M=7 throughout (the script as written)", 60, 0.05, 2, 7, 7, True, PAPER_TERMINAL, None),
@@ -49,13 +49,7 @@ VARIANTS = [
 
 
 def variant_problem(horizon, dt, fine, box, terminal):
-    base = qg.cart_pole_problem(horizon=horizon, dt=dt, bits=fine)
-    R = np.full((horizon, 1, 1), 0.001)
-    R[-1] = 1e-4
-    quad = qg.QuadraticCost(np.diag([10.0, 0.001, 1.0, 0.001]), R, np.diag(terminal))
-    cost = quad + qg.AngleCost(100.0, 10000.0, index=1)
-    return qg.TrajectoryProblem(base.system, cost, base.grid, horizon, base.x0,
-                                state_bounds=base.state_bounds if box else None)
+    return qg.cart_pole_problem(horizon=horizon, dt=dt, bits=fine, terminal=terminal, state_box=box)
 
 
 def run_variants() -> list[dict]:

@@ -30,24 +30,28 @@ def double_integrator_problem(bits: int = 6, horizon: int = 12, dt: float = 0.1,
                              horizon, jnp.asarray(x0, dtype=jnp.float64))
 
 
+CART_POLE_TERMINAL = (3000.0, 0.01, 1.0, 0.01)
+
+
 def cart_pole_problem(horizon: int = 60, dt: float = 0.05, bits: int = 7,
-                      x0=(0.0, float(np.pi), 0.0, 0.0)) -> TrajectoryProblem:
+                      x0=(0.0, float(np.pi), 0.0, 0.0), terminal=CART_POLE_TERMINAL,
+                      state_box: bool = True) -> TrajectoryProblem:
     """The paper's cart-pole swing-up (DESIGN.md §3).
 
     Running cost ``xᵀ diag(10, 0.001, 1, 0.001) x + 0.001 u² + 100·angle(θ)``;
     the last stage's input weight is the script's terminal ``R = 1e-4``; terminal
-    ``xᵀ diag(3000, 0.01, 1, 0.01) x + 10000·angle(θ)``, with
-    ``angle(θ) = (sin 0 − sin θ)² + (cos 0 − cos θ)²``.  State box
-    ``|q| ≤ 2``, ``|θ| ≤ 2π``, ``|q̇| ≤ 10``, ``|θ̇| ≤ 4π``; ``u ∈ [−10, 10]``.
+    ``xᵀ diag(terminal) x + 10000·angle(θ)`` (default ``diag(3000, 0.01, 1, 0.01)``),
+    with ``angle(θ) = (sin 0 − sin θ)² + (cos 0 − cos θ)²``.  State box (unless
+    ``state_box=False``) ``|q| ≤ 2``, ``|θ| ≤ 2π``, ``|q̇| ≤ 10``, ``|θ̇| ≤ 4π``;
+    ``u ∈ [−10, 10]``.
     """
     R = np.full((horizon, 1, 1), 0.001)
     R[-1] = 1e-4
-    quadratic = QuadraticCost(Q=np.diag([10.0, 0.001, 1.0, 0.001]), R=R,
-                              P=np.diag([3000.0, 0.01, 1.0, 0.01]))
+    quadratic = QuadraticCost(Q=np.diag([10.0, 0.001, 1.0, 0.001]), R=R, P=np.diag(np.asarray(terminal, float)))
     cost = quadratic + AngleCost(weight=100.0, terminal_weight=10000.0, index=1)
     box = np.array([2.0, 2 * np.pi, 10.0, 4 * np.pi])
     return TrajectoryProblem(cart_pole(dt), cost, ControlGrid(-10.0, 10.0, bits), horizon,
-                             jnp.asarray(x0, dtype=jnp.float64), state_bounds=(-box, box))
+                             jnp.asarray(x0, dtype=jnp.float64), state_bounds=(-box, box) if state_box else None)
 
 
 def cart_pole_bits(horizon: int = 60, control_horizon: int = 2, coarse: int = 5, fine: int = 7):

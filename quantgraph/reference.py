@@ -152,8 +152,10 @@ def _ipopt(opti, what: str):
     return sol, status
 
 
-def window_optimum(problem, x, t: int, control_horizon: int, prediction_horizon: int | None = None):
-    """The continuous-control optimum of one window (the objective ``solve`` searches).
+def window_optimum(problem, x, t: int, control_horizon: int, prediction_horizon: int | None = None,
+                   initial=None):
+    """The continuous-control optimum of one window (the objective ``solve`` searches),
+    IPOPT started from ``initial`` (a plan ``(N_c, n_u)``) or from zero input.
 
     Returns ``(plan (N_c, n_u), window cost, status)``.
     """
@@ -161,7 +163,7 @@ def window_optimum(problem, x, t: int, control_horizon: int, prediction_horizon:
     if not 0 <= t <= T - control_horizon:
         raise ValueError(f"t must be in [0, {T - control_horizon}] for control_horizon={control_horizon}, got {t}")
     end = T if prediction_horizon is None else min(t + prediction_horizon, T)
-    return _solve_window(problem, x, t, control_horizon, end)
+    return _solve_window(problem, x, t, control_horizon, end, initial)
 
 
 def _rollout(problem, us):
@@ -172,9 +174,10 @@ def _rollout(problem, us):
     return np.asarray(xs), float(trajectory_cost(problem, xs, us))
 
 
-def open_loop_optimum(problem) -> Reference:
-    """The full-horizon optimum with continuous controls on the discrete dynamics."""
-    us, _, status = _solve_window(problem, problem.x0, 0, problem.horizon, problem.horizon)
+def open_loop_optimum(problem, initial=None) -> Reference:
+    """The full-horizon optimum with continuous controls on the discrete dynamics,
+    IPOPT started from controls ``initial`` ``(T, n_u)`` or from zero input."""
+    us, _, status = _solve_window(problem, problem.x0, 0, problem.horizon, problem.horizon, initial)
     xs, cost = _rollout(problem, us)
     return Reference(xs, us, cost, status)
 

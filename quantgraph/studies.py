@@ -136,13 +136,21 @@ def _markdown(header: list[str], rows: list[list]) -> str:
 
 # ------------------------------------------------------------------ precision vs bits
 PRECISION_CONTROL_HORIZON = 2
+# per system: the grid of M (full, quick), the prediction horizon of its windows, dt and the
+# collocation intervals per step of its continuous-time reference
+PRECISION_SYSTEMS = {
+    "double-integrator": dict(bits=range(2, 13), quick_bits=range(2, 5), prediction_horizon=None, dt=0.1,
+                              intervals=8),
+    "cart-pole": dict(bits=range(2, 9), quick_bits=range(2, 4), prediction_horizon=15, dt=0.05, intervals=4),
+}
 
 
-def _precision_grid(quick: bool) -> list[dict]:
-    bits, seeds = (range(2, 5), range(2)) if quick else (range(2, 13), range(10))
+def _precision_grid(system: str, quick: bool) -> list[dict]:
+    spec = PRECISION_SYSTEMS[system]
+    bits, seeds = (spec["quick_bits"], range(2)) if quick else (spec["bits"], range(10))
     cells = []
     for M in bits:
-        base = {"system": "double-integrator", "M": M}
+        base = {"system": system, "M": M}
         cells.append({**base, "search": "exhaustive", "seed": 0})
         cells.append({**base, "search": "window", "seed": 0})
         cells += [{**base, "search": "gas", "seed": s} for s in seeds]
@@ -150,38 +158,85 @@ def _precision_grid(quick: bool) -> list[dict]:
 
 
 def _precision_problem(system: str, bits: int):
-    if system != "double-integrator":
-        raise ValueError(f"the precision study knows system 'double-integrator', got {system!r}")
-    return double_integrator_problem(bits=bits)
+    if system == "double-integrator":
+        return double_integrator_problem(bits=bits)
+    if system == "cart-pole":
+        from .examples import cart_pole_problem
+
+        return cart_pole_problem(bits=bits)
+    raise ValueError(f"the precision study knows systems {tuple(PRECISION_SYSTEMS)}, got {system!r}")
 
 
 @functools.lru_cache(maxsize=None)
 def precision_references(system: str = "double-integrator") -> dict:
     """CasADi references of the precision study's problem: the continuous-control
-    receding-horizon loop, the open-loop optimum, the continuous-time optimum, and
-    the continuous optimum of every window at the receding loop's states."""
+    receding-horizon loop, the open-loop optimum, the continuous-time optimum (each
+    the better of IPOPT from zero input and from the receding loop's controls, ``None``
+    with the reasons in ``failures`` if both fail), and the continuous optimum of
+    every window at the receding loop's states (from zero input)."""
     from . import reference
 
+    spec = PRECISION_SYSTEMS[system]
     problem = _precision_problem(system, 6)
-    n_c = PRECISION_CONTROL_HORIZON
-    receding = reference.receding_horizon_optimum(problem, n_c)
-    windows = [reference.window_optimum(problem, receding.xs[t], t, n_c)[1]
+    n_c, H = PRECISION_CONTROL_HORIZON, spec["prediction_horizon"]
+    receding = reference.receding_horizon_optimum(problem, n_c, H)
+    windows = [reference.window_optimum(problem, receding.xs[t], t, n_c, H)[1]
                for t in range(problem.horizon - n_c + 1)]
-    return {"receding": receding, "open_loop": reference.open_loop_optimum(problem),
-            "continuous_time": reference.continuous_time_optimum(problem, dt=0.1, intervals_per_step=8),
-            "window_optima": windows}
+    out, failures = {"receding": receding, "window_optima": windows}, {}
+    # each from zero input and from the receding loop's controls (a feasible point): the best success
+    for name, solve_ref in (("open_loop", lambda start: reference.open_loop_optimum(problem, initial=start)),
+                            ("continuous_time", lambda start: reference.continuous_time_optimum(
+                                problem, dt=spec["dt"], intervals_per_step=spec["intervals"], initial=start))):
+        solved, errors = [], []
+        for start in (None, receding.us):
+            try:
+                solved.append(solve_ref(start))
+            except RuntimeError as err:
+                errors.append(str(err))
+        out[name] = min(solved, key=lambda ref: ref.cost) if solved else None
+        if not solved:
+            failures[name] = "; ".join(errors)
+    out["failures"] = failures
+    return out
+
+
+def _window_references(system: str, plans) -> np.ndarray:
+    """Each window's continuous optimum: the better of IPOPT from zero input and IPOPT
+    started from the finest grid's best plan (``plans``), so that on nonconvex windows
+    a local optimum above the grid's best string is not taken for the optimum."""
+    from . import reference
+
+    refs = precision_references(system)
+    problem = _precision_problem(system, 6)
+    n_c, H = PRECISION_CONTROL_HORIZON, PRECISION_SYSTEMS[system]["prediction_horizon"]
+    out = []
+    for t, (zero, plan) in enumerate(zip(refs["window_optima"], plans)):
+        try:
+            warm = reference.window_optimum(problem, refs["receding"].xs[t], t, n_c, H, initial=np.asarray(plan))[1]
+        except RuntimeError:
+            warm = math.inf
+        out.append(min(zero, warm))
+    return np.asarray(out)
+
+
+_window_costs_jit = jax.jit(global_window_costs, static_argnums=(3, 4, 5))
 
 
 def _precision_evaluate(config: dict, seeds: list) -> list[dict]:
-    M, search = config["M"], config["search"]
-    problem = _precision_problem(config["system"], M)
-    n_c = PRECISION_CONTROL_HORIZON
+    M, search, system = config["M"], config["search"], config["system"]
+    problem = _precision_problem(system, M)
+    n_c, H = PRECISION_CONTROL_HORIZON, PRECISION_SYSTEMS[system]["prediction_horizon"]
     if search == "window":
-        xs = precision_references(config["system"])["receding"].xs
-        mins = [float(jnp.min(global_window_costs(problem, jnp.asarray(xs[t]), t, n_c)))
-                for t in range(problem.horizon - n_c + 1)]
-        return [{"window_min": mins}]
-    config_ = QuantGraphConfig(global_bits=M, control_horizon=n_c, policy="shifted")
+        xs = precision_references(system)["receding"].xs
+        steps = None if H is None else min(H, problem.horizon)
+        mins, plans = [], []
+        for t in range(problem.horizon - n_c + 1):
+            costs = _window_costs_jit(problem, jnp.asarray(xs[t]), t, n_c, steps, H)
+            best = int(jnp.argmin(costs))
+            mins.append(float(costs[best]))
+            plans.append(np.asarray(problem.grid.controls_from_index(best, n_c)).tolist())
+        return [{"window_min": mins, "window_plan": plans}]
+    config_ = QuantGraphConfig(global_bits=M, control_horizon=n_c, policy="shifted", prediction_horizon=H)
     sol = jax.device_get(solve_batch(problem, _keys(seeds), config_, search, check=search == "gas"))
     return _closed_loop_records(sol, seeds, check=search == "gas")
 
@@ -215,9 +270,13 @@ def _budget_view(rows: list[dict]) -> dict:
 
 
 def _precision_summarize(rows: list) -> dict:
-    refs = precision_references("double-integrator")
-    J = {k: float(refs[k].cost) for k in ("receding", "open_loop", "continuous_time")}
-    window_opt = np.asarray(refs["window_optima"])
+    system = rows[0][0]["system"]
+    refs = precision_references(system)
+    J = {k: float(refs[k].cost) if refs[k] is not None else None
+         for k in ("receding", "open_loop", "continuous_time")}
+    finest = max(c["M"] for c, _ in rows if c["search"] == "window")
+    plans = next(r["window_plan"] for c, r in rows if c["search"] == "window" and c["M"] == finest)
+    window_opt = _window_references(system, plans)
     table = []
     for M in sorted({c["M"] for c, _ in rows}):
         exh = [r for c, r in rows if c["M"] == M and c["search"] == "exhaustive"]
@@ -232,9 +291,9 @@ def _precision_summarize(rows: list) -> dict:
             "exhaustive_cost": J_exh, "gas_cost_mean": J_gas, "gas_cost_std": J_gas_std, "gas_seeds": len(gas),
             "gas_queries_per_window_mean": q_mean, "gas_queries_per_window_std": q_std,
             "gas_window_optimal": _mean_std([r["window_optimal"] for r in gas])[0],
-            "error_vs_receding": None if J_exh is None else J_exh - J["receding"],
-            "error_vs_open_loop": None if J_exh is None else J_exh - J["open_loop"],
-            "error_vs_continuous_time": None if J_exh is None else J_exh - J["continuous_time"],
+            "error_vs_receding": _difference(J_exh, J["receding"]),
+            "error_vs_open_loop": _difference(J_exh, J["open_loop"]),
+            "error_vs_continuous_time": _difference(J_exh, J["continuous_time"]),
             "gas_error_vs_receding": J_gas - J["receding"],
             "window_error": w_err,
         })
@@ -244,7 +303,7 @@ def _precision_summarize(rows: list) -> dict:
                      np.log2([r["gas_queries_per_window_mean"] for r in table if r["gas_queries_per_window_mean"] > 0]))
     budget = _budget_view(table)
     slope = budget["exponent_fit"]["slope"]
-    conclusion = (f"Precision vs bits (double integrator, N_c=2, M={table[0]['M']}…{table[-1]['M']}): the window "
+    conclusion = (f"Precision vs bits ({system.replace('-', ' ')}, N_c=2, M={table[0]['M']}…{table[-1]['M']}): the window "
                   f"error falls as 2^({alpha['slope']:.2f}·M) and GroverMin's queries per window grow as "
                   f"2^({beta['slope']:.2f}·M); at equal query budgets log ε_q ≈ {slope:.2f}·log ε_c "
                   f"(paper: 2), and GroverMin reaches a strictly smaller error "
@@ -254,14 +313,21 @@ def _precision_summarize(rows: list) -> dict:
                   f"do not bound each other): J − J_RH ranges "
                   f"{min(r['error_vs_receding'] for r in table if r['error_vs_receding'] is not None):+.3g} … "
                   f"{max(r['error_vs_receding'] for r in table if r['error_vs_receding'] is not None):+.3g}.")
-    return {"references": J, "rows": table, "window_error_fit": alpha, "gas_query_fit": beta,
-            "budget_view": budget, "conclusion": conclusion}
+    return {"system": system, "references": J, "reference_failures": refs["failures"], "rows": table,
+            "window_error_fit": alpha, "gas_query_fit": beta, "budget_view": budget, "conclusion": conclusion}
+
+
+def _difference(a, b):
+    return None if a is None or b is None else a - b
 
 
 def _precision_table(summary: dict) -> str:
     refs = summary["references"]
-    head = (f"References (CasADi): receding-horizon continuous control {refs['receding']:.6g}, open loop "
-            f"{refs['open_loop']:.6g}, continuous time {refs['continuous_time']:.6g}.\n\n")
+    head = ("References (CasADi): " + ", ".join(
+        f"{label} {refs[key]:.6g}" if refs[key] is not None else f"{label}: IPOPT failed "
+        f"({summary['reference_failures'][key]})" for key, label in (
+            ("receding", "receding-horizon continuous control"), ("open_loop", "open loop"),
+            ("continuous_time", "continuous time"))) + ".\n\n")
     return head + _markdown(
         ["M", "bits", "J exhaustive", "J GroverMin (mean ± σ)", "queries/window (mean ± σ)", "4^M",
          "window optimum found", "J − J_RH", "J − J_open", "J − J_ct", "ε_w (window)"],
@@ -605,8 +671,11 @@ def _noise_figure(summary: dict, path: Path) -> Path:
 
 
 STUDIES: dict[str, Study] = {
-    "precision": Study("precision", _precision_grid, _precision_evaluate, _precision_summarize,
-                       _precision_memory, _precision_table, _precision_figure),
+    "precision": Study("precision", functools.partial(_precision_grid, "double-integrator"), _precision_evaluate,
+                       _precision_summarize, _precision_memory, _precision_table, _precision_figure),
+    "precision-cart-pole": Study("precision-cart-pole", functools.partial(_precision_grid, "cart-pole"),
+                                 _precision_evaluate, _precision_summarize, _precision_memory, _precision_table,
+                                 _precision_figure),
     "queries": Study("queries", _queries_grid, _queries_evaluate, _queries_summarize, _queries_memory,
                      _queries_table, _queries_figure),
     "warm-start": Study("warm-start", _warm_grid, _warm_evaluate, _warm_summarize, _warm_memory,

@@ -4,7 +4,8 @@
                                        a summary table and a mean ± σ figure (LS and GS)
   quantgraph run PROBLEM [options]     static-graph | double-integrator | cart-pole
   quantgraph verify [--max-qubits N]   Aer circuits against the JAX engines
-  quantgraph study NAME [--quick]      precision | queries | warm-start | noise: a resumable
+  quantgraph study NAME [--quick]      precision | precision-cart-pole | queries | warm-start |
+                                       noise: a resumable
                                        sweep into --out (NAME.jsonl, .json, .md, .png)
 
 Bad input exits with code 2 and one line on stderr.

@@ -275,8 +275,9 @@ def _precision_summarize(rows: list) -> dict:
     J = {k: float(refs[k].cost) if refs[k] is not None else None
          for k in ("receding", "open_loop", "continuous_time")}
     finest = max(c["M"] for c, _ in rows if c["search"] == "window")
-    plans = next(r["window_plan"] for c, r in rows if c["search"] == "window" and c["M"] == finest)
-    window_opt = _window_references(system, plans)
+    plans = next(r.get("window_plan") for c, r in rows if c["search"] == "window" and c["M"] == finest)
+    # cells written before window plans were recorded: the zero-input window optima alone
+    window_opt = np.asarray(refs["window_optima"]) if plans is None else _window_references(system, plans)
     table = []
     for M in sorted({c["M"] for c, _ in rows}):
         exh = [r for c, r in rows if c["M"] == M and c["search"] == "exhaustive"]

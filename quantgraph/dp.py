@@ -73,7 +73,7 @@ def dynamic_programming(problem: TrajectoryProblem, max_expansions: int = 2**24,
         total = (value[:, None] + np.asarray(stage(states, controls, k))).reshape(pairs)
         total = np.where(np.asarray(inside(nxt)) & ~np.isnan(total), total, np.inf)
         evaluations += pairs
-        keys, node = np.unique(np.round(nxt, decimals), axis=0, return_inverse=True)
+        _, node = np.unique(np.round(nxt, decimals), axis=0, return_inverse=True)
         node = node.reshape(-1)
         order = np.lexsort((total, node))  # by node, cheapest first
         first = order[np.r_[True, node[order][1:] != node[order][:-1]]]
@@ -81,7 +81,6 @@ def dynamic_programming(problem: TrajectoryProblem, max_expansions: int = 2**24,
         parents.append(first // n_strings)
         choices.append(first % n_strings)
         sizes.append(len(first))
-        del keys
     final = value + np.asarray(jax.vmap(problem.cost.terminal)(states))
     best = int(np.argmin(final))
     if not np.isfinite(final[best]):

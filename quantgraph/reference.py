@@ -23,6 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ._checks import check_int
 from .costs import AngleCost, QuadraticCost, SumCost
 from .systems import CartPole, LinearSystem
 
@@ -207,9 +208,9 @@ def continuous_dynamics(system, dt: float | None = None):
     """``ẋ = f(x, u)`` on CasADi symbols: the cart pole's ODE, or ``A_c x + B_c u`` of a
     ``LinearSystem`` recovered from its zero-order hold with step ``dt``:
     ``[[A_c, B_c], [0, 0]]·dt = log [[A, B], [0, I]]`` (principal logarithm)."""
-    if isinstance(system, CartPole):
-        import casadi as ca
+    import casadi as ca
 
+    if isinstance(system, CartPole):
         return lambda x, u: ca.vertcat(x[2:4], _cart_pole_accelerations(system, x, u))
     if not isinstance(system, LinearSystem):
         raise TypeError(f"reference optima support LinearSystem and CartPole, got {type(system).__name__}")
@@ -226,13 +227,7 @@ def continuous_dynamics(system, dt: float | None = None):
                          "(its matrix logarithm is complex or has a non-zero input block); pass "
                          "dynamics=lambda x, u: ... instead")
     Ac, Bc = np.real(log[:n, :n]), np.real(log[:n, n:])
-    return lambda x, u: _mtimes(Ac, x) + _mtimes(Bc, u)
-
-
-def _mtimes(M, v):
-    import casadi as ca
-
-    return ca.mtimes(M, v)
+    return lambda x, u: ca.mtimes(Ac, x) + ca.mtimes(Bc, u)
 
 
 def continuous_time_optimum(problem, dt: float | None = None, dynamics=None,
@@ -263,8 +258,7 @@ def continuous_time_optimum(problem, dt: float | None = None, dynamics=None,
         dt = float(np.asarray(problem.system.dt)) if dt is None else float(dt)
     if dt is None or not float(dt) > 0:
         raise ValueError(f"dt must be > 0 (the step of the discrete problem), got {dt!r}")
-    if isinstance(intervals_per_step, bool) or not isinstance(intervals_per_step, int) or intervals_per_step < 1:
-        raise ValueError(f"intervals_per_step must be an integer >= 1, got {intervals_per_step!r}")
+    check_int("intervals_per_step", intervals_per_step, 1)
     f = continuous_dynamics(problem.system, dt) if dynamics is None else dynamics
     T, K, n_x, n_u = problem.horizon, intervals_per_step, problem.n_states, problem.n_inputs
     N, h = T * K, float(dt) / intervals_per_step

@@ -200,23 +200,25 @@ def precision_references(system: str = "double-integrator") -> dict:
     return out
 
 
-def _window_references(system: str, plans) -> np.ndarray:
+def _window_references(system: str, plans) -> tuple[np.ndarray, int]:
     """Each window's continuous optimum: the better of IPOPT from zero input and IPOPT
     started from the finest grid's best plan (``plans``), so that on nonconvex windows
-    a local optimum above the grid's best string is not taken for the optimum."""
+    a local optimum above the grid's best string is not taken for the optimum.
+    Returns the optima and how many warm starts IPOPT failed (those windows keep the
+    zero-input optimum)."""
     from . import reference
 
     refs = precision_references(system)
     problem = _precision_problem(system, 6)
     n_c, H = PRECISION_CONTROL_HORIZON, PRECISION_SYSTEMS[system]["prediction_horizon"]
-    out = []
+    out, failed = [], 0
     for t, (zero, plan) in enumerate(zip(refs["window_optima"], plans)):
         try:
             warm = reference.window_optimum(problem, refs["receding"].xs[t], t, n_c, H, initial=np.asarray(plan))[1]
         except RuntimeError:
-            warm = math.inf
+            warm, failed = math.inf, failed + 1
         out.append(min(zero, warm))
-    return np.asarray(out)
+    return np.asarray(out), failed
 
 
 _window_costs_jit = jax.jit(global_window_costs, static_argnums=(3, 4, 5))
@@ -276,8 +278,11 @@ def _precision_summarize(rows: list) -> dict:
          for k in ("receding", "open_loop", "continuous_time")}
     finest = max(c["M"] for c, _ in rows if c["search"] == "window")
     plans = next(r.get("window_plan") for c, r in rows if c["search"] == "window" and c["M"] == finest)
-    # cells written before window plans were recorded: the zero-input window optima alone
-    window_opt = np.asarray(refs["window_optima"]) if plans is None else _window_references(system, plans)
+    if plans is None:
+        raise ValueError(f"the precision study's window cell for M={finest} has no 'window_plan' (written by an "
+                         f"older quantgraph); delete the lines with \"search\": \"window\" from the results "
+                         f"file and run the study again")
+    window_opt, warm_failures = _window_references(system, plans)
     table = []
     for M in sorted({c["M"] for c, _ in rows}):
         exh = [r for c, r in rows if c["M"] == M and c["search"] == "exhaustive"]
@@ -314,7 +319,8 @@ def _precision_summarize(rows: list) -> dict:
                   f"do not bound each other): J − J_RH ranges "
                   f"{min(r['error_vs_receding'] for r in table if r['error_vs_receding'] is not None):+.3g} … "
                   f"{max(r['error_vs_receding'] for r in table if r['error_vs_receding'] is not None):+.3g}.")
-    return {"system": system, "references": J, "reference_failures": refs["failures"], "rows": table,
+    return {"system": system, "references": J, "reference_failures": refs["failures"],
+            "window_warm_start_failures": warm_failures, "rows": table,
             "window_error_fit": alpha, "gas_query_fit": beta, "budget_view": budget, "conclusion": conclusion}
 
 
@@ -639,7 +645,8 @@ def _noise_summarize(rows: list) -> dict:
     table = []
     for p2 in sorted({c["p2"] for c, _ in rows}):
         rs = [r for c, r in rows if c["p2"] == p2]
-        probs = np.asarray(_noise_table(p2).probs)[int(np.searchsorted(np.asarray(_noise_table(p2).thresholds), tau))]
+        aer = _noise_table(p2)
+        probs = np.asarray(aer.probs)[int(np.searchsorted(np.asarray(aer.thresholds), tau))]
         row = {"p2": p2, "p1": p2 / 10, "fidelity_per_iteration": _noise_fidelity(p2), "keys": len(rs)}
         for engine in ("aer", "jax"):
             row[f"{engine}_success"] = float(np.mean([r[f"{engine}_success"] for r in rs]))

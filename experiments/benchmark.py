@@ -11,6 +11,7 @@ is the median of several repetitions after compilation.  Sections:
    (target ≤ 3×);
 5. GroverMin success and queries/√N per n (default config, 2000 keys);
 6. the paper's closed loops, 10 seeds, with and without compilation;
+6b. a cart-pole rollout window with the masked scan against the exact-length loop;
 7. the Aer time per instance of the gate-level verification suite;
 8. each full study (``quantgraph study NAME``) from an empty folder (target < 30 min each
    for ``precision`` and ``queries``); ``--skip-studies`` leaves this section out.
@@ -198,9 +199,11 @@ def bench_closed_loops(seeds: int = 10) -> list[str]:
     cases = [("double integrator (LS M=10 + GS M=6, N_c=2)", qg.double_integrator_problem(),
               qg.QuantGraphConfig(local_bits=10, global_bits=6, control_horizon=2), 3,
               "< 1 s per seed warm"),
-             ("cart pole (M=5 then 7, N_c=2, T=60)", qg.cart_pole_problem(),
+             ("cart pole, eq. cart_pole (M=5 then 7, N_c=2, T=60)", qg.cart_pole_problem(),
               qg.QuantGraphConfig(global_bits=qg.cart_pole_bits(), control_horizon=2), 1,
-              "< 60 s for 10 seeds")]
+              "< 60 s for 10 seeds"),
+             ("cart pole, eq. cart_pole (M=7 throughout, N_c=2, T=60)", qg.cart_pole_problem(),
+              qg.QuantGraphConfig(global_bits=7, control_horizon=2), 1, "< 60 s for 10 seeds")]
     for name, problem, config, reps, target in cases:
         keys = jax.random.split(jax.random.key(0), seeds)
         run = lambda: jax.block_until_ready(qg.solve_batch(problem, keys, config))
@@ -211,6 +214,29 @@ def bench_closed_loops(seeds: int = 10) -> list[str]:
         rows.append(f"| {name} | {seeds} | {first:.2f} | {warm:.2f} | {warm / seeds:.3f} | {target} |")
     rows += ["", "For scale: the issue quotes the authors' `double_int.py` at about 15 minutes per "
              "window on this class of machine (about 3 h per closed loop); not measured here."]
+    return rows
+
+
+def bench_rollout_loop() -> list[str]:
+    """Cart-pole rollout windows (eq. cart_pole, 14 bits): the masked ``lax.scan`` over the
+    segment's static length against the exact-length loop (``forward_only``), side by side."""
+    from functools import partial
+
+    from quantgraph.windows import window_costs_traced
+
+    problem = qg.cart_pole_problem(bits=7)
+    rows = ["| window start t | steps predicted | masked scan over 60 steps (ms) | exact-length loop (ms) | "
+            "speed-up | same costs |", "|---|---|---|---|---|---|"]
+    for t in (0, 30, 58):
+        fns = {mode: jax.jit(partial(window_costs_traced, n_c=2, steps=problem.horizon, forward_only=mode))
+               for mode in (False, True)}
+        x = problem.x0
+        out = {mode: np.asarray(fn(problem, x, t)) for mode, fn in fns.items()}
+        times = {mode: median_time(lambda fn=fn: jax.block_until_ready(fn(problem, x, t)), reps=3)
+                 for mode, fn in fns.items()}
+        same = bool(np.array_equal(out[False], out[True]))
+        rows.append(f"| {t} | {problem.horizon - t} | {1e3 * times[False]:.0f} | {1e3 * times[True]:.0f} | "
+                    f"{times[False] / times[True]:.2f}× | {same} |")
     return rows
 
 
@@ -274,6 +300,7 @@ def main(argv=None) -> int:
                       ("Whole analytic GroverMin vs all_costs alone (target ≤ 3×)", bench_gas_vs_all_costs),
                       ("GroverMin default config: 2000 keys per n, random QUBOs", gas_statistics),
                       ("Closed loops of the paper's experiments (solve_batch)", bench_closed_loops),
+                      ("Rollout windows: masked scan vs exact-length loop", bench_rollout_loop),
                       ("Gate-level verification on Aer (`quantgraph verify`)", bench_verify),
                       ("Full studies from an empty folder (target < 30 min each)", bench_studies)):
         if fn is bench_studies and args.skip_studies:

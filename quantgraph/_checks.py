@@ -60,6 +60,15 @@ def check_int(name: str, value: Any, low: int, high: int | None = None) -> int:
     return value
 
 
+def check_window_options(prediction_horizon, terminal, control_horizon: int):
+    """``(prediction_horizon, terminal)`` checked: ``None`` or an int ``≥ N_c``, and a bool."""
+    if prediction_horizon is not None:
+        prediction_horizon = check_int("prediction_horizon", prediction_horizon, control_horizon)
+    if not isinstance(terminal, (bool, np.bool_)):
+        raise TypeError(f"terminal must be True or False, got {terminal!r}")
+    return prediction_horizon, bool(terminal)
+
+
 def memory_limit_bytes() -> int:
     """Bytes a single window may occupy: ``QUANTGRAPH_MAX_BYTES`` or half of RAM."""
     env = os.environ.get("QUANTGRAPH_MAX_BYTES")

@@ -2,10 +2,13 @@
 
   quantgraph demo                      the double integrator, paper config, 10 seeds:
                                        a summary table and a mean ± σ figure (LS and GS)
-  quantgraph run PROBLEM [options]     static-graph | double-integrator | cart-pole
+  quantgraph run PROBLEM [options]     static-graph | double-integrator | cart-pole; the
+                                       paper's readings: --model, --dt, --horizon,
+                                       --local-lookahead, --no-window-terminal,
+                                       --prediction-horizon
   quantgraph verify [--max-qubits N]   Aer circuits against the JAX engines
-  quantgraph study NAME [--quick]      precision | precision-cart-pole | queries | warm-start |
-                                       noise: a resumable
+  quantgraph study NAME [--quick]      fidelity | precision | precision-cart-pole | queries |
+                                       warm-start | noise: a resumable
                                        sweep into --out (NAME.jsonl, .json, .md, .png)
 
 Bad input exits with code 2 and one line on stderr.
@@ -19,11 +22,14 @@ import sys
 from pathlib import Path
 
 from ._io import write_text_atomic
+from .solver import LOOKAHEADS
+from .systems import CART_POLE_MODELS as MODELS
 
 POLICIES = ("paper", "shifted", "cold")
 STATE_NAMES = {"double-integrator": ("q [m]", "q̇ [m/s]"),
                "cart-pole": ("q [m]", "θ [rad]", "q̇ [m/s]", "θ̇ [rad/s]")}
-DT = {"double-integrator": 0.1, "cart-pole": 0.05}
+# options of `run` that the static graph has no use for, and those only the cart pole has
+TRAJECTORY_OPTIONS = ("dt", "horizon", "model", "local_lookahead", "prediction_horizon")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -41,6 +47,16 @@ def positive_int(text: str) -> int:
     return value
 
 
+def positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text}")
+    return value
+
+
 def _progress(total: int, enabled: bool, desc: str):
     if not enabled:
         return None, lambda: None
@@ -50,20 +66,20 @@ def _progress(total: int, enabled: bool, desc: str):
     return bar.update, bar.close
 
 
-def _run(problem: str, seeds: int, policy: str, out: Path | None, show_progress: bool,
-         prediction_horizon: int | None = None):
+def _run(problem: str, seeds: int, policy: str, out: Path | None, show_progress: bool, **options):
+    """One paper experiment; ``options`` are the readings (``dt``, ``horizon``, ``model``,
+    ``local_lookahead``, ``window_terminal``, ``prediction_horizon``; ``None``: the default)."""
     from . import paper
 
+    options = {k: v for k, v in options.items() if v is not None}
     update, close = _progress(seeds, show_progress, problem)
     try:
         if problem == "static-graph":
             summary, arrays = paper.run_static_graph(seeds, progress=update)
         elif problem == "double-integrator":
-            summary, arrays = paper.run_double_integrator(seeds, policy, progress=update,
-                                                          prediction_horizon=prediction_horizon)
+            summary, arrays = paper.run_double_integrator(seeds, policy, progress=update, **options)
         else:
-            summary, arrays = paper.run_cart_pole(seeds, policy, progress=update,
-                                                  prediction_horizon=prediction_horizon)
+            summary, arrays = paper.run_cart_pole(seeds, policy, progress=update, **options)
     finally:
         close()
     if out is not None:
@@ -72,7 +88,7 @@ def _run(problem: str, seeds: int, policy: str, out: Path | None, show_progress:
         if arrays:
             from .plotting import plot_closed_loops
 
-            figure = plot_closed_loops(arrays, STATE_NAMES[problem], DT[problem], out / f"{problem}.png",
+            figure = plot_closed_loops(arrays, STATE_NAMES[problem], summary["dt"], out / f"{problem}.png",
                                        title=f"{problem}: mean ± σ over {seeds} seeds")
             summary["figure"] = str(figure)
     return summary
@@ -85,6 +101,8 @@ def _write_json(path: Path, data) -> None:
 def _print_table(summary: dict) -> None:
     width = max(len(k) for k in summary)
     for key, value in summary.items():
+        if key == "per_seed":
+            continue
         if key == "paths":
             for row in value:
                 print(f"{'path':<{width}}  {row['path']:<18} {row['cost']:g}")
@@ -105,8 +123,23 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_run(args) -> int:
+    given = [name for name in TRAJECTORY_OPTIONS if getattr(args, name) is not None]
+    if not args.window_terminal:
+        given.append("no_window_terminal")
+    if args.problem == "static-graph" and given:
+        raise ValueError(f"--{given[0].replace('_', '-')} applies to double-integrator and cart-pole, "
+                         "not to the static graph")
+    if args.problem == "double-integrator" and args.model is not None:
+        raise ValueError(f"--model applies to the cart pole only (choose from {', '.join(MODELS)}); "
+                         "the double integrator has one model")
+    if args.problem == "cart-pole" and args.local_lookahead is not None:
+        print("quantgraph: note: the cart pole's paper configuration has no local stage; "
+              "--local-lookahead has no effect on it", file=sys.stderr)
+    options = {name: getattr(args, name) for name in TRAJECTORY_OPTIONS}
+    if args.problem != "static-graph":
+        options["window_terminal"] = args.window_terminal
     summary = _run(args.problem, args.seeds, args.policy, args.out,
-                   sys.stderr.isatty() and not args.json, args.prediction_horizon)
+                   sys.stderr.isatty() and not args.json, **options)
     if args.json:
         print(json.dumps(summary))
     else:
@@ -164,9 +197,23 @@ def build_parser() -> argparse.ArgumentParser:
                      help="threshold policy of the global stage: 'paper' carries tau across windows "
                           "(Alg. 1), 'shifted' (default) starts each window from the previous plan "
                           "shifted by one step, 'cold' starts every window at +inf; ignored for the graph")
-    run.add_argument("--prediction-horizon", type=positive_int, default=None, metavar="H",
-                     help="each window predicts H steps (to min(t+H, T)) instead of to T, the paper's "
-                          "objective; the cart pole swings up with H=15 (default: the paper's)")
+    run.add_argument("--prediction-horizon", type=positive_int, default=None, metavar="N_P",
+                     help="the paper's N_p: each window predicts N_P steps (to min(t+N_P, T)); default: "
+                          "to T, as eq. MPC_objective (the double-integrator script's window is N_P=2)")
+    run.add_argument("--dt", type=positive_float, default=None,
+                     help="time step (default: 0.1 for the double integrator, 0.05 for the cart pole as in "
+                          "the script file; the cart pole's Fig. 4 time axis implies 0.1)")
+    run.add_argument("--horizon", type=positive_int, default=None, metavar="T",
+                     help="number of steps T (default: 12 for the double integrator, 60 for the cart pole)")
+    run.add_argument("--model", choices=MODELS, default=None,
+                     help="cart-pole equations: 'paper' (default; eq. cart_pole as printed, θ̇ in the last term "
+                          "of q̈), 'point-mass' (its Lagrangian form, θ̇² there), 'rod' (Barto–Sutton–Anderson)")
+    run.add_argument("--local-lookahead", choices=LOOKAHEADS, default=None,
+                     help="what the local stage charges on x_{k+1}: 'terminal' (default; the text: P) or "
+                          "'next-stage' (the script: Q_{k+1}, P only at the last step)")
+    run.add_argument("--no-window-terminal", dest="window_terminal", action="store_false",
+                     help="windows charge running costs only (the scripts), not the terminal cost at their "
+                          "end (the text, default)")
     run.add_argument("--out", type=Path, default=None,
                      help="folder to write <problem>.json and, for trajectories, <problem>.png")
     run.add_argument("--json", action="store_true", help="print one JSON object instead of a table")

@@ -8,6 +8,8 @@
   state component, the cart pole's wrap-free angle penalty.
 * ``FunctionCost``: any JAX functions ``stage(x, u, k)`` and ``terminal(x)``.
 * Costs add: ``QuadraticCost(...) + AngleCost(...)`` is a ``SumCost``.
+* ``state_cost(x, k)``: the part of ``ℓ_k`` that depends on ``x`` only (the
+  local stage's ``"next-stage"`` lookahead charges it on ``x_{k+1}``).
 
 A cost is a pytree with ``stage(x, u, k)`` and ``terminal(x)``; only a lone
 ``QuadraticCost`` on an LTI system yields an exact window QUBO.
@@ -33,6 +35,11 @@ class _Addable:
 
     def check_dims(self, n_states: int, n_inputs: int, horizon: int) -> None:
         """Raise if the cost's shapes do not fit the problem (default: nothing to check)."""
+
+    def state_cost(self, x, k):
+        """The state part of ``ℓ_k`` (what ``ℓ_k`` charges on ``x`` alone)."""
+        raise TypeError(f"{type(self).__name__} does not split its stage cost into a state part; "
+                        "local_lookahead='next-stage' needs QuadraticCost, AngleCost or sums of them")
 
 
 @pytree_dataclass
@@ -101,8 +108,12 @@ class QuadraticCost(_Addable):
         return self.x_ref[-1] if self.x_ref.ndim == 2 else self.x_ref
 
     def stage(self, x, u, k):
-        dx, du = x - self.state_ref(k), u - self.input_ref(k)
-        return dx @ self.state_weight(k) @ dx + du @ self.input_weight(k) @ du
+        du = u - self.input_ref(k)
+        return self.state_cost(x, k) + du @ self.input_weight(k) @ du
+
+    def state_cost(self, x, k):
+        dx = x - self.state_ref(k)
+        return dx @ self.state_weight(k) @ dx
 
     def terminal(self, x):
         dx = x - self.terminal_ref()
@@ -134,6 +145,9 @@ class AngleCost(_Addable):
         return (jnp.sin(ref) - jnp.sin(theta)) ** 2 + (jnp.cos(ref) - jnp.cos(theta)) ** 2
 
     def stage(self, x, u, k):
+        return self.state_cost(x, k)
+
+    def state_cost(self, x, k):
         return self.weight * self._penalty(x)
 
     def terminal(self, x):
@@ -177,6 +191,9 @@ class SumCost(_Addable):
 
     def stage(self, x, u, k):
         return sum(t.stage(x, u, k) for t in self.terms)
+
+    def state_cost(self, x, k):
+        return sum(t.state_cost(x, k) for t in self.terms)
 
     def terminal(self, x):
         return sum(t.terminal(x) for t in self.terms)

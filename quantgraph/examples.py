@@ -4,7 +4,7 @@ Double integrator: ``dt = 0.1``, ``T = 12``, ``x0 = (0, 0)``, target ``(1, 0)``,
 ``u ∈ [−5, 5]``, running ``Q = diag(2000, 50)``, ``R = 0.1``, terminal
 ``P = 1e8·I``; global stage ``M = 6``, ``N_c = 2`` (local stage ``M = 10``).
 
-Cart pole: ``dt = 0.05``, ``T = 60``, ``x0 = (0, π, 0, 0)``, target 0,
+Cart pole (eq. cart_pole as printed, ``model="paper"``): ``dt = 0.05``, ``T = 60``, ``x0 = (0, π, 0, 0)``, target 0,
 ``u ∈ [−10, 10]``, ``M = 5`` for the first three quarters, 7 after, ``N_c = 2``,
 no local stage (costs in ``cart_pole_problem``).
 """
@@ -14,6 +14,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
+from ._checks import check_int
 from .costs import AngleCost, QuadraticCost
 from .encoding import ControlGrid
 from .problem import TrajectoryProblem
@@ -21,11 +22,21 @@ from .systems import cart_pole, double_integrator
 
 
 def double_integrator_problem(bits: int = 6, horizon: int = 12, dt: float = 0.1,
-                              x0=(0.0, 0.0), target=(1.0, 0.0)) -> TrajectoryProblem:
-    """The paper's double-integrator problem with ``bits`` per control."""
+                              x0=(0.0, 0.0), target=(1.0, 0.0),
+                              last_stage_terminal_weight: bool = False) -> TrajectoryProblem:
+    """The paper's double-integrator problem with ``bits`` per control.
+
+    ``last_stage_terminal_weight=True`` is the script's reading: its last stage
+    model (the 12th) carries ``P`` as its state weight, ``Q_{T−1} = P``;
+    ``φ(x_T)`` stays ``P`` as well.
+    """
     target = jnp.asarray(target, dtype=jnp.float64)
-    cost = QuadraticCost(Q=jnp.diag(jnp.array([2000.0, 50.0])), R=jnp.array([[0.1]]),
-                         P=1e8 * jnp.eye(2), x_ref=target)
+    horizon = check_int("horizon", horizon, 1)
+    Q, P = np.diag([2000.0, 50.0]), 1e8 * np.eye(2)
+    if last_stage_terminal_weight:
+        Q = np.repeat(Q[None], horizon, axis=0)
+        Q[-1] = P
+    cost = QuadraticCost(Q=Q, R=jnp.array([[0.1]]), P=P, x_ref=target)
     return TrajectoryProblem(double_integrator(dt), cost, ControlGrid(-5.0, 5.0, bits),
                              horizon, jnp.asarray(x0, dtype=jnp.float64))
 
@@ -35,8 +46,9 @@ CART_POLE_TERMINAL = (3000.0, 0.01, 1.0, 0.01)
 
 def cart_pole_problem(horizon: int = 60, dt: float = 0.05, bits: int = 7,
                       x0=(0.0, float(np.pi), 0.0, 0.0), terminal=CART_POLE_TERMINAL,
-                      state_box: bool = True) -> TrajectoryProblem:
-    """The paper's cart-pole swing-up (DESIGN.md §3).
+                      state_box: bool = True, model: str = "paper") -> TrajectoryProblem:
+    """The paper's cart-pole swing-up (DESIGN.md §3) on cart-pole ``model``
+    (``"paper"``: eq. cart_pole as printed; ``"point-mass"``; ``"rod"``).
 
     Running cost ``xᵀ diag(10, 0.001, 1, 0.001) x + 0.001 u² + 100·angle(θ)``;
     the last stage's input weight is the script's terminal ``R = 1e-4``; terminal
@@ -50,7 +62,7 @@ def cart_pole_problem(horizon: int = 60, dt: float = 0.05, bits: int = 7,
     quadratic = QuadraticCost(Q=np.diag([10.0, 0.001, 1.0, 0.001]), R=R, P=np.diag(np.asarray(terminal, float)))
     cost = quadratic + AngleCost(weight=100.0, terminal_weight=10000.0, index=1)
     box = np.array([2.0, 2 * np.pi, 10.0, 4 * np.pi])
-    return TrajectoryProblem(cart_pole(dt), cost, ControlGrid(-10.0, 10.0, bits), horizon,
+    return TrajectoryProblem(cart_pole(dt, model=model), cost, ControlGrid(-10.0, 10.0, bits), horizon,
                              jnp.asarray(x0, dtype=jnp.float64), state_bounds=(-box, box) if state_box else None)
 
 

@@ -19,7 +19,8 @@ from ._io import atomic_path
 def plot_closed_loops(batches: dict, state_names, dt: float, path, title: str = "",
                       input_name: str = "u") -> Path:
     """Write a figure of mean ± σ bands; ``batches`` maps a label to ``(xs, us)``
-    with ``xs`` ``(seeds, T+1, n_x)`` and ``us`` ``(seeds, T, n_u)``.  Returns the path."""
+    with ``xs`` ``(seeds, T+1, n_x)`` and ``us`` ``(seeds, T, n_u)``; ``dt`` is one
+    step for all or a mapping label → step.  Returns the path."""
     names = list(state_names) + [input_name]
     fig, axes = _subplots(len(names), 1, figsize=(7, 1.9 * len(names)), sharex=True)
     for label, (xs, us) in batches.items():
@@ -27,7 +28,8 @@ def plot_closed_loops(batches: dict, state_names, dt: float, path, title: str = 
         held = np.concatenate([us[:, :, 0], us[:, -1:, 0]], axis=1)  # the last input spans to T
         series = [xs[:, :, i] for i in range(xs.shape[2])] + [held]
         for ax, values, name in zip(axes, series, names):
-            time = dt * np.arange(values.shape[1])
+            step = dt[label] if isinstance(dt, dict) else dt
+            time = step * np.arange(values.shape[1])
             mean, std = values.mean(axis=0), values.std(axis=0)
             drawstyle = "steps-post" if name == input_name else "default"
             (line,) = ax.plot(time, mean, label=label, drawstyle=drawstyle)
@@ -38,6 +40,14 @@ def plot_closed_loops(batches: dict, state_names, dt: float, path, title: str = 
     axes[-1].set_xlabel("time [s]")
     if title:
         axes[0].set_title(title)
+    return _save(fig, path)
+
+
+def plot_message(message: str, path) -> Path:
+    """A figure that only says ``message`` (a result with nothing to draw)."""
+    fig, ax = _subplots(figsize=(6, 1.5))
+    ax.axis("off")
+    ax.text(0.5, 0.5, message, ha="center", va="center")
     return _save(fig, path)
 
 

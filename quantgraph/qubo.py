@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import as_float_array, check_shape, check_window_size
+from ._checks import as_float_array, check_shape, check_window_options, check_window_size
 
 
 class Qubo(NamedTuple):
@@ -99,7 +99,8 @@ def _bit_table(n_bits: int, dtype) -> jax.Array:
     return ((s >> jnp.arange(n_bits, dtype=jnp.int64)) & 1).astype(dtype)
 
 
-def window_qubo(problem, x, t, control_horizon: int) -> Qubo:
+def window_qubo(problem, x, t, control_horizon: int, prediction_horizon: int | None = None,
+                terminal: bool = True) -> Qubo:
     """The exact QUBO of the receding-horizon window at ``(x, t)``.
 
     Args:
@@ -108,6 +109,10 @@ def window_qubo(problem, x, t, control_horizon: int) -> Qubo:
       x: ``(n_x,)`` the state at time ``t``.
       t: window start, ``0 ≤ t ≤ T − N_c`` (may be traced).
       control_horizon: ``N_c``.
+      prediction_horizon: ``N_p ≥ N_c``: the window ends at ``min(t + N_p, T)``;
+        ``None`` (default) predicts to ``T``.
+      terminal: charge ``φ`` at the window's end (default); ``False`` is the
+        scripts' running-costs-only window.
     Returns:
       ``Qubo`` over ``n = M·n_u·N_c`` bits (``Q`` symmetric, zero diagonal).
     """
@@ -122,17 +127,19 @@ def window_qubo(problem, x, t, control_horizon: int) -> Qubo:
     n_c = problem.check_window(t, control_horizon)
     x = as_float_array("x", x, ndim=1)
     check_shape("x", x, ((problem.n_states,),))
-    return _window_qubo(problem, x, jnp.asarray(t), n_c)
+    prediction_horizon, terminal = check_window_options(prediction_horizon, terminal, n_c)
+    return _window_qubo(problem, x, jnp.asarray(t), n_c, prediction_horizon, terminal)
 
 
-@partial(jax.jit, static_argnums=(3,))
-def _window_qubo(problem, x, t, n_c):
-    return window_qubo_traced(problem, x, t, n_c)
+@partial(jax.jit, static_argnums=(3, 4, 5))
+def _window_qubo(problem, x, t, n_c, prediction_horizon, terminal):
+    return window_qubo_traced(problem, x, t, n_c, prediction_horizon, terminal)
 
 
-def window_qubo_traced(problem, x, t, n_c: int, prediction_horizon: int | None = None) -> Qubo:
+def window_qubo_traced(problem, x, t, n_c: int, prediction_horizon: int | None = None,
+                       terminal: bool = True) -> Qubo:
     """``window_qubo`` without checks, for use inside ``jit``/``scan`` (``prediction_horizon``
-    as in ``windows.plan_cost``)."""
+    and ``terminal`` as in ``windows.plan_cost``)."""
     A, B = problem.system.A, problem.system.B
     cost = problem.cost
     horizon = problem.horizon
@@ -166,10 +173,11 @@ def window_qubo_traced(problem, x, t, n_c: int, prediction_horizon: int | None =
 
     init = (x, jnp.zeros((n_x, n_v)), jnp.zeros((n_v, n_v)), jnp.zeros(n_v), jnp.zeros(()))
     (s, G, H, g, c0), _ = jax.lax.scan(advance, init, jnp.arange(horizon))
-    d = s - cost.terminal_ref()
-    H = H + G.T @ cost.P @ G
-    g = g + 2.0 * G.T @ cost.P @ d
-    c0 = c0 + d @ cost.P @ d
+    if terminal:
+        d = s - cost.terminal_ref()
+        H = H + G.T @ cost.P @ G
+        g = g + 2.0 * G.T @ cost.P @ d
+        c0 = c0 + d @ cost.P @ d
     H = 0.5 * (H + H.T)
 
     offset, E = problem.grid.encoding_matrix(n_c)

@@ -25,7 +25,7 @@ import numpy as np
 
 from ._checks import check_int
 from .costs import AngleCost, QuadraticCost, SumCost
-from .systems import CartPole, LinearSystem
+from .systems import CartPole, LinearSystem, MathOps
 
 
 class Reference(NamedTuple):
@@ -37,30 +37,25 @@ class Reference(NamedTuple):
     status: str
 
 
-def _cart_pole_accelerations(system, x, u):
-    """``(q̈, θ̈)`` of ``CartPole`` on CasADi symbols (the equations of ``systems.py``)."""
+def _casadi_ops():
     import casadi as ca
 
-    m, M, l, g = (float(np.asarray(v)) for v in (system.pole_mass, system.cart_mass,
-                                                system.half_length, system.gravity))
-    theta, theta_dot = x[1], x[3]
-    total = m + M
-    push = (u[0] + m * l * theta_dot**2 * ca.sin(theta)) / total
-    theta_acc = (g * ca.sin(theta) - ca.cos(theta) * push) / (l * (4.0 / 3.0 - m * ca.cos(theta) ** 2 / total))
-    cart_acc = push - m * l * theta_acc * ca.cos(theta) / total
-    return ca.vertcat(cart_acc, theta_acc)
+    return MathOps(ca.sin, ca.cos, lambda parts: ca.vertcat(*parts))
+
+
+def _cart_pole_params(system):
+    """``(m, M, l, g)`` as floats (CasADi symbols do not mix with JAX arrays)."""
+    return tuple(float(np.asarray(v)) for v in system.params)
 
 
 def _step(system, x, u):
-    """One step of ``system`` on CasADi symbols."""
+    """One step of ``system`` on CasADi symbols (the cart pole's own equations, via ``MathOps``)."""
     import casadi as ca
 
     if isinstance(system, LinearSystem):
         return ca.mtimes(np.asarray(system.A), x) + ca.mtimes(np.asarray(system.B), u)
     if isinstance(system, CartPole):
-        dt = float(np.asarray(system.dt))
-        acc = _cart_pole_accelerations(system, x, u)
-        return ca.vertcat(x[0:2] + x[2:4] * dt + acc * dt**2, x[2:4] + acc * dt)
+        return system.step(x, u, _casadi_ops(), _cart_pole_params(system), float(np.asarray(system.dt)))
     raise TypeError(f"reference optima support LinearSystem and CartPole, got {type(system).__name__}")
 
 
@@ -211,7 +206,8 @@ def continuous_dynamics(system, dt: float | None = None):
     import casadi as ca
 
     if isinstance(system, CartPole):
-        return lambda x, u: ca.vertcat(x[2:4], _cart_pole_accelerations(system, x, u))
+        ops, params = _casadi_ops(), _cart_pole_params(system)
+        return lambda x, u: system.derivative(x, u, ops, params)
     if not isinstance(system, LinearSystem):
         raise TypeError(f"reference optima support LinearSystem and CartPole, got {type(system).__name__}")
     if dt is None or not float(dt) > 0:

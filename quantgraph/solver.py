@@ -1,14 +1,19 @@
 """QuantGraph (paper Alg. 1): a local stage, then a receding-horizon global stage.
 
 **Local stage.**  For ``k = 0 … T−1`` GroverMin over the ``2^(M_loc·n_u)``
-one-step controls minimises ``ℓ_local,k = ℓ_k(x_k, u) + φ(f(x_k, u))`` (for a
-quadratic cost ``φ(x) = (x − x_T^ref)ᵀ P (x − x_T^ref)``, the paper's
-definition); the dynamics step with the chosen input.  Its trajectory's true
+one-step controls minimises ``ℓ_local,k = ℓ_k(x_k, u) + λ_{k+1}(f(x_k, u))``;
+the dynamics step with the chosen input.  The lookahead ``λ`` is either
+``"terminal"`` (the paper's text: ``λ = φ``, for a quadratic cost
+``(x − x_T^ref)ᵀ P (x − x_T^ref)``) or ``"next-stage"`` (the authors' script:
+the state part of the next stage's cost, ``(x − x_ref)ᵀ Q_{k+1} (x − x_ref)``,
+and ``φ`` only at the last step ``k + 1 = T``).  Its trajectory's true
 cost ``J_loc = Σ ℓ_k + φ(x_T)`` is the threshold ``τ₀``.
 
 **Global stage.**  For ``t = 0 … T − N_c``: every string's window cost at the
 current state (exact QUBO for LTI + quadratic without a state box, rollouts
-otherwise: the same numbers), GroverMin from a threshold set by the policy,
+otherwise: the same numbers; the window predicts to ``T``, or to
+``min(t + N_p, T)`` with a prediction horizon, and charges ``φ`` at its end
+unless ``window_terminal=False``, the scripts' running-costs-only window), GroverMin from a threshold set by the policy,
 apply the first input to the true dynamics; the last window's whole plan is
 applied, so exactly ``T`` controls result.  Threshold policies:
 
@@ -35,7 +40,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import check_int, check_window_size
+from ._checks import check_int, check_window_options, check_window_size
 from .gas import GasConfig, grover_min_traced
 from .grover import WHOLE_SORT_BITS
 from .problem import TrajectoryProblem
@@ -44,6 +49,7 @@ from .systems import rollout
 from .windows import window_costs_traced
 
 POLICIES = ("paper", "shifted", "cold")
+LOOKAHEADS = ("terminal", "next-stage")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,9 +63,14 @@ class QuantGraphConfig:
       control_horizon: ``N_c``.
       policy: ``"paper"``, ``"shifted"`` or ``"cold"``.
       gas: ``GasConfig`` of every search (picks the engine).
-      prediction_horizon: ``None`` (the paper: every window predicts to ``T``)
-        or ``H ≥ N_c``: window ``t`` predicts to ``min(t + H, T)`` and charges the
-        terminal cost there (an extension of the paper's objective).
+      prediction_horizon: the paper's ``N_p``: ``None`` (every window predicts to
+        ``T``, eq. MPC_objective) or ``N_p ≥ N_c``: window ``t`` predicts to
+        ``min(t + N_p, T)`` and charges the terminal cost there.
+      local_lookahead: what the local stage charges on ``x_{k+1}``:
+        ``"terminal"`` (the text, ``φ``) or ``"next-stage"`` (the script, the
+        state part of ``ℓ_{k+1}``; ``φ`` at the last step).
+      window_terminal: whether a window charges ``φ`` at its end (the text,
+        default) or only its running costs (``False``, the scripts).
     """
 
     local_bits: int | None = None
@@ -68,6 +79,8 @@ class QuantGraphConfig:
     policy: str = "shifted"
     gas: GasConfig = GasConfig()
     prediction_horizon: int | None = None
+    local_lookahead: str = "terminal"
+    window_terminal: bool = True
 
     def __post_init__(self):
         if self.local_bits is not None:
@@ -84,8 +97,12 @@ class QuantGraphConfig:
             raise ValueError(f"policy must be one of {POLICIES}, got {self.policy!r}")
         if not isinstance(self.gas, GasConfig):
             raise TypeError(f"gas must be a GasConfig, got {type(self.gas).__name__}")
-        if self.prediction_horizon is not None:
-            check_int("prediction_horizon", self.prediction_horizon, self.control_horizon)
+        horizon, terminal = check_window_options(self.prediction_horizon, self.window_terminal,
+                                                 self.control_horizon)
+        object.__setattr__(self, "prediction_horizon", horizon)
+        object.__setattr__(self, "window_terminal", terminal)
+        if self.local_lookahead not in LOOKAHEADS:
+            raise ValueError(f"local_lookahead must be one of {LOOKAHEADS}, got {self.local_lookahead!r}")
 
     def bits_per_window(self, n_windows: int) -> tuple[int, ...]:
         if isinstance(self.global_bits, tuple):
@@ -162,15 +179,23 @@ def _local_stage(problem, key, config):
     return local_stage_traced(problem, key, config)
 
 
-def local_costs_traced(problem: TrajectoryProblem, x, k) -> jax.Array:
-    """``ℓ_local,k`` of every one-step control string (``+inf`` if ``f(x, u)`` leaves the box)."""
+def local_costs_traced(problem: TrajectoryProblem, x, k, lookahead: str = "terminal") -> jax.Array:
+    """``ℓ_local,k`` of every one-step control string (``+inf`` if ``f(x, u)`` leaves the box);
+    ``lookahead`` as in ``QuantGraphConfig.local_lookahead``."""
     grid = problem.grid
     n = grid.window_bits(1)
+    cost = problem.cost
+
+    def ahead(nxt):
+        if lookahead == "terminal":
+            return cost.terminal(nxt)
+        nxt_stage = jnp.minimum(k + 1, problem.horizon - 1)
+        return jnp.where(k + 1 < problem.horizon, cost.state_cost(nxt, nxt_stage), cost.terminal(nxt))
 
     def one(index):
         u = grid.controls_from_index(index, 1)[0]
         nxt = problem.system.step(x, u)
-        value = problem.cost.stage(x, u, k) + problem.cost.terminal(nxt)
+        value = cost.stage(x, u, k) + ahead(nxt)
         return jnp.where(problem.inside(nxt) & ~jnp.isnan(value), value, jnp.inf)
 
     return jax.vmap(one)(jnp.arange(2**n, dtype=jnp.int64))
@@ -181,7 +206,7 @@ def local_stage_traced(problem, key, config: QuantGraphConfig) -> LocalResult:
 
     def step(x, inputs):
         k, key_k = inputs
-        costs = local_costs_traced(local, x, k)
+        costs = local_costs_traced(local, x, k, config.local_lookahead)
         res = grover_min_traced(costs, key_k, jnp.inf, config.gas)
         u = local.grid.controls_from_index(res.index, 1)[0]
         return problem.system.step(x, u), (u, res.queries, res.rounds)
@@ -194,12 +219,13 @@ def local_stage_traced(problem, key, config: QuantGraphConfig) -> LocalResult:
 
 # ------------------------------------------------------------------ global stage
 def global_window_costs(problem: TrajectoryProblem, x, t, n_c: int, steps: int | None = None,
-                        prediction_horizon: int | None = None) -> jax.Array:
+                        prediction_horizon: int | None = None, terminal: bool = True) -> jax.Array:
     """Window costs by the exact QUBO where one exists, by rollouts otherwise
     (``steps``: the static rollout length, at least the steps predicted)."""
     if problem.is_lti_quadratic and problem.state_bounds is None:
-        return all_costs_traced(window_qubo_traced(problem, x, t, n_c, prediction_horizon))
-    return window_costs_traced(problem, x, t, n_c, steps=steps, prediction_horizon=prediction_horizon)
+        return all_costs_traced(window_qubo_traced(problem, x, t, n_c, prediction_horizon, terminal))
+    return window_costs_traced(problem, x, t, n_c, steps=steps, prediction_horizon=prediction_horizon,
+                               terminal=terminal)
 
 
 def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraphConfig(),
@@ -289,7 +315,7 @@ def _window_step(problem, n_c, config, search, check, steps, carry, inputs):
     x, tau, incumbent, has_incumbent = carry
     t, key = inputs
     grid = problem.grid
-    costs = global_window_costs(problem, x, t, n_c, steps, config.prediction_horizon)
+    costs = global_window_costs(problem, x, t, n_c, steps, config.prediction_horizon, config.window_terminal)
     if check or search == "exhaustive":
         best = jnp.argmin(costs)
     window_min = costs[best] if check else jnp.float64(jnp.nan)

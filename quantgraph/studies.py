@@ -691,3 +691,8 @@ STUDIES: dict[str, Study] = {
     "noise": Study("noise", _noise_grid, _noise_evaluate, _noise_summarize, lambda config, n: 2**4 * 8 * n,
                    _noise_table_md, _noise_figure, batch=1000),
 }
+
+from . import fidelity as _fidelity  # noqa: E402  (it reuses the helpers above)
+
+STUDIES["fidelity"] = Study("fidelity", _fidelity.grid, _fidelity.evaluate, _fidelity.summarize, _fidelity.memory,
+                            _fidelity.table, _fidelity.figure)

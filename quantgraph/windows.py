@@ -6,6 +6,9 @@ predictive horizon plus the terminal cost (paper eq. MPC_objective)::
 
     J_t(u) = Σ_{k=t}^{T−1} ℓ_k(x_k, u_{min(k, t+N_c−1)}) + φ(x_T),   x_t = x.
 
+A prediction horizon ``N_p`` ends the window at ``min(t + N_p, T)`` instead;
+``terminal=False`` drops ``φ`` (the authors' scripts charge running costs only).
+
 A string whose predicted states ``x_{t+1} … x_T`` leave the state box, or
 whose cost is not a number, costs ``+inf``: it is never marked.  The rollout
 is a fixed-length ``lax.scan`` over ``T`` steps, masked for ``k ≥ T``, so the
@@ -19,20 +22,25 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from ._checks import as_float_array, check_shape, check_window_size
+from ._checks import as_float_array, check_int, check_shape, check_window_options, check_window_size
 from .problem import TrajectoryProblem
 
 
 def plan_cost(problem: TrajectoryProblem, x: jax.Array, t, plan: jax.Array,
-              steps: int | None = None, prediction_horizon: int | None = None) -> jax.Array:
+              steps: int | None = None, prediction_horizon: int | None = None,
+              terminal: bool = True, forward_only: bool = False) -> jax.Array:
     """Window cost ``J_t`` of one plan ``(N_c, n_u)`` from state ``x`` (``+inf`` if infeasible).
 
     ``steps``: static length of the masked rollout, at least the steps the
     window predicts (default ``T``); a caller that knows ``t ≥ t₀`` passes
     ``T − t₀``.  ``prediction_horizon``: ``H``, or ``None`` for the paper's
     window to ``T``; with ``H`` the window ends at ``min(t + H, T)`` and ``φ``
-    is charged there (an extension, not the paper's objective).
+    is charged there (the paper's ``N_p``).  ``terminal=False`` leaves ``φ`` out:
+    the window charges its running costs only (the authors' scripts' reading).
     Pure and differentiable in the problem's arrays, ``x`` and ``plan``.
+    ``forward_only=True`` runs exactly the ``end − t`` steps the window predicts
+    (a ``while_loop``; the same numbers, no reverse-mode derivative), where the
+    masked scan over ``steps`` would pay for all of them.
     """
     n_c = plan.shape[0]
     horizon = problem.horizon
@@ -53,13 +61,19 @@ def plan_cost(problem: TrajectoryProblem, x: jax.Array, t, plan: jax.Array,
         return (state, total, feasible), None
 
     init = (x, jnp.zeros((), dtype=x.dtype), jnp.bool_(True))
-    (x_final, total, feasible), _ = jax.lax.scan(advance, init, jnp.arange(steps))
-    total = total + cost.terminal(x_final)
+    if forward_only:
+        n_steps = jnp.minimum(end - t, steps)
+        x_final, total, feasible = jax.lax.fori_loop(0, n_steps, lambda j, c: advance(c, j)[0], init)
+    else:
+        (x_final, total, feasible), _ = jax.lax.scan(advance, init, jnp.arange(steps))
+    if terminal:
+        total = total + cost.terminal(x_final)
     return jnp.where(feasible & ~jnp.isnan(total), total, jnp.inf)
 
 
 def window_costs(problem: TrajectoryProblem, x, t, control_horizon: int,
-                 batch_size: int = 4096) -> jax.Array:
+                 batch_size: int = 4096, prediction_horizon: int | None = None,
+                 terminal: bool = True) -> jax.Array:
     """Every string's window cost by vmapped rollouts; shape ``(2**n,)``, ``n = M·n_u·N_c``.
 
     Args:
@@ -68,6 +82,7 @@ def window_costs(problem: TrajectoryProblem, x, t, control_horizon: int,
       t: window start, ``0 ≤ t ≤ T − N_c``.
       control_horizon: ``N_c``.
       batch_size: strings rolled out at once (bounds the working memory).
+      prediction_horizon, terminal: as in ``plan_cost``.
     Returns:
       float64 costs indexed by string index; ``+inf`` where infeasible.
     """
@@ -76,23 +91,29 @@ def window_costs(problem: TrajectoryProblem, x, t, control_horizon: int,
     check_shape("x", x, ((problem.n_states,),))
     n = problem.window_bits(n_c)
     check_window_size(n, 8, "window_costs")
-    return _window_costs(problem, x, jnp.asarray(t), n_c, int(batch_size))
+    prediction_horizon, terminal = check_window_options(prediction_horizon, terminal, n_c)
+    batch_size = check_int("batch_size", batch_size, 1)
+    return _window_costs(problem, x, jnp.asarray(t), n_c, batch_size, prediction_horizon, terminal)
 
 
-@partial(jax.jit, static_argnums=(3, 4))
-def _window_costs(problem, x, t, n_c, batch_size):
-    return window_costs_traced(problem, x, t, n_c, batch_size)
+@partial(jax.jit, static_argnums=(3, 4, 5, 6))
+def _window_costs(problem, x, t, n_c, batch_size, prediction_horizon, terminal):
+    return window_costs_traced(problem, x, t, n_c, batch_size, prediction_horizon=prediction_horizon,
+                               terminal=terminal)
 
 
 def window_costs_traced(problem, x, t, n_c: int, batch_size: int = 4096,
-                        steps: int | None = None, prediction_horizon: int | None = None) -> jax.Array:
+                        steps: int | None = None, prediction_horizon: int | None = None,
+                        terminal: bool = True, forward_only: bool = True) -> jax.Array:
     """``window_costs`` without checks, for use inside ``jit``/``scan`` (``t`` may be traced;
-    ``steps`` and ``prediction_horizon`` as in ``plan_cost``)."""
+    ``steps``, ``prediction_horizon``, ``terminal`` and ``forward_only`` as in ``plan_cost``;
+    the default runs exactly the predicted steps: pass ``False`` to differentiate)."""
     n = problem.window_bits(n_c)
     grid = problem.grid
 
     def one(index):
-        return plan_cost(problem, x, t, grid.controls_from_index(index, n_c), steps, prediction_horizon)
+        return plan_cost(problem, x, t, grid.controls_from_index(index, n_c), steps, prediction_horizon,
+                         terminal, forward_only)
 
     indices = jnp.arange(2**n, dtype=jnp.int64)
     return jax.lax.map(one, indices, batch_size=min(batch_size, 2**n))

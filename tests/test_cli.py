@@ -1,6 +1,7 @@
 """The quantgraph command: JSON output, figures, help, and bad input (exit 2, one line)."""
 
 import json
+import math
 import subprocess
 import sys
 
@@ -35,10 +36,45 @@ def test_double_integrator_json_and_figure(tmp_path):
     assert json.loads((tmp_path / "double-integrator.json").read_text())["cost_mean"] == out["cost_mean"]
 
 
+def test_bad_model_exits_2_and_names_the_models():
+    proc = _cli("run", "cart-pole", "--model", "pendulum")
+    assert proc.returncode == 2
+    assert all(name in proc.stderr for name in ("'paper'", "'point-mass'", "'rod'"))
+
+
+def test_double_integrator_script_lookahead_reaches_fig_3_local_curve():
+    proc = _cli("run", "double-integrator", "--json", "--seeds", "2", "--local-lookahead", "next-stage")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["local_lookahead"] == "next-stage" and len(out["per_seed"]) == 2
+    assert out["local_final_state_mean"][0] == pytest.approx(0.869, abs=2e-3)   # Fig. 3's LS: ≈ 0.87
+    assert out["final_state_mean"][0] == pytest.approx(1.0, abs=1e-6)
+
+
+def test_cart_pole_readings_and_the_per_seed_report():
+    proc = _cli("run", "cart-pole", "--json", "--seeds", "2", "--dt", "0.1", "--horizon", "8", "--model", "rod",
+                "--no-window-terminal", "--prediction-horizon", "4")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert (out["model"], out["dt"], out["horizon"], out["window_terminal"], out["prediction_horizon"]) == \
+        ("rod", 0.1, 8, False, 4)
+    for key in ("final_state_mean", "final_angle_wrapped_mean", "cost_mean", "swung_up_fraction", "queries_mean",
+                "window_optimal_fraction"):
+        assert key in out, key
+    assert len(out["per_seed"]) == 2
+    for rec in out["per_seed"]:
+        assert set(rec) >= {"final_state", "final_angle_wrapped", "cost", "swung_up", "queries",
+                            "window_optimal_fraction"}
+        theta = rec["final_state"][1]
+        assert rec["final_angle_wrapped"] == pytest.approx((theta + math.pi) % (2 * math.pi) - math.pi)
+    assert out["swung_up_fraction"] == sum(r["swung_up"] for r in out["per_seed"]) / 2
+
+
 def test_help_explains_every_option():
     proc = _cli("run", "--help")
     assert proc.returncode == 0
-    for option in ("--seeds", "--policy", "--out", "--json", "static-graph", "cart-pole", "shifted"):
+    for option in ("--seeds", "--policy", "--out", "--json", "static-graph", "cart-pole", "shifted", "--dt",
+                   "--horizon", "--model", "--local-lookahead", "--no-window-terminal", "--prediction-horizon"):
         assert option in proc.stdout
 
 
@@ -48,6 +84,12 @@ def test_help_explains_every_option():
     ("run", "double-integrator", "--seeds", "0"),
     ("run", "double-integrator", "--seeds", "many"),
     ("frobnicate",),
+    ("run", "cart-pole", "--dt", "-0.1"),
+    ("run", "cart-pole", "--dt", "nan"),
+    ("run", "cart-pole", "--horizon", "0"),
+    ("run", "double-integrator", "--local-lookahead", "greedy"),
+    ("run", "double-integrator", "--model", "rod"),
+    ("run", "static-graph", "--no-window-terminal"),
 ])
 def test_bad_input_exits_2_with_one_line(args):
     proc = _cli(*args)

@@ -5,6 +5,8 @@ import numpy as np
 import pytest
 
 import quantgraph as qg
+import jax.numpy as jnp
+from quantgraph import reference
 from quantgraph.reference import open_loop_optimum, receding_horizon_optimum
 
 
@@ -99,3 +101,20 @@ def test_collocation_respects_bounds_and_the_window_optimum_bounds_the_grid():
     with pytest.raises(ValueError, match="not the zero-order hold"):
         continuous_time_optimum(qg.TrajectoryProblem(qg.LinearSystem(-np.eye(2), np.ones(2)), problem.cost,
                                                      problem.grid, 3, np.zeros(2)), dt=0.1)
+
+
+@pytest.mark.parametrize("model", ["paper", "point-mass", "rod"])
+def test_casadi_uses_the_solver_s_cart_pole_equations(model, rng):
+    """The CasADi references integrate the same model as the JAX solver (one transcription)."""
+    import casadi as ca
+
+    system = qg.cart_pole(dt=0.1, model=model)
+    X, U = ca.MX.sym("x", 4), ca.MX.sym("u", 1)
+    step = ca.Function("step", [X, U], [reference._step(system, X, U)])
+    ode = ca.Function("ode", [X, U], [reference.continuous_dynamics(system)(X, U)])
+    for _ in range(5):
+        x, u = rng.normal(size=4) * [1, 3, 2, 4], rng.uniform(-10, 10, size=1)
+        np.testing.assert_allclose(np.asarray(step(x, u)).ravel(), system.step(jnp.asarray(x), jnp.asarray(u)),
+                                   rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(np.asarray(ode(x, u)).ravel(), system.derivative(jnp.asarray(x), jnp.asarray(u)),
+                                   rtol=1e-13, atol=1e-13)

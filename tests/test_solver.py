@@ -159,39 +159,32 @@ def test_bad_solver_input(build, match):
         build()
 
 
-def test_cart_pole_paper_config_gas_equals_exhaustive_and_reports_swing_up():
-    """GroverMin finds the exact window optimum in the cart pole's rollout windows.
+def test_cart_pole_paper_config_swings_up_at_the_figure_s_dt_and_gas_equals_exhaustive():
+    """The paper's configuration on eq. cart_pole as printed, at dt = 0.1 (Fig. 4's time axis):
+    GroverMin finds every window's optimum, the loop is the exhaustive one, and it swings up."""
+    from quantgraph.paper import CART_POLE_FIGURE_DT, cart_pole_setup, run_cart_pole
 
-    The paper config does not swing up even with exhaustive window search
-    (experiments/cart_pole.py documents it and nearby variants); this test pins
-    that the search is not the cause and that the summary reports it.
-    """
-    from quantgraph.paper import run_cart_pole
-
-    summary, arrays = run_cart_pole(seeds=2)
-    assert summary["window_optimal_fraction"] >= 0.99
-    assert summary["feasible_fraction"] == 1.0
-    problem = qg.cart_pole_problem()
-    config = qg.QuantGraphConfig(global_bits=qg.cart_pole_bits(), control_horizon=2)
+    summary, arrays = run_cart_pole(seeds=2, dt=CART_POLE_FIGURE_DT)
+    assert summary["model"] == "paper" and summary["window_optimal_fraction"] == 1.0
+    problem, config = cart_pole_setup(dt=CART_POLE_FIGURE_DT)
     exhaustive = qg.solve(problem, jax.random.key(0), config, search="exhaustive")
     xs, _ = arrays["GS"]
     np.testing.assert_allclose(np.asarray(xs[0]), np.asarray(exhaustive.xs), atol=1e-9)
-    assert summary["swung_up_fraction"] == 0.0      # the documented negative result
-    assert summary["final_angle_wrapped_abs_max"] < 0.2   # reaches upright at T, too fast
-    assert summary["final_rate_abs_max"] > 1.0
+    final = np.asarray(exhaustive.xs[-1])
+    wrapped = (final[1] + np.pi) % (2 * np.pi) - np.pi
+    assert abs(wrapped) < 0.05 and abs(final[3]) < 0.5      # swung up, by hand
+    assert summary["swung_up_fraction"] == 1.0 and summary["feasible_fraction"] == 1.0
+    assert [r["swung_up"] for r in summary["per_seed"]] == [True, True]
 
 
-def test_cart_pole_nearest_configuration_swings_up_in_every_seed():
-    """The paper config with a 15-step prediction horizon: 10 seeds, all swung up."""
-    from quantgraph.paper import CART_POLE_SWING_UP_HORIZON, run_cart_pole
+def test_cart_pole_paper_config_does_not_swing_up_at_the_script_s_dt():
+    """At the script file's dt = 0.05 the exhaustive receding-horizon loop ends upright but
+    spinning (θ̇_T ≈ 4.5 rad/s): the paper's configuration needs the figure's step."""
+    from quantgraph.paper import cart_pole_setup, swung_up
 
-    summary, _ = run_cart_pole(seeds=10, prediction_horizon=CART_POLE_SWING_UP_HORIZON)
-    print(f"|wrap(θ_T)| ≤ {summary['final_angle_wrapped_abs_max']:.4f}, "
-          f"|θ̇_T| ≤ {summary['final_rate_abs_max']:.4f}")
-    assert summary["swung_up_fraction"] == 1.0
-    assert summary["final_angle_wrapped_abs_max"] < 0.1 and summary["final_rate_abs_max"] < 1.0
-    assert summary["feasible_fraction"] == 1.0
-    assert summary["window_optimal_fraction"] >= 0.99
+    problem, config = cart_pole_setup(dt=0.05)
+    final = np.asarray(qg.solve(problem, jax.random.key(0), config, search="exhaustive").xs[-1])
+    assert abs(final[3]) > 1.0 and not swung_up(final)
 
 
 def test_check_false_skips_the_window_check_but_not_the_answer():

@@ -91,3 +91,20 @@ def test_unknown_study_and_a_grid_too_large_are_refused(tmp_path):
                           env={**__import__("os").environ, "QUANTGRAPH_MAX_BYTES": "10000"})
     assert proc.returncode == 2 and "GiB for a batch" in proc.stderr and len(proc.stderr.splitlines()) == 1
     assert not (tmp_path / "precision-quick.jsonl").exists()
+
+
+def test_fidelity_study(tmp_path):
+    """The readings of DESIGN.md §3a: each double-integrator row against what its lookahead and
+    window must give (numpy-checked in test_readings), the cart pole at both time steps."""
+    s = _study("fidelity", tmp_path)
+    assert (tmp_path / "fidelity-quick-cart-pole.png").stat().st_size > 10_000
+    for row in s["double_integrator"]:
+        assert row["reproduces_ls"] == (row["lookahead"] == "next-stage")   # q_T ≈ 0.87 only with Q_{k+1}
+        assert row["reproduces_gs"] == (row["window"] == "text")
+        if row["all_windows_optimal_seeds"] == row["seeds"] and row["window"] == "text":
+            assert row["final_state_mean"] == pytest.approx(row["exhaustive_final_state"], abs=1e-9)
+    cart = {row["dt"]: row for row in s["cart_pole"]}
+    assert set(cart) == {0.05, 0.1} and all(r["model"] == "paper" and r["window"] == "text" for r in cart.values())
+    assert cart[0.1]["reproduces_fig4"] and cart[0.1]["swung_up_seeds"] == 2
+    assert not cart[0.05]["reproduces_fig4"] and not cart[0.05]["exhaustive_swung_up"]
+    assert "lookahead next-stage, window text" in s["conclusion"]

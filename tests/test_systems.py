@@ -38,7 +38,8 @@ def test_rollout_equals_a_python_loop(rng):
     np.testing.assert_allclose(qg.rollout(qg.LinearSystem(A, B), x0, us), np.stack(xs), rtol=1e-12)
 
 
-def _numpy_cart_pole_step(x, f, dt=0.05, m=0.1, M=1.0, l=0.5, g=9.81):
+def _numpy_rod_step(x, f, dt=0.05, m=0.1, M=1.0, l=0.5, g=9.81):
+    """The Barto–Sutton–Anderson rod, transcribed by hand (l the half length)."""
     q, th, qd, thd = x
     total = m + M
     temp = (f + m * l * thd**2 * np.sin(th)) / total
@@ -48,14 +49,73 @@ def _numpy_cart_pole_step(x, f, dt=0.05, m=0.1, M=1.0, l=0.5, g=9.81):
                      qd + qacc * dt, thd + thacc * dt])
 
 
-def test_cart_pole_matches_hand_integration(rng):
-    sys = qg.cart_pole()
+def _numpy_paper_step(x, F, dt=0.05, m=0.1, M=1.0, l=0.5, g=9.81):
+    """The paper's eq. cart_pole as printed (θ̇, not θ̇², in q̈), and the script's integrator."""
+    q, th, qd, thd = x
+    mu = M + m * np.sin(th) ** 2
+    thacc = ((np.cos(th) / l) * F + ((m + M) * g / l) * np.sin(th) - m * np.cos(th) * np.sin(th) * thd**2) / mu
+    qacc = (F + m * np.cos(th) * np.sin(th) * g - m * l * np.sin(th) * thd) / mu
+    return np.array([q + qd * dt + qacc * dt**2, th + thd * dt + thacc * dt**2, qd + qacc * dt, thd + thacc * dt])
+
+
+@pytest.mark.parametrize("model,numpy_step", [("paper", _numpy_paper_step), ("rod", _numpy_rod_step)])
+def test_cart_pole_matches_hand_transcription(rng, model, numpy_step):
+    sys = qg.cart_pole(model=model)
     us = rng.uniform(-10, 10, size=(30, 1))
     x = np.array([0.0, np.pi, 0.0, 0.0])
     xs = [x]
     for u in us:
-        xs.append(_numpy_cart_pole_step(xs[-1], u[0]))
+        xs.append(numpy_step(xs[-1], u[0]))
     np.testing.assert_allclose(qg.rollout(sys, x, us), np.stack(xs), rtol=1e-10, atol=1e-12)
+
+
+def _energy(model, x, m=0.1, M=1.0, l=0.5, g=9.81):
+    """Lagrangian energy: the point mass at ``(q − l sin θ, l cos θ)``; the rod's centre of mass
+    at ``(q + l sin θ, l cos θ)`` with inertia ``m l²/3`` about it."""
+    q, th, qd, thd = x
+    if model == "point-mass":
+        return 0.5 * (M + m) * qd**2 - m * l * np.cos(th) * qd * thd + 0.5 * m * l**2 * thd**2 + m * g * l * np.cos(th)
+    return (0.5 * (M + m) * qd**2 + m * l * np.cos(th) * qd * thd + 0.5 * (4 / 3) * m * l**2 * thd**2
+            + m * g * l * np.cos(th))
+
+
+def _rk4_energies(sys, x0, h=1e-3, steps=3000):
+    def rk4(x, _):
+        f = lambda y: sys.derivative(y, jnp.zeros(1))
+        k1 = f(x)
+        k2 = f(x + h / 2 * k1)
+        k3 = f(x + h / 2 * k2)
+        k4 = f(x + h * k3)
+        nxt = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return nxt, nxt
+
+    _, xs = jax.lax.scan(rk4, jnp.asarray(x0), None, length=steps)
+    return np.asarray(xs)
+
+
+@pytest.mark.parametrize("model", ["point-mass", "rod"])
+def test_cart_pole_conserves_its_lagrangian_energy_without_force(model):
+    """A fine RK4 integration of the model's ODE with F = 0 keeps the energy of the
+    mechanical system it claims to be (derived independently, from its Lagrangian)."""
+    x0 = np.array([0.0, 2.5, 0.7, -3.0])
+    xs = _rk4_energies(qg.cart_pole(model=model), x0)
+    energy = np.array([_energy(model, x) for x in xs])
+    e0 = _energy(model, x0)
+    assert np.max(np.abs(energy - e0)) < 1e-9 * abs(e0)
+    assert np.ptp(xs[:, 1]) > 1.0  # the pole really swung
+
+
+def test_paper_model_differs_from_the_point_mass_only_through_the_rate_term():
+    """θ̈ agrees; q̈ differs by m l sin θ (θ̇² − θ̇)/μ; the printed θ̇ does not conserve energy."""
+    paper, point = qg.cart_pole(model="paper"), qg.cart_pole(model="point-mass")
+    for x in (np.array([0.3, 1.1, -0.4, 2.0]), np.array([0.0, -2.0, 1.0, -0.5])):
+        (qa, ta), (qb, tb) = paper.accelerations(jnp.asarray(x), 1.5), point.accelerations(jnp.asarray(x), 1.5)
+        mu = 1.0 + 0.1 * np.sin(x[1]) ** 2
+        assert float(ta) == pytest.approx(float(tb), rel=1e-14)
+        assert float(qb) - float(qa) == pytest.approx(-0.1 * 0.5 * np.sin(x[1]) * (x[3] ** 2 - x[3]) / mu, rel=1e-12)
+    x0 = np.array([0.0, 2.5, 0.7, -3.0])
+    drift = np.abs(np.array([_energy("point-mass", x) for x in _rk4_energies(paper, x0)]) - _energy("point-mass", x0))
+    assert drift.max() > 1e-3
 
 
 def test_cart_pole_upright_is_unstable_and_hanging_is_stable():
@@ -83,7 +143,7 @@ def test_cart_pole_window_costs_with_angle_cost_match_numpy(rng):
         for k in range(2, 6):
             uk = u[min(k - 2, 1)]
             J += xs @ Qd @ xs + 0.001 * uk**2 + 100 * ang(xs[1])
-            xs = _numpy_cart_pole_step(xs, uk)
+            xs = _numpy_paper_step(xs, uk)
             ok &= bool(np.all((xs >= bounds[0]) & (xs <= bounds[1])))
         J += xs @ Pd @ xs + 10000 * ang(xs[1])
         want = J if ok else np.inf
@@ -111,6 +171,8 @@ def test_function_cost_is_accepted():
     (lambda: qg.rollout(qg.double_integrator(), np.zeros(3), np.zeros((2, 1))), "x0 must have shape"),
     (lambda: qg.rollout(qg.double_integrator(), np.zeros(2), np.zeros((2, 2))), "us must have shape"),
     (lambda: qg.AngleCost(1.0, 1.0, index=5).check_dims(4, 1, 3), "index=5"),
+    (lambda: qg.cart_pole(model="pendulum"), "model must be one of"),
+    (lambda: qg.cart_pole(length=-0.5), "length must be > 0"),
 ])
 def test_bad_system_input(build, match):
     with pytest.raises((ValueError, TypeError), match=match):

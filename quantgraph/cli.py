@@ -132,9 +132,9 @@ def _cmd_run(args) -> int:
     if args.problem == "double-integrator" and args.model is not None:
         raise ValueError(f"--model applies to the cart pole only (choose from {', '.join(MODELS)}); "
                          "the double integrator has one model")
-    if args.problem == "cart-pole" and args.local_lookahead is not None:
-        print("quantgraph: note: the cart pole's paper configuration has no local stage; "
-              "--local-lookahead has no effect on it", file=sys.stderr)
+    if args.problem == "cart-pole" and args.local_lookahead not in (None, "terminal"):
+        raise ValueError(f"--local-lookahead {args.local_lookahead} needs a local stage, and the cart pole's "
+                         "paper configuration has none")
     options = {name: getattr(args, name) for name in TRAJECTORY_OPTIONS}
     if args.problem != "static-graph":
         options["window_terminal"] = args.window_terminal

@@ -103,6 +103,9 @@ class QuantGraphConfig:
         object.__setattr__(self, "window_terminal", terminal)
         if self.local_lookahead not in LOOKAHEADS:
             raise ValueError(f"local_lookahead must be one of {LOOKAHEADS}, got {self.local_lookahead!r}")
+        if self.local_lookahead != "terminal" and self.local_bits is None:
+            raise ValueError(f"local_lookahead={self.local_lookahead!r} needs a local stage, but local_bits is None "
+                             "(set local_bits, or leave local_lookahead at 'terminal')")
 
     def bits_per_window(self, n_windows: int) -> tuple[int, ...]:
         if isinstance(self.global_bits, tuple):
@@ -186,6 +189,9 @@ def local_costs_traced(problem: TrajectoryProblem, x, k, lookahead: str = "termi
     n = grid.window_bits(1)
     cost = problem.cost
 
+    if lookahead not in LOOKAHEADS:
+        raise ValueError(f"lookahead must be one of {LOOKAHEADS}, got {lookahead!r}")
+
     def ahead(nxt):
         if lookahead == "terminal":
             return cost.terminal(nxt)
@@ -225,7 +231,7 @@ def global_window_costs(problem: TrajectoryProblem, x, t, n_c: int, steps: int |
     if problem.is_lti_quadratic and problem.state_bounds is None:
         return all_costs_traced(window_qubo_traced(problem, x, t, n_c, prediction_horizon, terminal))
     return window_costs_traced(problem, x, t, n_c, steps=steps, prediction_horizon=prediction_horizon,
-                               terminal=terminal)
+                               terminal=terminal, forward_only=True)
 
 
 def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraphConfig(),

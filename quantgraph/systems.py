@@ -116,6 +116,8 @@ def cart_pole_accelerations(model: str, params, theta, theta_dot, force, ops: Ma
           θ̈ = (g sin θ − cos θ (F + m l θ̇² sin θ)/(m + M)) / (l (4/3 − m cos²θ/(m + M)))
           q̈ = (F + m l (θ̇² sin θ − θ̈ cos θ)) / (m + M)
     """
+    if model not in CART_POLE_MODELS:
+        raise ValueError(f"model must be one of {CART_POLE_MODELS}, got {model!r}")
     m, M, l, g = params
     sin, cos = ops.sin(theta), ops.cos(theta)
     if model == "rod":

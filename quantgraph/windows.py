@@ -21,6 +21,7 @@ from functools import partial
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._checks import as_float_array, check_int, check_shape, check_window_options, check_window_size
 from .problem import TrajectoryProblem
@@ -42,6 +43,9 @@ def plan_cost(problem: TrajectoryProblem, x: jax.Array, t, plan: jax.Array,
     (a ``while_loop``; the same numbers, no reverse-mode derivative), where the
     masked scan over ``steps`` would pay for all of them.
     """
+    for name, flag in (("terminal", terminal), ("forward_only", forward_only)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise TypeError(f"{name} must be True or False, got {flag!r}")
     n_c = plan.shape[0]
     horizon = problem.horizon
     steps = horizon if steps is None else steps
@@ -104,10 +108,10 @@ def _window_costs(problem, x, t, n_c, batch_size, prediction_horizon, terminal):
 
 def window_costs_traced(problem, x, t, n_c: int, batch_size: int = 4096,
                         steps: int | None = None, prediction_horizon: int | None = None,
-                        terminal: bool = True, forward_only: bool = True) -> jax.Array:
+                        terminal: bool = True, forward_only: bool = False) -> jax.Array:
     """``window_costs`` without checks, for use inside ``jit``/``scan`` (``t`` may be traced;
     ``steps``, ``prediction_horizon``, ``terminal`` and ``forward_only`` as in ``plan_cost``;
-    the default runs exactly the predicted steps: pass ``False`` to differentiate)."""
+    the solver passes ``forward_only=True``, which cannot be reverse-differentiated)."""
     n = problem.window_bits(n_c)
     grid = problem.grid
 

@@ -90,6 +90,7 @@ def test_help_explains_every_option():
     ("run", "double-integrator", "--local-lookahead", "greedy"),
     ("run", "double-integrator", "--model", "rod"),
     ("run", "static-graph", "--no-window-terminal"),
+    ("run", "cart-pole", "--local-lookahead", "next-stage"),
 ])
 def test_bad_input_exits_2_with_one_line(args):
     proc = _cli(*args)

@@ -7,7 +7,7 @@ import pytest
 
 import quantgraph as qg
 from quantgraph.qubo import window_qubo_traced
-from quantgraph.windows import plan_cost
+from quantgraph.windows import plan_cost, window_costs_traced
 
 INDEX = 2345  # a fixed string of the 12-bit window
 
@@ -19,6 +19,8 @@ def _window_cost(A, B, Q, R, x, via):
     if via == "qubo":
         qubo = window_qubo_traced(problem, x, 3, 2)
         return qg.evaluate(qubo, qg.bits_from_index(INDEX, 12))
+    if via == "window_costs":  # every string's rollout, differentiated at one of them
+        return window_costs_traced(problem, x, 3, 2)[INDEX]
     plan = problem.grid.controls_from_index(INDEX, 2)
     return plan_cost(problem, x, 3, plan)
 
@@ -27,7 +29,7 @@ BASE = dict(A=jnp.array([[1.0, 0.1], [0.0, 1.0]]), B=jnp.array([[0.005], [0.1]])
             Q=jnp.diag(jnp.array([20.0, 5.0])), R=jnp.array([[0.1]]), x=jnp.array([0.2, -0.4]))
 
 
-@pytest.mark.parametrize("via", ["qubo", "rollout"])
+@pytest.mark.parametrize("via", ["qubo", "rollout", "window_costs"])
 @pytest.mark.parametrize("wrt", ["A", "B", "Q", "R", "x"])
 def test_gradient_matches_finite_differences(via, wrt):
     def f(value):

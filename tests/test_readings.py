@@ -57,6 +57,14 @@ def test_next_stage_lookahead_needs_a_cost_with_a_state_part():
         qg.QuantGraphConfig(local_lookahead="greedy")
     with pytest.raises(TypeError, match="terminal must be True or False"):
         qg.QuantGraphConfig(window_terminal="no")
+    with pytest.raises(ValueError, match="needs a local stage"):
+        qg.QuantGraphConfig(local_lookahead="next-stage")
+    with pytest.raises(ValueError, match="lookahead must be one of"):
+        local_costs_traced(qg.double_integrator_problem(), jax.numpy.zeros(2), 0, "greedy")
+    with pytest.raises(TypeError, match="terminal must be True or False"):
+        qg.window_costs(problem, np.zeros(2), 0, 1, terminal="no")
+    with pytest.raises(TypeError, match="terminal must be True or False"):
+        qg.plan_cost(problem, np.zeros(2), 0, np.zeros((1, 1)), terminal=1)
 
 
 def _levels(grid_min, grid_max, bits):

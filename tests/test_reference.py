@@ -105,8 +105,10 @@ def test_collocation_respects_bounds_and_the_window_optimum_bounds_the_grid():
 
 @pytest.mark.parametrize("model", ["paper", "point-mass", "rod"])
 def test_casadi_uses_the_solver_s_cart_pole_equations(model, rng):
-    """The CasADi references integrate the same model as the JAX solver (one transcription)."""
+    """The CasADi references integrate the same model as the JAX solver: both against a
+    numpy transcription written by hand (tests/test_systems.py)."""
     import casadi as ca
+    from test_systems import NUMPY_STEPS
 
     system = qg.cart_pole(dt=0.1, model=model)
     X, U = ca.MX.sym("x", 4), ca.MX.sym("u", 1)
@@ -114,7 +116,8 @@ def test_casadi_uses_the_solver_s_cart_pole_equations(model, rng):
     ode = ca.Function("ode", [X, U], [reference.continuous_dynamics(system)(X, U)])
     for _ in range(5):
         x, u = rng.normal(size=4) * [1, 3, 2, 4], rng.uniform(-10, 10, size=1)
-        np.testing.assert_allclose(np.asarray(step(x, u)).ravel(), system.step(jnp.asarray(x), jnp.asarray(u)),
-                                   rtol=1e-13, atol=1e-13)
+        by_hand = NUMPY_STEPS[model](x, u[0], dt=0.1)
+        np.testing.assert_allclose(np.asarray(step(x, u)).ravel(), by_hand, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(system.step(jnp.asarray(x), jnp.asarray(u)), by_hand, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(np.asarray(ode(x, u)).ravel(), system.derivative(jnp.asarray(x), jnp.asarray(u)),
                                    rtol=1e-13, atol=1e-13)

@@ -177,6 +177,17 @@ def test_cart_pole_paper_config_swings_up_at_the_figure_s_dt_and_gas_equals_exha
     assert [r["swung_up"] for r in summary["per_seed"]] == [True, True]
 
 
+@pytest.mark.parametrize("state,expected", [
+    ((0.0, 0.049, 0.0, 0.49), True), ((0.0, 0.051, 0.0, 0.0), False), ((0.0, 0.0, 0.0, -0.51), False),
+    ((5.0, 2 * np.pi - 0.04, 9.0, 0.0), True), ((0.0, -2 * np.pi + 0.04, 0.0, 0.3), True),
+    ((0.0, np.pi, 0.0, 0.0), False), ((0.0, 4 * np.pi + 0.06, 0.0, 0.0), False),
+])
+def test_swung_up_is_upright_within_0_05_rad_and_slow_within_0_5_rad_per_s(state, expected):
+    from quantgraph.paper import swung_up
+
+    assert bool(swung_up(np.array(state))) is expected
+
+
 def test_cart_pole_paper_config_does_not_swing_up_at_the_script_s_dt():
     """At the script file's dt = 0.05 the exhaustive receding-horizon loop ends upright but
     spinning (θ̇_T ≈ 4.5 rad/s): the paper's configuration needs the figure's step."""

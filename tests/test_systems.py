@@ -58,7 +58,19 @@ def _numpy_paper_step(x, F, dt=0.05, m=0.1, M=1.0, l=0.5, g=9.81):
     return np.array([q + qd * dt + qacc * dt**2, th + thd * dt + thacc * dt**2, qd + qacc * dt, thd + thacc * dt])
 
 
-@pytest.mark.parametrize("model,numpy_step", [("paper", _numpy_paper_step), ("rod", _numpy_rod_step)])
+def _numpy_point_mass_step(x, F, dt=0.05, m=0.1, M=1.0, l=0.5, g=9.81):
+    """The point mass at ``(q − l sin θ, l cos θ)``, its Lagrangian equations solved by hand."""
+    q, th, qd, thd = x
+    mu = M + m * np.sin(th) ** 2
+    qacc = (F + m * g * np.sin(th) * np.cos(th) - m * l * np.sin(th) * thd**2) / mu
+    thacc = (g * np.sin(th) + np.cos(th) * qacc) / l
+    return np.array([q + qd * dt + qacc * dt**2, th + thd * dt + thacc * dt**2, qd + qacc * dt, thd + thacc * dt])
+
+
+NUMPY_STEPS = {"paper": _numpy_paper_step, "point-mass": _numpy_point_mass_step, "rod": _numpy_rod_step}
+
+
+@pytest.mark.parametrize("model,numpy_step", NUMPY_STEPS.items())
 def test_cart_pole_matches_hand_transcription(rng, model, numpy_step):
     sys = qg.cart_pole(model=model)
     us = rng.uniform(-10, 10, size=(30, 1))
@@ -172,6 +184,8 @@ def test_function_cost_is_accepted():
     (lambda: qg.rollout(qg.double_integrator(), np.zeros(2), np.zeros((2, 2))), "us must have shape"),
     (lambda: qg.AngleCost(1.0, 1.0, index=5).check_dims(4, 1, 3), "index=5"),
     (lambda: qg.cart_pole(model="pendulum"), "model must be one of"),
+    (lambda: qg.systems.cart_pole_accelerations("bogus", (0.1, 1.0, 0.5, 9.81), 0.0, 0.0, 0.0),
+     "model must be one of"),
     (lambda: qg.cart_pole(length=-0.5), "length must be > 0"),
 ])
 def test_bad_system_input(build, match):

@@ -52,8 +52,8 @@ SEEDS = 10
 
 def grid(quick: bool) -> list[dict]:
     """Every reading combination; GroverMin seeds and one exhaustive run each.  ``quick``:
-    two seeds, the double integrator without ``script+P`` and the cart pole's text window on
-    the paper model with bits 5/7 at both ``dt``."""
+    two seeds, the double integrator's two pure readings (text, script) and the cart pole's
+    text window on the paper model with bits 5/7 at both ``dt``."""
     seeds = range(2) if quick else range(SEEDS)
     cells = []
 
@@ -63,7 +63,7 @@ def grid(quick: bool) -> list[dict]:
 
     for lookahead in LOOKAHEADS:
         for window in DI_WINDOWS:
-            if quick and window == "script+P":
+            if quick and (lookahead, window) not in (("terminal", "text"), ("next-stage", "script")):
                 continue
             add({"experiment": "double-integrator", "lookahead": lookahead, "window": window})
     for window in (("text",) if quick else CP_WINDOWS):

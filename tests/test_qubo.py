@@ -1,5 +1,6 @@
 """Window QUBOs against rollouts and an independent numpy brute force."""
 
+import functools
 import itertools
 
 import jax
@@ -49,6 +50,15 @@ def _random_problem(rng, n_x, n_u, M, n_c, T, staged, grid):
     return problem, (A, B, Qs, Rs, P, xrefs, urefs, x)
 
 
+@functools.partial(jax.jit, static_argnums=(2,))
+def _both_paths(stacked, t, n_c):
+    """Every string's window cost by the QUBO and by rollouts, for a stack of problems (``t`` traced)."""
+    def one(p):
+        return all_costs_traced(window_qubo_traced(p, p.x0, t, n_c)), window_costs_traced(p, p.x0, t, n_c)
+
+    return jax.vmap(one)(stacked)
+
+
 def test_window_qubo_equals_rollouts_and_numpy_brute_force(rng):
     checked = 0
     for n_x, n_u, M, n_c, T, staged in _shapes(rng):
@@ -56,8 +66,7 @@ def test_window_qubo_equals_rollouts_and_numpy_brute_force(rng):
         made = [_random_problem(rng, n_x, n_u, M, n_c, T, staged, grid) for _ in range(PER_SHAPE)]
         stacked = jax.tree.map(lambda *leaves: jnp.stack(leaves), *[p for p, _ in made])
         for t in range(T - n_c + 1):
-            from_qubo = jax.vmap(lambda p: all_costs_traced(window_qubo_traced(p, p.x0, t, n_c)))(stacked)
-            from_rollout = jax.vmap(lambda p: window_costs_traced(p, p.x0, t, n_c))(stacked)
+            from_qubo, from_rollout = _both_paths(stacked, t, n_c)
             for i, (_, arrays) in enumerate(made):
                 A, B, Qs, Rs, P, xrefs, urefs, x = arrays
                 truth = numpy_window_costs(A, B, Qs, Rs, P, xrefs, urefs, x, t, T, n_c, M,

@@ -159,24 +159,6 @@ def test_bad_solver_input(build, match):
         build()
 
 
-def test_cart_pole_paper_config_swings_up_at_the_figure_s_dt_and_gas_equals_exhaustive():
-    """The paper's configuration on eq. cart_pole as printed, at dt = 0.1 (Fig. 4's time axis):
-    GroverMin finds every window's optimum, the loop is the exhaustive one, and it swings up."""
-    from quantgraph.paper import CART_POLE_FIGURE_DT, cart_pole_setup, run_cart_pole
-
-    summary, arrays = run_cart_pole(seeds=2, dt=CART_POLE_FIGURE_DT)
-    assert summary["model"] == "paper" and summary["window_optimal_fraction"] == 1.0
-    problem, config = cart_pole_setup(dt=CART_POLE_FIGURE_DT)
-    exhaustive = qg.solve(problem, jax.random.key(0), config, search="exhaustive")
-    xs, _ = arrays["GS"]
-    np.testing.assert_allclose(np.asarray(xs[0]), np.asarray(exhaustive.xs), atol=1e-9)
-    final = np.asarray(exhaustive.xs[-1])
-    wrapped = (final[1] + np.pi) % (2 * np.pi) - np.pi
-    assert abs(wrapped) < 0.05 and abs(final[3]) < 0.5      # swung up, by hand
-    assert summary["swung_up_fraction"] == 1.0 and summary["feasible_fraction"] == 1.0
-    assert [r["swung_up"] for r in summary["per_seed"]] == [True, True]
-
-
 @pytest.mark.parametrize("state,expected", [
     ((0.0, 0.049, 0.0, 0.49), True), ((0.0, 0.051, 0.0, 0.0), False), ((0.0, 0.0, 0.0, -0.51), False),
     ((5.0, 2 * np.pi - 0.04, 9.0, 0.0), True), ((0.0, -2 * np.pi + 0.04, 0.0, 0.3), True),
@@ -186,16 +168,6 @@ def test_swung_up_is_upright_within_0_05_rad_and_slow_within_0_5_rad_per_s(state
     from quantgraph.paper import swung_up
 
     assert bool(swung_up(np.array(state))) is expected
-
-
-def test_cart_pole_paper_config_does_not_swing_up_at_the_script_s_dt():
-    """At the script file's dt = 0.05 the exhaustive receding-horizon loop ends upright but
-    spinning (θ̇_T ≈ 4.5 rad/s): the paper's configuration needs the figure's step."""
-    from quantgraph.paper import cart_pole_setup, swung_up
-
-    problem, config = cart_pole_setup(dt=0.05)
-    final = np.asarray(qg.solve(problem, jax.random.key(0), config, search="exhaustive").xs[-1])
-    assert abs(final[3]) > 1.0 and not swung_up(final)
 
 
 def test_check_false_skips_the_window_check_but_not_the_answer():

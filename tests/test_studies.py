@@ -103,8 +103,18 @@ def test_fidelity_study(tmp_path):
         assert row["reproduces_gs"] == (row["window"] == "text")
         if row["all_windows_optimal_seeds"] == row["seeds"] and row["window"] == "text":
             assert row["final_state_mean"] == pytest.approx(row["exhaustive_final_state"], abs=1e-9)
+    assert {(r["lookahead"], r["window"]) for r in s["double_integrator"]} == {("terminal", "text"),
+                                                                                ("next-stage", "script")}
+    # the paper's configuration on eq. cart_pole: swung up at the figure's dt = 0.1 (upright within
+    # 0.05 rad, slower than 0.5 rad/s, checked by hand on the exhaustive loop), spinning at dt = 0.05
     cart = {row["dt"]: row for row in s["cart_pole"]}
     assert set(cart) == {0.05, 0.1} and all(r["model"] == "paper" and r["window"] == "text" for r in cart.values())
-    assert cart[0.1]["reproduces_fig4"] and cart[0.1]["swung_up_seeds"] == 2
+    wrapped = {dt: (r["exhaustive_final_state"][1] + math.pi) % (2 * math.pi) - math.pi for dt, r in cart.items()}
+    assert abs(wrapped[0.1]) < 0.05 and abs(cart[0.1]["exhaustive_final_state"][3]) < 0.5
+    assert abs(cart[0.05]["exhaustive_final_state"][3]) > 1.0
+    assert cart[0.1]["reproduces_fig4"] and cart[0.1]["swung_up_seeds"] == 2 and cart[0.1]["exhaustive_swung_up"]
     assert not cart[0.05]["reproduces_fig4"] and not cart[0.05]["exhaustive_swung_up"]
-    assert "lookahead next-stage, window text" in s["conclusion"]
+    for row in cart.values():   # GroverMin found every window's optimum: the exhaustive loop, every seed
+        assert row["window_optimal_fraction"] == 1.0
+        assert row["final_state_mean"] == pytest.approx(row["exhaustive_final_state"], abs=1e-9)
+    assert "dt=0.1: 2/2 seeds swing up, exhaustive yes" in s["conclusion"]

@@ -66,9 +66,11 @@ def _progress(total: int, enabled: bool, desc: str):
     return bar.update, bar.close
 
 
-def _run(problem: str, seeds: int, policy: str, out: Path | None, show_progress: bool, **options):
+def _run(problem: str, seeds: int, policy: str, out: Path | None, show_progress: bool, stem: str | None = None,
+         **options):
     """One paper experiment; ``options`` are the readings (``dt``, ``horizon``, ``model``,
-    ``local_lookahead``, ``window_terminal``, ``prediction_horizon``; ``None``: the default)."""
+    ``local_lookahead``, ``window_terminal``, ``prediction_horizon``; ``None``: the default);
+    with ``out``, ``<stem>.json`` and ``<stem>.png`` (``stem`` defaults to ``problem``)."""
     from . import paper
 
     options = {k: v for k, v in options.items() if v is not None}
@@ -84,13 +86,14 @@ def _run(problem: str, seeds: int, policy: str, out: Path | None, show_progress:
         close()
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        _write_json(out / f"{problem}.json", summary)
+        stem = stem or problem
         if arrays:
             from .plotting import plot_closed_loops
 
-            figure = plot_closed_loops(arrays, STATE_NAMES[problem], summary["dt"], out / f"{problem}.png",
-                                       title=f"{problem}: mean ± σ over {seeds} seeds")
+            figure = plot_closed_loops(arrays, STATE_NAMES[problem], summary["dt"], out / f"{stem}.png",
+                                       title=f"{problem}, dt={summary['dt']}: mean ± σ over {seeds} seeds")
             summary["figure"] = str(figure)
+        _write_json(out / f"{stem}.json", summary)
     return summary
 
 
@@ -138,10 +141,26 @@ def _cmd_run(args) -> int:
     options = {name: getattr(args, name) for name in TRAJECTORY_OPTIONS}
     if args.problem != "static-graph":
         options["window_terminal"] = args.window_terminal
-    summary = _run(args.problem, args.seeds, args.policy, args.out,
-                   sys.stderr.isatty() and not args.json, **options)
+    progress = sys.stderr.isatty() and not args.json
+    if args.problem == "cart-pole" and args.dt is None:
+        # the script file's step and the figure's: the paper leaves it open, so report both
+        from .paper import CART_POLE_FIGURE_DT, CART_POLE_PAPER
+
+        runs = [_run(args.problem, args.seeds, args.policy, args.out, progress, f"cart-pole-dt{dt}",
+                     **{**options, "dt": dt}) for dt in (CART_POLE_PAPER["dt"], CART_POLE_FIGURE_DT)]
+        summary = {"problem": "cart-pole", "runs": runs,
+                   "swung_up_fraction_by_dt": {str(r["dt"]): r["swung_up_fraction"] for r in runs}}
+        if args.out is not None:
+            _write_json(args.out / "cart-pole.json", summary)
+    else:
+        summary = _run(args.problem, args.seeds, args.policy, args.out, progress, **options)
     if args.json:
         print(json.dumps(summary))
+    elif "runs" in summary:
+        for label, run in zip(("the script file's step", "the figure's step"), summary["runs"]):
+            print(f"cart pole, dt = {run['dt']} ({label}): swung up in {run['swung_up_fraction']:.0%} of seeds\n")
+            _print_table(run)
+            print()
     else:
         _print_table(summary)
     return 0
@@ -201,8 +220,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="the paper's N_p: each window predicts N_P steps (to min(t+N_P, T)); default: "
                           "to T, as eq. MPC_objective (the double-integrator script's window is N_P=2)")
     run.add_argument("--dt", type=positive_float, default=None,
-                     help="time step (default: 0.1 for the double integrator, 0.05 for the cart pole as in "
-                          "the script file; the cart pole's Fig. 4 time axis implies 0.1)")
+                     help="time step (default: 0.1 for the double integrator; for the cart pole both 0.05, the "
+                          "script file's, and 0.1, which Fig. 4's time axis implies, one run each, reported "
+                          "under 'runs')")
     run.add_argument("--horizon", type=positive_int, default=None, metavar="T",
                      help="number of steps T (default: 12 for the double integrator, 60 for the cart pole)")
     run.add_argument("--model", choices=MODELS, default=None,

@@ -70,6 +70,22 @@ def test_cart_pole_readings_and_the_per_seed_report():
     assert out["swung_up_fraction"] == sum(r["swung_up"] for r in out["per_seed"]) / 2
 
 
+def test_cart_pole_default_reports_the_script_s_and_the_figure_s_dt(tmp_path):
+    """Without --dt the cart pole runs at both candidate steps (a short horizon keeps this quick; the
+    swing-up itself at T = 60 is checked in tests/test_studies.py::test_fidelity_study)."""
+    proc = _cli("run", "cart-pole", "--json", "--seeds", "1", "--horizon", "8", "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert [r["dt"] for r in out["runs"]] == [0.05, 0.1] and all(r["model"] == "paper" for r in out["runs"])
+    assert out["swung_up_fraction_by_dt"] == {str(r["dt"]): r["swung_up_fraction"] for r in out["runs"]}
+    for dt in ("0.05", "0.1"):
+        assert (tmp_path / f"cart-pole-dt{dt}.png").stat().st_size > 10_000
+    assert json.loads((tmp_path / "cart-pole.json").read_text())["runs"][1]["dt"] == 0.1
+    text = _cli("run", "cart-pole", "--seeds", "1", "--horizon", "8")
+    assert text.returncode == 0 and "dt = 0.05 (the script file's step)" in text.stdout \
+        and "dt = 0.1 (the figure's step)" in text.stdout
+
+
 def test_help_explains_every_option():
     proc = _cli("run", "--help")
     assert proc.returncode == 0

@@ -165,6 +165,9 @@ def summarize(rows: list) -> dict:
                     {"label": _label(config), "dt": config["dt"], "model": config["model"],
                      "schedule": config["schedule"],
                      "batches": {"GS": ([r["xs"] for r in gas], [r["us"] for r in gas])}})
+    if "cart-pole" in figures:  # the two drawn: on the paper's equation with its 5/7 bits first
+        figures["cart-pole"] = sorted(figures["cart-pole"],
+                                      key=lambda r: (r["model"] != "paper", r["schedule"] != "5/7"))[:2]
     return {"double_integrator": di, "cart_pole": cp, "figures": figures, "conclusion": _conclusion(di, cp)}
 
 
@@ -236,8 +239,7 @@ def figure(summary: dict, path: Path) -> Path:
                           title=f"double integrator, {di['label']}")
     else:
         plot_message("no double-integrator setting reproduces Fig. 3", path)
-    runs = sorted(summary["figures"].get("cart-pole", []),
-                  key=lambda r: (r["model"] != "paper", r["schedule"] != "5/7"))[:2]
+    runs = summary["figures"].get("cart-pole", [])
     cp_path = path.with_name(f"{path.stem}-cart-pole{path.suffix}")
     if runs:
         plot_closed_loops({r["label"]: r["batches"]["GS"] for r in runs},

@@ -12,7 +12,9 @@ A prediction horizon ``N_p`` ends the window at ``min(t + N_p, T)`` instead;
 A string whose predicted states ``x_{t+1} … x_T`` leave the state box, or
 whose cost is not a number, costs ``+inf``: it is never marked.  The rollout
 is a fixed-length ``lax.scan`` over ``T`` steps, masked for ``k ≥ T``, so the
-window start ``t`` may be traced (no recompilation per window).
+window start ``t`` may be traced (no recompilation per window); the solver's
+``forward_only`` loop runs just the predicted steps instead (same numbers, no
+reverse mode).
 """
 
 from __future__ import annotations

@@ -19,7 +19,6 @@ other cart-pole models, are in ``quantgraph study fidelity``.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -28,7 +27,7 @@ import jax
 import numpy as np
 
 import quantgraph as qg
-from quantgraph._io import write_text_atomic
+from quantgraph._io import json_text, write_text_atomic
 from quantgraph.cli import positive_int
 from quantgraph.paper import CART_POLE_FIGURE_DT, run_cart_pole, swung_up, wrap_angle
 from quantgraph.plotting import plot_closed_loops
@@ -94,7 +93,7 @@ def main(argv=None) -> int:
                           title=f"cart pole, paper config, dt={dt}, {args.seeds} seeds")
         summary["paper_config"].append(run)
     summary["variants_exhaustive"] = run_variants()
-    write_text_atomic(args.out / "cart-pole.json", json.dumps(summary, indent=2))
+    write_text_atomic(args.out / "cart-pole.json", json_text(summary, indent=2))
 
     lines = ["| variant (exhaustive window search) | q_T | wrap(θ_T) | q̇_T | θ̇_T | cost | in box | swung up |",
              "|---|---|---|---|---|---|---|---|"]

@@ -7,7 +7,6 @@ plus the exhaustive receding-horizon loop and the CasADi references) and
 """
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -15,7 +14,7 @@ import jax
 
 import quantgraph as qg
 from quantgraph import reference
-from quantgraph._io import write_text_atomic
+from quantgraph._io import json_text, write_text_atomic
 from quantgraph.cli import positive_int
 from quantgraph.paper import run_double_integrator
 from quantgraph.plotting import plot_closed_loops
@@ -36,8 +35,8 @@ def main(argv=None) -> int:
         "continuous_time": reference.continuous_time_optimum(problem, dt=0.1, intervals_per_step=8).cost}
     summary["figure"] = str(plot_closed_loops(arrays, ("q [m]", "q̇ [m/s]"), 0.1, args.out / "double-integrator.png",
                                               title=f"double integrator, paper config, {args.seeds} seeds"))
-    write_text_atomic(args.out / "double-integrator.json", json.dumps(summary, indent=2))
-    print(json.dumps(summary, indent=2))
+    write_text_atomic(args.out / "double-integrator.json", json_text(summary, indent=2))
+    print(json_text(summary, indent=2))
     return 0
 
 

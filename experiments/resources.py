@@ -15,7 +15,6 @@ optimisation level 1.  The growth in ``N_c`` at fixed ``M`` is fitted as
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -23,7 +22,7 @@ import numpy as np
 from qiskit import QuantumCircuit
 
 import quantgraph as qg
-from quantgraph._io import write_text_atomic
+from quantgraph._io import json_text, write_text_atomic
 from quantgraph import circuits
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -88,7 +87,7 @@ def main(argv=None) -> int:
               f"{r['value_qubits']} | {r['depth']} | {r['two_qubit_gates']} |" for r in rows]
     text = ("One Grover iteration (oracle + diffusion), transpiled to cx, rz, sx, x at optimisation "
             "level 1.\n\n" + "\n".join(table) + "\n\n" + "\n".join(f"- {line}" for line in lines) + "\n")
-    for name, content in (("resources.json", json.dumps({"rows": rows, "fits": lines}, indent=2)),
+    for name, content in (("resources.json", json_text({"rows": rows, "fits": lines}, indent=2)),
                           ("resources.md", text)):
         write_text_atomic(args.out / name, content)
     print(text)

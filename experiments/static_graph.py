@@ -6,12 +6,11 @@ shortest path by dynamic programming beside QuantGraph's answer over the seeds).
 """
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import quantgraph as qg
-from quantgraph._io import write_text_atomic
+from quantgraph._io import json_text, write_text_atomic
 from quantgraph.cli import positive_int
 from quantgraph.paper import run_static_graph
 
@@ -32,7 +31,7 @@ def main(argv=None) -> int:
             f"{summary['best_path']} = {summary['best_cost']:g}, optimal in {summary['optimal_fraction']:.0%} "
             f"of seeds, {summary['queries_mean']:.1f} global + {summary['local_queries_mean']:.1f} local queries. "
             f"Exact (DP): {summary['exact_path']} = {exact_cost:g}.\n\n" + "\n".join(lines) + "\n")
-    write_text_atomic(args.out / "static-graph.json", json.dumps(summary, indent=2))
+    write_text_atomic(args.out / "static-graph.json", json_text(summary, indent=2))
     write_text_atomic(args.out / "static-graph.md", text)
     print(text)
     return 0

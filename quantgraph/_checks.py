@@ -22,17 +22,29 @@ def is_concrete(x: Any) -> bool:
     return not isinstance(x, jax.core.Tracer)
 
 
+def real_numpy(name: str, value: Any) -> np.ndarray:
+    """``value`` as a float64 numpy array; refuse ``None``, complex and non-numeric values."""
+    if value is None:
+        raise TypeError(f"{name} is required (a real number or array), got None")
+    raw = np.asarray(value)
+    if np.iscomplexobj(raw):
+        raise TypeError(f"{name} must be real, got a complex array {raw!r} (pass .real if that is meant)")
+    try:
+        return raw.astype(np.float64)
+    except (TypeError, ValueError) as err:
+        raise TypeError(f"{name} must be a real array, got {value!r}") from err
+
+
 def as_float_array(name: str, value: Any, ndim: int | tuple[int, ...] | None = None) -> jax.Array:
-    """``value`` as a float64 JAX array; refuse NaN/inf, non-numbers, wrong ndim."""
+    """``value`` as a float64 JAX array; refuse NaN/inf, complex, non-numbers, wrong ndim."""
     if is_concrete(value):
-        try:
-            arr = np.asarray(value, dtype=np.float64)
-        except (TypeError, ValueError) as err:
-            raise TypeError(f"{name} must be a real array, got {value!r}") from err
+        arr = real_numpy(name, value)
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"{name} must be finite (no NaN or inf), got {arr!r}")
         out = jnp.asarray(arr)
     else:
+        if jnp.iscomplexobj(value):
+            raise TypeError(f"{name} must be real, got a traced {value.dtype} array")
         out = jnp.asarray(value, dtype=jnp.float64)
     if ndim is not None:
         allowed = (ndim,) if isinstance(ndim, int) else ndim
@@ -50,13 +62,21 @@ def check_shape(name: str, arr: jax.Array, shapes: tuple[tuple[int, ...], ...]) 
 
 
 def check_int(name: str, value: Any, low: int, high: int | None = None) -> int:
-    """``value`` as an int in ``[low, high]``; bools and floats are refused."""
+    """``value`` as an int in ``[low, high]`` (a 0-d integer array counts); bools and floats are refused."""
+    value = _scalar(value)
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         raise TypeError(f"{name} must be an integer, got {value!r}")
     value = int(value)
     if value < low or (high is not None and value > high):
         upper = "" if high is None else f" and <= {high}"
         raise ValueError(f"{name} must be >= {low}{upper}, got {value}")
+    return value
+
+
+def _scalar(value: Any) -> Any:
+    """A concrete 0-d numpy/JAX array as its numpy scalar; anything else unchanged."""
+    if isinstance(value, (np.ndarray, jax.Array)) and is_concrete(value) and np.ndim(value) == 0:
+        return np.asarray(value)[()]
     return value
 
 
@@ -69,11 +89,38 @@ def check_window_options(prediction_horizon, terminal, control_horizon: int):
     return prediction_horizon, bool(terminal)
 
 
+def check_number(name: str, value: Any, low: float | None = None, high: float | None = None,
+                 low_open: bool = False) -> float:
+    """``value`` as a finite float in ``[low, high]`` (``(low, high]`` with ``low_open``);
+    Python and numpy numbers and 0-d arrays accepted, bools and strings refused."""
+    value = _scalar(value)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    value = float(value)
+    below = low is not None and (value <= low if low_open else value < low)
+    if not math.isfinite(value) or below or (high is not None and value > high):
+        lo = "" if low is None else f"{'>' if low_open else '>='} {low:g}"
+        hi = "" if high is None else f"<= {high:g}"
+        allowed = " and ".join(p for p in (lo, hi) if p) or "finite"
+        raise ValueError(f"{name} must be a finite number {allowed}, got {value!r}")
+    return value
+
+
+MEMORY_VARIABLE = "QUANTGRAPH_MAX_BYTES"
+
+
 def memory_limit_bytes() -> int:
-    """Bytes a single window may occupy: ``QUANTGRAPH_MAX_BYTES`` or half of RAM."""
-    env = os.environ.get("QUANTGRAPH_MAX_BYTES")
-    if env:
-        return int(float(env))
+    """Bytes one computation may occupy: ``QUANTGRAPH_MAX_BYTES`` or half of RAM."""
+    text = os.environ.get(MEMORY_VARIABLE, "").strip()
+    if text:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and value >= 1):
+            raise ValueError(f"the environment variable {MEMORY_VARIABLE} must be a positive, finite number "
+                             f"of bytes (e.g. 8e9), got {text!r}")
+        return int(value)
     try:
         total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (ValueError, OSError, AttributeError):  # pragma: no cover - exotic OS
@@ -81,7 +128,8 @@ def memory_limit_bytes() -> int:
     return total // 2
 
 
-def check_window_size(n_bits: int, bytes_per_string: int, what: str) -> None:
+def check_window_size(n_bits: int, bytes_per_string: int, what: str,
+                      advice: str = "Use fewer bits or a shorter control horizon") -> None:
     """Refuse, before allocating, a window of ``2**n_bits`` strings that does not fit."""
     if n_bits > 62:
         raise ValueError(f"{what}: {n_bits} bits is more than the 62 an index can hold")
@@ -90,13 +138,36 @@ def check_window_size(n_bits: int, bytes_per_string: int, what: str) -> None:
     if need > limit:
         raise ValueError(
             f"{what}: a window of {n_bits} bits has 2**{n_bits} strings and needs "
-            f"{_gib(need)} ({bytes_per_string} bytes per string); the limit is {_gib(limit)} "
-            f"(half the RAM, or QUANTGRAPH_MAX_BYTES). Use fewer bits or a shorter "
-            f"control horizon (at most {int(math.log2(max(limit // bytes_per_string, 1)))} bits fit)")
+            f"{format_bytes(need)} ({bytes_per_string} bytes per string); the limit is {format_bytes(limit)} "
+            f"(half the RAM, or {MEMORY_VARIABLE}). {advice} "
+            f"(at most {int(math.log2(max(limit // bytes_per_string, 1)))} bits fit)")
 
 
-def _gib(n: int) -> str:
-    return f"{n / 2**30:.3g} GiB"
+def check_key(key: Any, batch: bool = False) -> jax.Array:
+    """A PRNG key (``batch``: a non-empty 1-D batch of them), typed or legacy ``uint32[2]``."""
+    want = ("keys must be a batch of PRNG keys, e.g. jax.random.split(jax.random.key(seed), n)" if batch
+            else "key must be jax.random.key(seed)")
+    if batch and isinstance(key, (list, tuple)) and key and all(isinstance(k, (jax.Array, np.ndarray)) for k in key):
+        try:
+            key = jnp.stack([jnp.asarray(k) for k in key])
+        except (TypeError, ValueError):
+            raise TypeError(f"{want}, got a list of arrays that do not stack") from None
+    if not isinstance(key, (jax.Array, np.ndarray)):
+        raise TypeError(f"{want}, got {type(key).__name__} {key!r}")
+    dims = 1 if batch else 0
+    if jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key):
+        ok = key.ndim == dims
+    else:  # a legacy raw key: uint32 pairs
+        ok = key.dtype == np.uint32 and key.ndim == dims + 1 and key.shape[-1] == 2
+    if not ok or (batch and key.shape[0] == 0):
+        traced = "a traced array" if isinstance(key, jax.core.Tracer) else "an array"
+        raise TypeError(f"{want}, got {traced} of dtype {key.dtype} and shape {tuple(key.shape)}")
+    return key if isinstance(key, jax.core.Tracer) else jnp.asarray(key)
+
+
+def format_bytes(n: int) -> str:
+    """``n`` bytes in words: exact below 1 MiB, else GiB to three digits."""
+    return f"{n} bytes" if n < 2**20 else f"{n / 2**30:.3g} GiB"
 
 
 def pytree_dataclass(cls=None, *, meta: tuple[str, ...] = ()):

@@ -1,15 +1,21 @@
 """Atomic writes: a result on disk is either the old file or the whole new one.
 
-``write_text_atomic`` replaces a file (temporary file, ``fsync``, ``os.replace``);
-``append_line`` adds one record to a log with a single ``write`` on an
-``O_APPEND`` descriptor and ``fsync``: a process killed at any point leaves
-every earlier line whole.
+``write_text_atomic`` replaces a file (a uniquely named temporary file beside
+it, ``fsync``, ``os.replace``), so concurrent writers never share a temporary
+and a reader sees one whole version; ``append_line`` adds one record to a log
+with a single ``write`` on an ``O_APPEND`` descriptor and ``fsync``: a process
+killed at any point leaves every earlier line whole, and a failed write (a
+full disk) is cut back to the last whole line.  ``json_text`` is strict JSON
+(NaN and ±inf become ``null``).
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import os
+import tempfile
 from pathlib import Path
 
 
@@ -18,13 +24,26 @@ def atomic_path(path):
     """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}")
+    os.close(fd)
+    tmp = Path(name)
+    os.chmod(tmp, _mode_for(path))  # mkstemp makes 0600; keep the mode a plain open() would give
     try:
         yield tmp
         os.replace(tmp, path)
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def _mode_for(path: Path) -> int:
+    """The existing file's permissions, or ``0o666`` less the umask for a new one."""
+    try:
+        return path.stat().st_mode & 0o777
+    except FileNotFoundError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
 
 
 def write_text_atomic(path, text: str) -> Path:
@@ -44,9 +63,33 @@ def append_line(path, line: str) -> None:
     data = (line + "\n").encode()
     fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
     try:
-        written = os.write(fd, data)
-        if written != len(data):  # pragma: no cover - a full disk
-            raise OSError(f"wrote {written} of {len(data)} bytes to {path}")
-        os.fsync(fd)
+        size = os.fstat(fd).st_size
+        try:
+            written = os.write(fd, data)
+            if written != len(data):
+                raise OSError(f"wrote {written} of {len(data)} bytes to {path} (is the disk full?)")
+            os.fsync(fd)
+        except OSError:
+            with contextlib.suppress(OSError):  # take the partial line back; if that fails too,
+                os.ftruncate(fd, size)          # the next sweep sets it aside
+            raise
     finally:
         os.close(fd)
+
+
+def plain_json(value):
+    """``value`` with numpy arrays and scalars as lists and numbers, NaN and ±inf as ``None``."""
+    if isinstance(value, dict):
+        return {str(k): plain_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain_json(v) for v in value]
+    if hasattr(value, "tolist"):
+        return plain_json(value.tolist())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def json_text(value, **options) -> str:
+    """Strict JSON of ``value`` (``plain_json`` first: no ``NaN`` token a strict parser rejects)."""
+    return json.dumps(plain_json(value), allow_nan=False, **options)

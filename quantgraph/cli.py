@@ -11,17 +11,20 @@
                                        warm-start | noise: a resumable
                                        sweep into --out (NAME.jsonl, .json, .md, .png)
 
-Bad input exits with code 2 and one line on stderr.
+Bad input (including an --out that cannot be written, checked before any work) and a
+results file another sweep is writing exit with code 2 and one line on stderr; a failed
+write (a full disk) exits with code 1 and one line.  JSON output is strict (NaN is null).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import os
 import sys
+import tempfile
 from pathlib import Path
 
-from ._io import write_text_atomic
+from ._io import json_text, write_text_atomic
 from .solver import LOOKAHEADS
 from .systems import CART_POLE_MODELS as MODELS
 
@@ -98,7 +101,22 @@ def _run(problem: str, seeds: int, policy: str, out: Path | None, show_progress:
 
 
 def _write_json(path: Path, data) -> None:
-    write_text_atomic(path, json.dumps(data, indent=2))
+    write_text_atomic(path, json_text(data, indent=2))
+
+
+def check_output_folder(out: Path | None) -> None:
+    """Refuse, before any work, an ``--out`` that is not a folder this process can write in."""
+    if out is None:
+        return
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is an existing file, not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=out, prefix=".quantgraph-write-test-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        raise ValueError(f"--out {out} cannot be written: {err.strerror or err}") from None
 
 
 def _print_table(summary: dict) -> None:
@@ -155,7 +173,7 @@ def _cmd_run(args) -> int:
     else:
         summary = _run(args.problem, args.seeds, args.policy, args.out, progress, **options)
     if args.json:
-        print(json.dumps(summary))
+        print(json_text(summary))
     elif "runs" in summary:
         for label, run in zip(("the script file's step", "the figure's step"), summary["runs"]):
             print(f"cart pole, dt = {run['dt']} ({label}): swung up in {run['swung_up_fraction']:.0%} of seeds\n")
@@ -176,7 +194,7 @@ def _cmd_verify(args) -> int:
             print(f"{row['instance']:<62} {row['qubits']:>3} qubits  max|Δp| {row['max_abs_dp']:.1e}  "
                   f"{'pass' if row['passed'] else 'FAIL'}  ({row['seconds']:.1f} s)", flush=True)
     if args.json:
-        print(json.dumps({"instances": rows, "passed": all(r["passed"] for r in rows)}))
+        print(json_text({"instances": rows, "passed": all(r["passed"] for r in rows)}))
     if not rows:
         print(f"quantgraph verify: error: no instance fits in --max-qubits {args.max_qubits}", file=sys.stderr)
         return 2
@@ -188,7 +206,7 @@ def _cmd_study(args) -> int:
 
     summary = run_study(args.name, args.out, quick=args.quick, progress=sys.stderr.isatty() and not args.json)
     if args.json:
-        print(json.dumps(summary))
+        print(json_text(summary))
     else:
         stem = f"{args.name}-quick" if args.quick else args.name
         print(summary["conclusion"])
@@ -271,12 +289,18 @@ def study_script(name: str, argv: list[str], out) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .sweeps import SweepBusy
+
     args = build_parser().parse_args(argv)
     try:
+        check_output_folder(getattr(args, "out", None))
         return args.run(args)
-    except (ValueError, TypeError) as err:
+    except (ValueError, TypeError, SweepBusy) as err:
         print(f"quantgraph: error: {err}", file=sys.stderr)
         return 2
+    except OSError as err:
+        print(f"quantgraph: error: {err}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

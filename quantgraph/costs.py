@@ -22,7 +22,7 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 
-from ._checks import as_float_array, pytree_dataclass, set_field
+from ._checks import as_float_array, check_int, pytree_dataclass, set_field
 
 
 class _Addable:
@@ -47,7 +47,9 @@ class QuadraticCost(_Addable):
     """Quadratic tracking cost. Shapes: ``Q`` ``(n_x, n_x)`` or ``(T, n_x, n_x)``;
     ``R`` ``(n_u, n_u)`` or ``(T, n_u, n_u)`` (a scalar for one input); ``P``
     ``(n_x, n_x)`` (default 0); ``x_ref`` ``(n_x,)`` or ``(T + 1, n_x)`` (default 0);
-    ``u_ref`` ``(n_u,)`` or ``(T, n_u)`` (default 0)."""
+    ``u_ref`` ``(n_u,)`` or ``(T, n_u)`` (default 0).  ``Q``, ``R``, ``P`` are stored as
+    their symmetric parts ``(W + Wᵀ)/2``: the cost is the same, and the window QUBO's
+    linear terms ``2 Γᵀ W d`` hold only for a symmetric ``W``."""
 
     Q: jax.Array
     R: jax.Array
@@ -75,7 +77,8 @@ class QuadraticCost(_Addable):
             raise ValueError(f"x_ref must have {n_x} entries per row to match Q, got {tuple(x_ref.shape)}")
         if u_ref.shape[-1] != n_u:
             raise ValueError(f"u_ref must have {n_u} entries per row to match R, got {tuple(u_ref.shape)}")
-        for name, value in (("Q", Q), ("R", R), ("P", P), ("x_ref", x_ref), ("u_ref", u_ref)):
+        for name, value in (("Q", symmetric_part(Q)), ("R", symmetric_part(R)), ("P", symmetric_part(P)),
+                            ("x_ref", x_ref), ("u_ref", u_ref)):
             set_field(self, name, value)
 
     is_quadratic = True
@@ -120,6 +123,11 @@ class QuadraticCost(_Addable):
         return dx @ self.P @ dx
 
 
+def symmetric_part(W: jax.Array) -> jax.Array:
+    """``(W + Wᵀ)/2`` per stage: the only part of ``W`` that ``dᵀ W d`` sees."""
+    return 0.5 * (W + jnp.swapaxes(W, -1, -2))
+
+
 @pytree_dataclass(meta=("index",))
 class AngleCost(_Addable):
     """``w·((sin θ_ref − sin θ)² + (cos θ_ref − cos θ)²)`` on state component ``index``;
@@ -133,8 +141,7 @@ class AngleCost(_Addable):
     def __post_init__(self):
         for name in ("weight", "terminal_weight", "reference"):
             set_field(self, name, as_float_array(name, getattr(self, name), ndim=0))
-        if isinstance(self.index, bool) or not isinstance(self.index, int) or self.index < 0:
-            raise ValueError(f"index must be a non-negative int, got {self.index!r}")
+        set_field(self, "index", check_int("index", self.index, 0))
 
     def check_dims(self, n_states: int, n_inputs: int, horizon: int) -> None:
         if self.index >= n_states:
@@ -167,10 +174,22 @@ class FunctionCost(_Addable):
                 raise TypeError(f"{name} must be callable, got {getattr(self, name)!r}")
 
     def stage(self, x, u, k):
-        return self.stage_fn(x, u, k)
+        return _scalar_cost("stage_fn", self.stage_fn(x, u, k))
 
     def terminal(self, x):
-        return self.terminal_fn(x)
+        return _scalar_cost("terminal_fn", self.terminal_fn(x))
+
+
+def _scalar_cost(name: str, value) -> jax.Array:
+    """A ``FunctionCost`` output checked when it is traced: a real scalar, as float64."""
+    if value is None or isinstance(value, str):
+        raise TypeError(f"FunctionCost {name} must return a real scalar, got {value!r}")
+    value = jnp.asarray(value)
+    if value.shape != ():
+        raise ValueError(f"FunctionCost {name} must return a scalar, got an array of shape {tuple(value.shape)}")
+    if jnp.iscomplexobj(value) or not (jnp.issubdtype(value.dtype, jnp.number) or value.dtype == jnp.bool_):
+        raise TypeError(f"FunctionCost {name} must return a real number, got dtype {value.dtype}")
+    return value.astype(jnp.float64)
 
 
 @pytree_dataclass

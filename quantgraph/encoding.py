@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import check_int
+from ._checks import check_int, real_numpy
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,9 +49,18 @@ class ControlGrid:
             if not a < b:
                 raise ValueError(f"u_min must be < u_max for every input; input {i} has "
                                  f"u_min={a}, u_max={b}")
+            if not np.isfinite(b - a):
+                raise ValueError(f"u_max - u_min must be a finite number (the grid's step); input {i} has "
+                                 f"u_min={a}, u_max={b}")
+        bits = check_int("bits", self.bits, 1, 31)
+        for i, (a, b) in enumerate(zip(lo, hi)):
+            step = (b - a) / (2**bits - 1)
+            if not (a + step > a and b - step < b):
+                raise ValueError(f"input {i}: [u_min, u_max] = [{a}, {b}] is too narrow for {2**bits} distinct "
+                                 f"levels in float64")
         object.__setattr__(self, "u_min", lo)
         object.__setattr__(self, "u_max", hi)
-        object.__setattr__(self, "bits", check_int("bits", self.bits, 1, 31))
+        object.__setattr__(self, "bits", bits)
 
     @property
     def n_inputs(self) -> int:
@@ -138,7 +147,7 @@ def index_from_bits(bits: jax.Array) -> jax.Array:
 
 
 def _as_bound_tuple(name: str, value) -> tuple[float, ...]:
-    arr = np.atleast_1d(np.asarray(value, dtype=np.float64))
+    arr = np.atleast_1d(real_numpy(name, value))
     if arr.ndim != 1 or arr.size == 0:
         raise ValueError(f"{name} must be a scalar or a 1-D sequence, got {value!r}")
     if not np.all(np.isfinite(arr)):

@@ -102,6 +102,16 @@ def evaluate(config: dict, seeds: list) -> list[dict]:
     return records
 
 
+def fields(cell: dict) -> dict:
+    """What ``evaluate`` records per seed (``sweeps.check_result``)."""
+    out = {"final_state": "numbers", "cost": "number", "queries": "int", "window_optimal_fraction": "number",
+           "feasible": "bool", "xs": "numbers", "us": "numbers"}
+    if cell["experiment"] == "cart-pole":
+        return {**out, "final_angle_wrapped": "number", "swung_up": "bool"}
+    return {**out, "local_final_state": "numbers", "local_cost": "number", "local_queries": "int",
+            "local_xs": "numbers", "local_us": "numbers"}
+
+
 def memory(config: dict, batch: int) -> int:
     from .studies import _window_bytes
 

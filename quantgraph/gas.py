@@ -29,7 +29,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ._checks import check_window_size
+from ._checks import check_int, check_key, check_number, check_window_size
 from .encoding import bits_from_index
 from . import grover
 
@@ -40,6 +40,10 @@ GROWTH = {"paper": 2.0, "bbht": 6.0 / 5.0, "durr_hoyer": 8.0 / 7.0}
 CONVERGED, BUDGET_SPENT, ROUNDS_SPENT = 0, 1, 2
 STATUS_NAMES = ("converged", "budget_spent", "rounds_spent")
 
+MIN_GROWTH = 1.01      # λ closer to 1 climbs to the cap √N too slowly to be a schedule
+MAX_PATIENCE = 1e4     # in units of √N queries (stagnation) or failures at the cap
+MAX_ROUNDS = 2**20     # measurements per search: the per-round history is 24 bytes each
+
 
 @dataclasses.dataclass(frozen=True)
 class GasConfig:
@@ -47,14 +51,15 @@ class GasConfig:
 
     Args:
       engine: ``"analytic"`` or ``"statevector"`` (``grover.py``).
-      growth: ``λ > 1``, a number or one of ``"paper"`` (2), ``"bbht"`` (6/5),
+      growth: ``λ ≥ 1.01``, a number or one of ``"paper"`` (2), ``"bbht"`` (6/5),
         ``"durr_hoyer"`` (8/7).
       stop: ``"stagnation"``, ``"cap_failures"`` or ``"budget"``.
       patience: for ``"stagnation"``, queries since the last improvement in
-        units of ``√N``; for ``"cap_failures"``, consecutive failures at the cap.
+        units of ``√N``; for ``"cap_failures"``, consecutive failures at the cap
+        (``0 < patience ≤ 10⁴``).
       max_queries: total-query cutoff; ``None`` is ``22.5·√N + 1.4·lg²N``.
-      max_rounds: measurement cutoff; ``None`` picks a bound the other rules
-        practically never reach.
+      max_rounds: measurement cutoff, at most ``MAX_ROUNDS``; ``None`` picks a
+        bound the other rules practically never reach (capped at ``MAX_ROUNDS``).
       fidelity: ``f`` of the global depolarizing model, ``0 < f ≤ 1`` (1: the ideal device).
     """
 
@@ -69,29 +74,24 @@ class GasConfig:
     def __post_init__(self):
         if self.engine not in grover.ENGINES:
             raise ValueError(f"engine must be one of {grover.ENGINES}, got {self.engine!r}")
+        if isinstance(self.growth, str) and self.growth not in GROWTH:
+            raise ValueError(f"growth must be a number >= {MIN_GROWTH} or one of {tuple(GROWTH)}, got {self.growth!r}")
         growth = GROWTH.get(self.growth, self.growth) if isinstance(self.growth, str) else self.growth
-        if isinstance(growth, str):
-            raise ValueError(f"growth must be a number > 1 or one of {tuple(GROWTH)}, got {growth!r}")
-        if not (isinstance(growth, (int, float)) and math.isfinite(growth) and growth > 1):
-            raise ValueError(f"growth must be a finite number > 1, got {growth!r}")
-        object.__setattr__(self, "growth", float(growth))
-        if not (isinstance(self.fidelity, (int, float)) and 0 < self.fidelity <= 1):
-            raise ValueError(f"fidelity must be a number in (0, 1], got {self.fidelity!r}")
-        object.__setattr__(self, "fidelity", float(self.fidelity))
+        # below MIN_GROWTH the rotation bound needs over ln(√N)/ln(λ) ≈ 100·ln(√N) rounds to reach √N
+        # (the bound less 1e-6, so that float32(1.01) passes)
+        object.__setattr__(self, "growth", check_number("growth", growth, MIN_GROWTH - 1e-6))
+        object.__setattr__(self, "fidelity", check_number("fidelity", self.fidelity, 0, 1, low_open=True))
         if self.engine == "tabulated" and self.fidelity != 1.0:
             raise ValueError("fidelity must be 1 with engine='tabulated': the tables carry their own noise")
         if self.stop not in STOP_RULES:
             raise ValueError(f"stop must be one of {STOP_RULES}, got {self.stop!r}")
-        if not (isinstance(self.patience, (int, float)) and math.isfinite(self.patience)
-                and self.patience > 0):
-            raise ValueError(f"patience must be a finite number > 0, got {self.patience!r}")
-        if self.max_queries is not None and not (
-                isinstance(self.max_queries, (int, float)) and self.max_queries > 0):
-            raise ValueError(f"max_queries must be None or a number > 0, got {self.max_queries!r}")
-        if self.max_rounds is not None and not (
-                isinstance(self.max_rounds, int) and not isinstance(self.max_rounds, bool)
-                and self.max_rounds >= 1):
-            raise ValueError(f"max_rounds must be None or an int >= 1, got {self.max_rounds!r}")
+        # past MAX_PATIENCE·√N queries without improvement the default budget (22.5·√N) has long run out
+        object.__setattr__(self, "patience", check_number("patience", self.patience, 0, MAX_PATIENCE, low_open=True))
+        if self.max_queries is not None:
+            object.__setattr__(self, "max_queries", check_number("max_queries", self.max_queries, 0, low_open=True))
+        if self.max_rounds is not None:
+            # every round is recorded: the history holds max_rounds entries per search
+            object.__setattr__(self, "max_rounds", check_int("max_rounds", self.max_rounds, 1, MAX_ROUNDS))
 
     def query_budget(self, n_total: int) -> float:
         """``max_queries``, or Dürr–Høyer's ``22.5·√N + 1.4·lg²N``."""
@@ -105,7 +105,11 @@ class GasConfig:
             return self.max_rounds
         climb = math.log(max(math.sqrt(n_total), 2.0)) / math.log(self.growth)
         per_improvement = climb + 4 * (self.patience if self.stop != "budget" else 22.5) + 8
-        return int(math.ceil(per_improvement * (math.log2(n_total) + 4)))
+        return min(int(math.ceil(per_improvement * (math.log2(n_total) + 4))), MAX_ROUNDS)
+
+    def history_bytes(self, n_total: int) -> int:
+        """Bytes of one search's per-round history (three arrays of ``round_limit`` entries)."""
+        return 24 * self.round_limit(n_total)
 
 
 class GasState(NamedTuple):
@@ -254,20 +258,9 @@ def grover_min(costs, key, threshold=jnp.inf, config: GasConfig = GasConfig(),
     """
     if not isinstance(config, GasConfig):
         raise TypeError(f"config must be a GasConfig, got {type(config).__name__}")
-    costs = jnp.asarray(costs)
-    if costs.ndim != 1 or costs.shape[0] < 2 or costs.shape[0] & (costs.shape[0] - 1):
-        raise ValueError(f"costs must be a 1-D array of 2**n entries (n >= 1), got shape "
-                         f"{tuple(costs.shape)}")
-    if not jnp.issubdtype(costs.dtype, jnp.floating):
-        costs = costs.astype(jnp.float64)
-    check_window_size(int(costs.shape[0]).bit_length() - 1, 24, "grover_min")
-    if not isinstance(costs, jax.core.Tracer) and bool(jnp.any(jnp.isnan(costs))):
-        raise ValueError("costs must not contain NaN (use +inf for strings never to be marked)")
-    threshold = jnp.asarray(threshold, jnp.float64)
-    if threshold.ndim != 0:
-        raise ValueError(f"threshold must be a scalar, got shape {tuple(threshold.shape)}")
-    if not isinstance(threshold, jax.core.Tracer) and bool(jnp.isnan(threshold)):
-        raise ValueError("threshold must not be NaN (use +inf for a cold start)")
+    key = check_key(key)
+    costs, threshold = grover.check_costs(costs, threshold, power_of_two=True)
+    check_window_size(int(costs.shape[0]).bit_length() - 1, 24, "grover_min", "Use a smaller table of costs")
     if (config.engine == "tabulated") != (tabulated is not None):
         raise ValueError("tabulated= goes with engine='tabulated' and only with it")
     return _grover_min(costs, key, threshold, config, tabulated)

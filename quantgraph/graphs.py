@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import check_window_size
+from ._checks import check_key, check_number, check_window_size
 from .gas import GasConfig, grover_min
 
 
@@ -66,9 +66,7 @@ class WeightedDAG:
                 if name not in seen:
                     seen[name] = len(names)
                     names.append(name)
-            w = float(w)
-            if not math.isfinite(w):
-                raise ValueError(f"edge {u!r}->{v!r} has weight {w}; weights must be finite")
+            w = check_number(f"the weight of edge {u!r}->{v!r}", w)
             if u == v:
                 raise ValueError(f"edge {u!r}->{v!r} is a self-loop; a DAG has none")
             triples.append((seen[u], seen[v], w))
@@ -179,7 +177,8 @@ def _reaches(graph: WeightedDAG, target: int) -> list[bool]:
 
 def path_costs(encoding: PathEncoding) -> jax.Array:
     """Every string's path cost, ``(2**(L·b),)``; ``+inf`` for invalid strings."""
-    check_window_size(encoding.n_bits, 24, "path_costs")
+    check_window_size(encoding.n_bits, 24, "path_costs",
+                      "Use a graph with fewer steps from source to target or fewer successors per node")
     return _path_costs(jnp.asarray(encoding.successor), jnp.asarray(encoding.weight),
                        encoding.steps, encoding.bits_per_step, encoding.source, encoding.target)
 
@@ -243,6 +242,7 @@ def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasCon
     """Min-cost ``source → target`` path by QuantGraph (local greedy stage + global GAS)."""
     if not isinstance(graph, WeightedDAG):
         raise TypeError(f"graph must be a WeightedDAG, got {type(graph).__name__}")
+    key = check_key(key)
     enc = path_encoding(graph, source, target)
     reach = _reaches(graph, enc.target)
     key_local, key_global = jax.random.split(key)

@@ -35,6 +35,10 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+import numpy as np
+
+from ._checks import check_int, check_number, is_concrete
+
 WHOLE_SORT_BITS = 16   # a table of at most 2**16 costs is sorted whole
 SORTED_CAP_BITS = 14   # above that, at most 2**14 costs below the pivot are sorted
 SAMPLE = 2**14         # costs sampled to place the pivot
@@ -45,12 +49,21 @@ ENGINES = ("analytic", "statevector", "tabulated")
 
 def marked_probability(marked: jax.Array, total: int, rotations: jax.Array) -> jax.Array:
     """``sin²((2r+1)θ)`` with ``sin²θ = marked/total``."""
+    if any(jnp.iscomplexobj(v) for v in (marked, total, rotations)):
+        raise TypeError("marked_probability takes real counts and rotations, got a complex value")
     theta = jnp.arcsin(jnp.sqrt(marked / total))
     return jnp.sin((2 * rotations + 1) * theta) ** 2
 
 
+def _check_rotations(rotations):
+    """``r``: an int in ``[0, 2**62]`` (a tracer passes)."""
+    return check_int("rotations", rotations, 0, 2**62) if is_concrete(rotations) else rotations
+
+
 def statevector(costs: jax.Array, threshold, rotations) -> jax.Array:
     """Real amplitudes after ``r`` Grover iterations from the uniform state, ``(N,)``."""
+    costs, threshold = check_costs(costs, threshold)
+    rotations = _check_rotations(rotations)
     n_total = costs.shape[0]
     sign = jnp.where(costs < threshold, -1.0, 1.0)
     psi = jnp.full(n_total, 1.0 / jnp.sqrt(n_total))
@@ -69,11 +82,42 @@ def outcome_probabilities(costs: jax.Array, threshold, rotations, engine: str = 
     ``fidelity`` ``f``: global depolarizing noise, each iteration keeps the state
     with probability ``f`` and otherwise leaves the maximally mixed state, so
     ``p = f^r p_ideal + (1 − f^r)/N`` (marked mass ``f^r sin²((2r+1)θ) + (1 − f^r) t/N``).
+    ``rotations`` ``r ≥ 0`` an int, ``0 < f ≤ 1``, ``engine`` ``"analytic"`` or ``"statevector"``.
     """
-    costs = jnp.asarray(costs)
+    costs, threshold = check_costs(costs, threshold)
+    if engine not in ENGINES[:2]:
+        raise ValueError(f"engine must be one of {ENGINES[:2]} (a tabulated engine has its own tables), "
+                         f"got {engine!r}")
+    rotations = _check_rotations(rotations)
+    if is_concrete(fidelity):
+        fidelity = check_number("fidelity", fidelity, 0, 1, low_open=True)
     keep = jnp.asarray(fidelity, jnp.float64) ** rotations
     ideal = _ideal_probabilities(costs, threshold, rotations, engine)
     return keep * ideal + (1.0 - keep) / costs.shape[0]
+
+
+def check_costs(costs, threshold, power_of_two: bool = False) -> tuple[jax.Array, jax.Array]:
+    """``(costs, τ)`` checked: a real 1-D table (``2**n`` entries, ``n ≥ 1``, if
+    ``power_of_two``) without NaN, as float64 unless float32; a real scalar ``τ``, not NaN."""
+    if costs is None or isinstance(costs, str) or jnp.iscomplexobj(costs):
+        raise TypeError(f"costs must be a real array, got {'None' if costs is None else jnp.asarray(costs).dtype}")
+    costs = jnp.asarray(costs)
+    n_total = costs.shape[0] if costs.ndim == 1 else 0
+    if costs.ndim != 1 or n_total < (2 if power_of_two else 1) or (power_of_two and n_total & (n_total - 1)):
+        want = "2**n entries (n >= 1)" if power_of_two else "at least one entry"
+        raise ValueError(f"costs must be a 1-D array of {want}, got shape {tuple(costs.shape)}")
+    if costs.dtype not in (jnp.float32, jnp.float64):
+        costs = costs.astype(jnp.float64)
+    if is_concrete(costs) and np.any(np.isnan(np.asarray(costs))):  # numpy: no tracer under an outer jit
+        raise ValueError("costs must not contain NaN (use +inf for strings never to be marked)")
+    if threshold is None or isinstance(threshold, str) or jnp.iscomplexobj(threshold):
+        raise TypeError(f"threshold must be a real number, got {threshold!r}")
+    threshold = jnp.asarray(threshold, jnp.float64)
+    if threshold.ndim != 0:
+        raise ValueError(f"threshold must be a scalar, got shape {tuple(threshold.shape)}")
+    if is_concrete(threshold) and np.isnan(np.asarray(threshold)):
+        raise ValueError("threshold must not be NaN (use +inf for a cold start)")
+    return costs, threshold
 
 
 def _ideal_probabilities(costs, threshold, rotations, engine):

@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import as_float_array, check_int, check_shape, is_concrete, pytree_dataclass, set_field
+from ._checks import as_float_array, check_int, check_shape, is_concrete, pytree_dataclass, real_numpy, set_field
 from .encoding import ControlGrid
 
 
@@ -112,7 +112,7 @@ def _bounds(bounds, n_x: int, x0: jax.Array):
         raise ValueError(f"state_bounds must be a pair (lower, upper), got {bounds!r}") from err
     out = []
     for name, b in (("lower", lower), ("upper", upper)):
-        arr = np.asarray(b, dtype=np.float64)
+        arr = real_numpy(f"state_bounds {name}", b)
         arr = np.broadcast_to(arr, (n_x,)) if arr.ndim == 0 else arr
         if arr.shape != (n_x,) or np.any(np.isnan(arr)):
             raise ValueError(f"state_bounds {name} must be {n_x} numbers (inf allowed, not NaN), got {b!r}")

@@ -25,7 +25,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import as_float_array, check_shape, check_window_options, check_window_size
+from .costs import symmetric_part
+from ._checks import (as_float_array, check_shape, check_window_options, check_window_size, is_concrete,
+                      real_numpy)
+
+
+COST_DTYPES = ("float64", "float32")
 
 
 class Qubo(NamedTuple):
@@ -53,6 +58,11 @@ def make_qubo(Q, q, c=0.0) -> Qubo:
 
 def evaluate(qubo: Qubo, bits: jax.Array) -> jax.Array:
     """``L(b)`` for bits ``(..., n)`` of 0/1; returns ``(...)``."""
+    if is_concrete(bits):
+        raw = real_numpy("bits", bits)
+        if raw.ndim == 0 or raw.shape[-1] != qubo.q.shape[0] or not np.all((raw == 0) | (raw == 1)):
+            raise ValueError(f"bits must be 0/1 strings of {qubo.q.shape[0]} bits (shape (..., "
+                             f"{qubo.q.shape[0]})), got {bits!r}")
     b = jnp.asarray(bits, dtype=qubo.Q.dtype)
     return jnp.einsum("...i,ij,...j->...", b, qubo.Q, b) + b @ qubo.q + qubo.c
 
@@ -62,11 +72,22 @@ def all_costs(qubo: Qubo, dtype=jnp.float64) -> jax.Array:
 
     Args:
       qubo: a ``Qubo`` of ``n`` bits (checked with ``make_qubo``).
-      dtype: float64 (default) or float32 where the costs' dynamic range allows.
+      dtype: float64 (default) or float32 where the costs' dynamic range allows;
+        other types are refused (integers round or saturate the costs, float16's
+        11-bit significand ties and reorders them, so the argmin moves).
     """
+    if not isinstance(qubo, (tuple, list)) or len(qubo) != 3:
+        raise TypeError(f"qubo must be a Qubo (Q, q, c), got {type(qubo).__name__}")
     qubo = make_qubo(*qubo)
-    check_window_size(qubo.n_bits, np.dtype(dtype).itemsize, "all_costs")
-    return _all_costs(qubo, np.dtype(dtype).name)
+    try:
+        name = np.dtype(dtype).name
+    except TypeError as err:
+        raise TypeError(f"dtype must be float64 or float32, got {dtype!r}") from err
+    if name not in COST_DTYPES:
+        raise TypeError(f"dtype must be float64 or float32, got {name}: integer and bool types round or "
+                        "saturate the costs, and float16 has too few digits to keep their order")
+    check_window_size(qubo.n_bits, np.dtype(name).itemsize, "all_costs")
+    return _all_costs(qubo, name)
 
 
 @partial(jax.jit, static_argnums=(1,))
@@ -158,7 +179,7 @@ def window_qubo_traced(problem, x, t, n_c: int, prediction_horizon: int | None =
         k = t + j
         active = k < end
         kk = jnp.minimum(k, horizon - 1)
-        Qk, Rk = cost.state_weight(kk), cost.input_weight(kk)
+        Qk, Rk = symmetric_part(cost.state_weight(kk)), symmetric_part(cost.input_weight(kk))
         d, ur = s - cost.state_ref(kk), cost.input_ref(kk)
         S = select(j)
         dH = G.T @ Qk @ G + S.T @ Rk @ S
@@ -175,9 +196,10 @@ def window_qubo_traced(problem, x, t, n_c: int, prediction_horizon: int | None =
     (s, G, H, g, c0), _ = jax.lax.scan(advance, init, jnp.arange(horizon))
     if terminal:
         d = s - cost.terminal_ref()
-        H = H + G.T @ cost.P @ G
-        g = g + 2.0 * G.T @ cost.P @ d
-        c0 = c0 + d @ cost.P @ d
+        P = symmetric_part(cost.P)
+        H = H + G.T @ P @ G
+        g = g + 2.0 * G.T @ P @ d
+        c0 = c0 + d @ P @ d
     H = 0.5 * (H + H.T)
 
     offset, E = problem.grid.encoding_matrix(n_c)

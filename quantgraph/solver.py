@@ -40,7 +40,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import check_int, check_window_options, check_window_size
+from ._checks import (as_float_array, check_int, check_key, check_window_options, check_window_size,
+                      format_bytes, memory_limit_bytes)
 from .gas import GasConfig, grover_min_traced
 from .grover import WHOLE_SORT_BITS
 from .problem import TrajectoryProblem
@@ -50,6 +51,9 @@ from .windows import window_costs_traced
 
 POLICIES = ("paper", "shifted", "cold")
 LOOKAHEADS = ("terminal", "next-stage")
+BYTES_PER_STRING = 48  # live bytes per window string and key: costs, table, sort (XLA's memory analysis: 24–42)
+ROLLOUT_BATCH = 4096   # strings rolled out at once (window_costs' batch_size); ~16·(n_x + n_u + 2) bytes each
+MAX_CHUNK = 1024       # keys per compiled call of solve_batch; more adds memory, not speed
 
 
 @dataclasses.dataclass(frozen=True)
@@ -134,7 +138,8 @@ class Solution(NamedTuple):
     cost by rollout, ``feasible`` whether ``xs`` stays in the state box;
     per window ``(W,)``: ``queries``, ``rounds``, ``thresholds`` (start
     threshold), ``window_cost`` (chosen string's window cost),
-    ``window_min`` (the window's exact optimum), ``window_optimal``,
+    ``window_min`` (the window's exact optimum), ``window_optimal`` (a finite
+    cost equal to ``window_min``: a window with no feasible string is never optimal),
     ``improved`` (GroverMin beat the start threshold), ``fallback``
     (nothing beat it: the incumbent (``shifted``) or the best measured string
     (``paper``) was kept); ``plans`` ``(W, N_c, n_u)``; ``local`` the
@@ -158,7 +163,11 @@ class Solution(NamedTuple):
 
 
 def trajectory_cost(problem: TrajectoryProblem, xs: jax.Array, us: jax.Array) -> jax.Array:
-    """``Σ_k ℓ_k(x_k, u_k) + φ(x_T)`` of a trajectory."""
+    """``Σ_k ℓ_k(x_k, u_k) + φ(x_T)`` of a trajectory: ``xs`` ``(T+1, n_x)``, ``us`` ``(T, n_u)``."""
+    xs, us = as_float_array("xs", xs, ndim=2), as_float_array("us", us, ndim=2)
+    if xs.shape[0] != us.shape[0] + 1:
+        raise ValueError(f"xs must have one row more than us (x_0 … x_T for u_0 … u_{{T-1}}), got "
+                         f"{tuple(xs.shape)} and {tuple(us.shape)}")
     ks = jnp.arange(us.shape[0])
     stages = jax.vmap(problem.cost.stage)(xs[:-1], us, ks)
     return jnp.sum(stages) + problem.cost.terminal(xs[-1])
@@ -174,7 +183,7 @@ def local_stage(problem: TrajectoryProblem, key, config: QuantGraphConfig) -> Lo
     _check_config(problem, config)
     if config.local_bits is None:
         raise ValueError("config.local_bits is None: this configuration has no local stage")
-    return _local_stage(problem, key, config)
+    return _local_stage(problem, check_key(key), config)
 
 
 @partial(jax.jit, static_argnums=(2,))
@@ -230,8 +239,8 @@ def global_window_costs(problem: TrajectoryProblem, x, t, n_c: int, steps: int |
     (``steps``: the static rollout length, at least the steps predicted)."""
     if problem.is_lti_quadratic and problem.state_bounds is None:
         return all_costs_traced(window_qubo_traced(problem, x, t, n_c, prediction_horizon, terminal))
-    return window_costs_traced(problem, x, t, n_c, steps=steps, prediction_horizon=prediction_horizon,
-                               terminal=terminal, forward_only=True)
+    return window_costs_traced(problem, x, t, n_c, ROLLOUT_BATCH, steps, prediction_horizon, terminal,
+                               forward_only=True)
 
 
 def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraphConfig(),
@@ -250,7 +259,7 @@ def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraph
     """
     _check_config(problem, config)
     _check_search(search, check)
-    return _solve(problem, key, config, search, check)
+    return _solve(problem, check_key(key), config, search, check)
 
 
 def _check_search(search, check) -> None:
@@ -304,7 +313,8 @@ def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas",
         xs=xs, us=us, cost=trajectory_cost(problem, xs, us),
         feasible=trajectory_feasible(problem, xs),
         queries=out["queries"], rounds=out["rounds"], thresholds=out["threshold"],
-        window_cost=out["cost"], window_min=out["min"], window_optimal=out["cost"] <= out["min"],
+        window_cost=out["cost"], window_min=out["min"],
+        window_optimal=jnp.isfinite(out["cost"]) & (out["cost"] <= out["min"]),
         improved=out["improved"], fallback=out["fallback"], plans=plans, local=local)
 
 
@@ -365,32 +375,72 @@ def _check_config(problem: TrajectoryProblem, config: QuantGraphConfig) -> None:
         raise ValueError(f"control_horizon must be <= the horizon T={problem.horizon}, got {n_c}")
     n_windows = problem.horizon - n_c + 1
     for bits in sorted(set(config.bits_per_window(n_windows))):
-        check_window_size(bits * problem.n_inputs * n_c, 24, f"global stage (M={bits}, N_c={n_c})")
+        check_window_size(bits * problem.n_inputs * n_c, BYTES_PER_STRING, f"global stage (M={bits}, N_c={n_c})")
     if config.local_bits is not None:
-        check_window_size(config.local_bits * problem.n_inputs, 24, f"local stage (M={config.local_bits})")
+        check_window_size(config.local_bits * problem.n_inputs, BYTES_PER_STRING,
+                          f"local stage (M={config.local_bits})", "Use fewer local bits")
+
+
+def batch_bytes(problem: TrajectoryProblem, config: QuantGraphConfig, n_keys: int) -> int:
+    """Bytes ``solve_batch`` over ``n_keys`` keys holds at once (an upper estimate,
+    checked against XLA's memory analysis in the tests)."""
+    n_windows = problem.horizon - config.control_horizon + 1
+    widths = [b * problem.n_inputs * config.control_horizon for b in config.bits_per_window(n_windows)]
+    if config.local_bits is not None:
+        widths.append(config.local_bits * problem.n_inputs)
+    n_x, n_u, T = problem.n_states, problem.n_inputs, problem.horizon
+    rolled = not (problem.is_lti_quadratic and problem.state_bounds is None)
+    search = max(BYTES_PER_STRING * 2**n + config.gas.history_bytes(2**n)
+                 + (min(ROLLOUT_BATCH, 2**n) * 16 * (n_x + n_u + 2) if rolled else 0) for n in widths)
+    outputs = 8 * (2 * (T + 1) * n_x + 2 * T * (n_u + 2) + n_windows * (10 + config.control_horizon * n_u))
+    if max(widths) > WHOLE_SORT_BITS:  # searched one key after another
+        return search + n_keys * outputs
+    return n_keys * (search + outputs)
 
 
 def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = QuantGraphConfig(),
                 search: str = "gas", check: bool = True) -> Solution:
     """``vmap`` of ``solve`` over ``keys`` ``(B,)``; fields gain a leading axis ``B``.
 
-    With several devices the keys are sharded over them (``jax.sharding``);
-    results are identical to one device.  Windows over ``grover.WHOLE_SORT_BITS``
-    bits are searched one key after another (``lax.map``) inside the compiled
-    program: under ``vmap`` their pivot tables' branches would both run every round.
+    The keys run in chunks of at most ``MAX_CHUNK`` that fit the memory limit
+    (``batch_bytes``; half the RAM or ``QUANTGRAPH_MAX_BYTES``), all of one
+    compiled shape (the last chunk is padded); results do not depend on the chunking.
+    With several devices a chunk's keys are sharded over them (``jax.sharding``).
+    Windows over ``grover.WHOLE_SORT_BITS`` bits are searched one key after
+    another (``lax.map``) inside the compiled program: under ``vmap`` their pivot
+    tables' branches would both run every round.
     """
     _check_config(problem, config)
     _check_search(search, check)
-    keys = jnp.asarray(keys) if not isinstance(keys, jax.Array) else keys
-    if keys.ndim < 1 or keys.shape[0] == 0:
-        raise ValueError(f"keys must be a non-empty batch of PRNG keys, got shape {tuple(keys.shape)}")
+    keys = check_key(keys, batch=True)
+    n_keys = keys.shape[0]
+    limit = memory_limit_bytes()
+    if batch_bytes(problem, config, 1) > limit:
+        raise ValueError(f"solve_batch: one key needs {format_bytes(batch_bytes(problem, config, 1))}, more than "
+                         f"the limit of {format_bytes(limit)} (half the RAM, or QUANTGRAPH_MAX_BYTES)")
+    chunk = min(n_keys, MAX_CHUNK)
+    while chunk > 1 and batch_bytes(problem, config, chunk) > limit:
+        chunk //= 2
+    parts = []
+    for start in range(0, n_keys, chunk):
+        part = keys[start:start + chunk]
+        filled = part.shape[0]
+        if filled < chunk:  # pad with copies of the first key: one compiled shape
+            part = jnp.concatenate([part, jnp.repeat(part[:1], chunk - filled, axis=0)])
+        sol = _solve_batch(problem, _shard(part), config, search, check)
+        parts.append(sol if filled == chunk else jax.tree.map(lambda a: a[:filled], sol))
+    return parts[0] if len(parts) == 1 else jax.tree.map(lambda *a: jnp.concatenate(a), *parts)
+
+
+def _shard(keys):
+    """``keys`` sharded over the devices when there are several and they divide the batch."""
     devices = jax.devices()
     if len(devices) > 1 and keys.shape[0] % len(devices) == 0:
         from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
         mesh = Mesh(np.array(devices), ("seeds",))
-        keys = jax.device_put(keys, NamedSharding(mesh, PartitionSpec("seeds")))
-    return _solve_batch(problem, keys, config, search, check)
+        return jax.device_put(keys, NamedSharding(mesh, PartitionSpec("seeds")))
+    return keys
 
 
 @partial(jax.jit, static_argnums=(2, 3, 4))

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import math
 from pathlib import Path
 from typing import Callable
@@ -40,7 +39,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._io import write_text_atomic
+from ._io import json_text, write_text_atomic
 from .examples import double_integrator_problem
 from .gas import GasConfig, grover_min_traced
 from .grover import WHOLE_SORT_BITS
@@ -52,7 +51,8 @@ from .sweeps import run_sweep
 class Study:
     """A sweep and its summary: ``grid(quick) -> cells``, ``evaluate(config, seeds) -> results``,
     ``summarize(rows) -> dict`` (``rows`` ``[(cell, result)]``), ``memory(config, n) -> bytes``,
-    ``table(summary) -> markdown``, ``figure(summary, path)``."""
+    ``table(summary) -> markdown``, ``figure(summary, path)``, ``fields(cell) -> {name: kind}``
+    (what every result holds, ``sweeps.check_result``: a results file is checked line by line)."""
 
     name: str
     grid: Callable[[bool], list[dict]]
@@ -61,6 +61,7 @@ class Study:
     memory: Callable[[dict, int], int]
     table: Callable[[dict], str]
     figure: Callable[[dict, Path], Path]
+    fields: Callable[[dict], dict]
     batch: int = 10
 
 
@@ -71,9 +72,10 @@ def run_study(name: str, out_dir, quick: bool = False, progress: bool | None = N
     study = STUDIES[name]
     stem = f"{name}-quick" if quick else name
     out_dir = Path(out_dir)
-    rows = run_sweep(stem, study.grid(quick), study.evaluate, out_dir, study.batch, study.memory, progress)
+    rows = run_sweep(stem, study.grid(quick), study.evaluate, out_dir, study.batch, study.memory, progress,
+                     study.fields)
     summary = {"study": name, "quick": quick, "cells": len(rows), **study.summarize(rows)}
-    write_text_atomic(out_dir / f"{stem}.json", json.dumps(summary, indent=2))
+    write_text_atomic(out_dir / f"{stem}.json", json_text(summary, indent=2))
     write_text_atomic(out_dir / f"{stem}.md", f"{summary['conclusion']}\n\n{study.table(summary)}\n")
     summary["figure"] = str(study.figure(summary, out_dir / f"{stem}.png"))
     return summary
@@ -94,6 +96,11 @@ def _window_bytes(n_bits: int, batch: int) -> int:
 def _mean_std(values) -> tuple[float, float]:
     values = np.asarray([v for v in values if v is not None], dtype=float)
     return (float(values.mean()), float(values.std())) if values.size else (math.nan, math.nan)
+
+
+CLOSED_LOOP_FIELDS = {"cost": "number", "queries": "int", "rounds": "int", "queries_per_window": "number",
+                      "window_optimal": "number", "fallback": "number", "final_state": "numbers",
+                      "local_queries": "int"}
 
 
 def _closed_loop_records(sol, seeds, check: bool) -> list[dict]:
@@ -243,6 +250,12 @@ def _precision_evaluate(config: dict, seeds: list) -> list[dict]:
     return _closed_loop_records(sol, seeds, check=search == "gas")
 
 
+def _precision_fields(cell: dict) -> dict:
+    if cell["search"] == "window":
+        return {"window_min": "numbers", "window_plan": "numbers"}
+    return CLOSED_LOOP_FIELDS
+
+
 def _precision_memory(config: dict, batch: int) -> int:
     return _window_bytes(config["M"] * PRECISION_CONTROL_HORIZON, batch)
 
@@ -385,6 +398,12 @@ def _queries_evaluate(config: dict, seeds: list) -> list[dict]:
     return _closed_loop_records(sol, seeds, check=True)
 
 
+def _queries_fields(cell: dict) -> dict:
+    if cell["series"] == "dp":
+        return {"evaluations": "number", "cost": "number", "states?": "numbers", "skipped?": "text"}
+    return CLOSED_LOOP_FIELDS
+
+
 def _queries_memory(config: dict, batch: int) -> int:
     if config["series"] == "dp":
         return 2**24 * 2 * 8 * 6  # max_expansions pairs of 2 states, a few copies
@@ -507,6 +526,13 @@ def _warm_evaluate(config: dict, seeds: list) -> list[dict]:
                                policy=config["policy"])
     sol = jax.device_get(solve_batch(double_integrator_problem(), _keys(seeds), config_, "gas", check=True))
     return _closed_loop_records(sol, seeds, check=True)
+
+
+def _warm_fields(cell: dict) -> dict:
+    if cell["problem"] == "static-graph":
+        return {"cost": "number", "queries": "int", "rounds": "int", "local_queries": "int", "optimal": "bool",
+                "pruned_fraction": "number"}
+    return CLOSED_LOOP_FIELDS
 
 
 def _warm_memory(config: dict, batch: int) -> int:
@@ -678,21 +704,24 @@ def _noise_figure(summary: dict, path: Path) -> Path:
     return plot_noise(summary, path)
 
 
+NOISE_FIELDS = {"aer_success": "bool", "aer_queries": "int", "jax_success": "bool", "jax_queries": "int"}
+
 STUDIES: dict[str, Study] = {
     "precision": Study("precision", functools.partial(_precision_grid, "double-integrator"), _precision_evaluate,
-                       _precision_summarize, _precision_memory, _precision_table, _precision_figure),
+                       _precision_summarize, _precision_memory, _precision_table, _precision_figure,
+                       _precision_fields),
     "precision-cart-pole": Study("precision-cart-pole", functools.partial(_precision_grid, "cart-pole"),
                                  _precision_evaluate, _precision_summarize, _precision_memory, _precision_table,
-                                 _precision_figure),
+                                 _precision_figure, _precision_fields),
     "queries": Study("queries", _queries_grid, _queries_evaluate, _queries_summarize, _queries_memory,
-                     _queries_table, _queries_figure),
+                     _queries_table, _queries_figure, _queries_fields),
     "warm-start": Study("warm-start", _warm_grid, _warm_evaluate, _warm_summarize, _warm_memory,
-                        _warm_table, _warm_figure),
+                        _warm_table, _warm_figure, _warm_fields),
     "noise": Study("noise", _noise_grid, _noise_evaluate, _noise_summarize, lambda config, n: 2**4 * 8 * n,
-                   _noise_table_md, _noise_figure, batch=1000),
+                   _noise_table_md, _noise_figure, lambda cell: NOISE_FIELDS, batch=1000),
 }
 
 from . import fidelity as _fidelity  # noqa: E402  (it reuses the helpers above)
 
 STUDIES["fidelity"] = Study("fidelity", _fidelity.grid, _fidelity.evaluate, _fidelity.summarize, _fidelity.memory,
-                            _fidelity.table, _fidelity.figure)
+                            _fidelity.table, _fidelity.figure, _fidelity.fields)

@@ -25,7 +25,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import as_float_array, check_int, check_shape, check_window_options, check_window_size
+from ._checks import (as_float_array, check_int, check_shape, check_window_options, check_window_size,
+                      is_concrete)
 from .problem import TrajectoryProblem
 
 
@@ -48,6 +49,8 @@ def plan_cost(problem: TrajectoryProblem, x: jax.Array, t, plan: jax.Array,
     for name, flag in (("terminal", terminal), ("forward_only", forward_only)):
         if not isinstance(flag, (bool, np.bool_)):
             raise TypeError(f"{name} must be True or False, got {flag!r}")
+    if is_concrete(plan) or is_concrete(x):
+        plan, x = _check_plan(problem, x, t, plan)
     n_c = plan.shape[0]
     horizon = problem.horizon
     steps = horizon if steps is None else steps
@@ -75,6 +78,20 @@ def plan_cost(problem: TrajectoryProblem, x: jax.Array, t, plan: jax.Array,
     if terminal:
         total = total + cost.terminal(x_final)
     return jnp.where(feasible & ~jnp.isnan(total), total, jnp.inf)
+
+
+def _check_plan(problem, x, t, plan):
+    """``(plan, x)`` of a direct ``plan_cost`` call, checked against the problem."""
+    if not isinstance(problem, TrajectoryProblem):
+        raise TypeError(f"problem must be a TrajectoryProblem, got {type(problem).__name__}")
+    plan = as_float_array("plan", plan, ndim=2)
+    if plan.shape[0] < 1 or plan.shape[1] != problem.n_inputs:
+        raise ValueError(f"plan must have shape (N_c, {problem.n_inputs}) with N_c >= 1 (one row per window "
+                         f"step, one column per input), got {tuple(plan.shape)}")
+    problem.check_window(t, plan.shape[0])
+    x = as_float_array("x", x, ndim=1)
+    check_shape("x", x, ((problem.n_states,),))
+    return plan, x
 
 
 def window_costs(problem: TrajectoryProblem, x, t, control_horizon: int,

@@ -128,14 +128,18 @@ def test_other_stopping_rules(stop):
 
 @pytest.mark.parametrize("kwargs,match", [
     (dict(engine="quantum"), "engine must be one of"),
-    (dict(growth=1.0), "growth must be a finite number > 1"),
-    (dict(growth="fast"), "growth must be a number > 1 or one of"),
+    (dict(growth=1.0), "growth must be a finite number >= 1.01"),
+    (dict(growth=1 + 1e-7), "growth must be a finite number >= 1.01"),
+    (dict(growth="fast"), "growth must be a number >= 1.01 or one of"),
     (dict(stop="never"), "stop must be one of"),
     (dict(patience=0), "patience must be"),
+    (dict(patience=1e9), r"patience must be a finite number > 0 and <= 10000"),
     (dict(max_queries=-1), "max_queries must be"),
+    (dict(max_queries=float("inf")), "max_queries must be a finite number"),
     (dict(max_rounds=0), "max_rounds must be"),
-    (dict(fidelity=0.0), "fidelity must be a number in"),
-    (dict(fidelity=1.5), "fidelity must be a number in"),
+    (dict(max_rounds=10**12), r"max_rounds must be >= 1 and <= 1048576"),
+    (dict(fidelity=0.0), r"fidelity must be a finite number > 0 and <= 1"),
+    (dict(fidelity=1.5), r"fidelity must be a finite number > 0 and <= 1"),
     (dict(engine="tabulated", fidelity=0.9), "carry their own noise"),
 ])
 def test_bad_config(kwargs, match):

@@ -1,7 +1,5 @@
 """Graphs: the paper's Table I, and random DAGs against exact dynamic programming."""
 
-import itertools
-import math
 
 import jax
 import numpy as np

@@ -1,7 +1,6 @@
 """Window QUBOs against rollouts and an independent numpy brute force."""
 
 import functools
-import itertools
 
 import jax
 import jax.numpy as jnp

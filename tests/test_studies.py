@@ -89,7 +89,7 @@ def test_unknown_study_and_a_grid_too_large_are_refused(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "quantgraph.cli", "study", "precision", "--quick", "--out",
                            str(tmp_path)], capture_output=True, text=True, timeout=300,
                           env={**__import__("os").environ, "QUANTGRAPH_MAX_BYTES": "10000"})
-    assert proc.returncode == 2 and "GiB for a batch" in proc.stderr and len(proc.stderr.splitlines()) == 1
+    assert proc.returncode == 2 and "for a batch of" in proc.stderr and len(proc.stderr.splitlines()) == 1
     assert not (tmp_path / "precision-quick.jsonl").exists()
 
 

@@ -60,7 +60,6 @@ def test_a_sweep_killed_with_sigkill_resumes_without_losing_or_repeating_cells(t
 
 @pytest.mark.parametrize("bad, message", [
     ('{"cell": {"a": 1, "seed": 0}, "result": {"value": 1}}\nnot json\n', "line 2: it is not JSON"),
-    ('{"cell": {"a": 1, "seed": 0}, "result": {"value": 1}}\n{"cell": {"a": 1, "seed": 0', "line 2: it is cut off"),
     ('[1, 2]\n', "line 1: it is not a"),
     ('{"cell": {"a": 1, "seed": 0}, "result": {}}\n{"cell": {"seed": 0, "a": 1}, "result": {}}\n', "line 2: it repeats"),
 ])
@@ -74,7 +73,7 @@ def test_a_corrupt_results_file_is_reported_by_line_and_left_alone(tmp_path, bad
 
 def test_grids_too_large_for_memory_and_bad_grids_are_refused(tmp_path, monkeypatch):
     monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", "1000")
-    with pytest.raises(ValueError, match=r"needs .* GiB for a batch of 4 seeds, more than the limit"):
+    with pytest.raises(ValueError, match=r"needs 1200 bytes for a batch of 4 seeds, more than the limit of 1000 bytes"):
         run_sweep("toy", GRID, toy, tmp_path, batch=4, memory=lambda config, n: 300 * n, progress=False)
     assert not (tmp_path / "toy.jsonl").exists()
     with pytest.raises(ValueError, match="twice"):

@@ -34,7 +34,7 @@ import numpy as np
 
 import quantgraph as qg
 from quantgraph._io import write_text_atomic
-from quantgraph.gas import GasConfig, grover_min_traced
+from quantgraph.search.gas import GasConfig, grover_min_traced
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -222,7 +222,7 @@ def bench_rollout_loop() -> list[str]:
     segment's static length against the exact-length loop (``forward_only``), side by side."""
     from functools import partial
 
-    from quantgraph.windows import window_costs_traced
+    from quantgraph.window.rollout import window_costs_traced
 
     problem = qg.cart_pole_problem(bits=7)
     rows = ["| window start t | steps predicted | masked scan over 60 steps (ms) | exact-length loop (ms) | "

@@ -29,14 +29,14 @@ import numpy as np
 import quantgraph as qg
 from quantgraph._io import json_text, write_text_atomic
 from quantgraph.cli import positive_int
-from quantgraph.paper import CART_POLE_FIGURE_DT, run_cart_pole, swung_up, wrap_angle
-from quantgraph.plotting import plot_closed_loops
+from quantgraph.studies.paper import CART_POLE_FIGURE_DT, run_cart_pole, swung_up, wrap_angle
+from quantgraph.studies.plotting import plot_closed_loops
 
 ROOT = Path(__file__).resolve().parents[1]
 
 # (label, horizon, dt, control horizon, coarse bits, fine bits, state box, terminal diag,
 #  prediction horizon N_p: None = to T, the paper's objective)
-PAPER_TERMINAL = qg.examples.CART_POLE_TERMINAL
+PAPER_TERMINAL = qg.model.examples.CART_POLE_TERMINAL
 VARIANTS = [
     ("paper (T=60, dt=0.05, N_c=2, M=5/7)", 60, 0.05, 2, 5, 7, True, PAPER_TERMINAL, None),
     ("paper at dt=0.1 (the figure's 6 s)", 60, 0.1, 2, 5, 7, True, PAPER_TERMINAL, None),

@@ -13,11 +13,11 @@ from pathlib import Path
 import jax
 
 import quantgraph as qg
-from quantgraph import reference
+from quantgraph.references import continuous as reference
 from quantgraph._io import json_text, write_text_atomic
 from quantgraph.cli import positive_int
-from quantgraph.paper import run_double_integrator
-from quantgraph.plotting import plot_closed_loops
+from quantgraph.studies.paper import run_double_integrator
+from quantgraph.studies.plotting import plot_closed_loops
 
 
 def main(argv=None) -> int:

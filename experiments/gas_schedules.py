@@ -19,7 +19,7 @@ import numpy as np
 import quantgraph as qg
 from quantgraph._io import write_text_atomic
 from quantgraph.cli import positive_int
-from quantgraph.gas import GasConfig, grover_min_traced
+from quantgraph.search.gas import GasConfig, grover_min_traced
 
 ROOT = Path(__file__).resolve().parents[1]
 SCHEDULES = (("paper", "λ = 2 (paper)"), ("bbht", "λ = 6/5 (BBHT, default)"), ("durr_hoyer", "λ = 8/7 (Dürr–Høyer)"))

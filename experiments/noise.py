@@ -3,7 +3,7 @@
 Run: `python experiments/noise.py [--quick] [--out DIR]` (the same as
 `quantgraph study noise`, writing to experiments/results by default): a
 resumable sweep, `noise.jsonl` (one line per finished cell), `noise.json`,
-`noise.md` and `noise.png`.  Grid and summary: `quantgraph/studies.py`.
+`noise.md` and `noise.png`.  Grid and summary: `quantgraph/studies/noise.py`.
 """
 
 import sys

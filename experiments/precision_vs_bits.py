@@ -3,7 +3,7 @@
 Run: `python experiments/precision_vs_bits.py [--quick] [--out DIR]` (the same as
 `quantgraph study precision`, writing to experiments/results by default): a
 resumable sweep, `precision.jsonl` (one line per finished cell), `precision.json`,
-`precision.md` and `precision.png`.  Grid and summary: `quantgraph/studies.py`.
+`precision.md` and `precision.png`.  Grid and summary: `quantgraph/studies/precision.py`.
 """
 
 import sys

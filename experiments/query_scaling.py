@@ -3,7 +3,7 @@
 Run: `python experiments/query_scaling.py [--quick] [--out DIR]` (the same as
 `quantgraph study queries`, writing to experiments/results by default): a
 resumable sweep, `queries.jsonl` (one line per finished cell), `queries.json`,
-`queries.md` and `queries.png`.  Grid and summary: `quantgraph/studies.py`.
+`queries.md` and `queries.png`.  Grid and summary: `quantgraph/studies/queries.py`.
 """
 
 import sys

@@ -12,7 +12,7 @@ from pathlib import Path
 import quantgraph as qg
 from quantgraph._io import json_text, write_text_atomic
 from quantgraph.cli import positive_int
-from quantgraph.paper import run_static_graph
+from quantgraph.studies.paper import run_static_graph
 
 
 def main(argv=None) -> int:

@@ -3,7 +3,7 @@
 Run: `python experiments/warm_start.py [--quick] [--out DIR]` (the same as
 `quantgraph study warm-start`, writing to experiments/results by default): a
 resumable sweep, `warm-start.jsonl` (one line per finished cell), `warm-start.json`,
-`warm-start.md` and `warm-start.png`.  Grid and summary: `quantgraph/studies.py`.
+`warm-start.md` and `warm-start.png`.  Grid and summary: `quantgraph/studies/warm_start.py`.
 """
 
 import sys

@@ -9,22 +9,25 @@ import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
-from .encoding import ControlGrid, bits_from_index, index_from_bits  # noqa: E402
-from .systems import CartPole, LinearSystem, cart_pole, double_integrator, rollout  # noqa: E402
-from .costs import AngleCost, FunctionCost, QuadraticCost, SumCost  # noqa: E402
-from .problem import TrajectoryProblem  # noqa: E402
-from .qubo import Qubo, all_costs, evaluate, make_qubo, window_qubo  # noqa: E402
-from .windows import plan_cost, window_costs  # noqa: E402
-from .grover import marked_probability, outcome_probabilities, statevector  # noqa: E402
-from .gas import GasConfig, GasResult, durr_hoyer_bound, grover_min  # noqa: E402
-from .solver import (LocalResult, QuantGraphConfig, Solution, local_stage, solve,  # noqa: E402
-                     solve_batch, trajectory_cost)
-from .graphs import (GraphSolution, WeightedDAG, dag_shortest_path, paper_static_graph,  # noqa: E402
-                     solve_graph)
-from .examples import cart_pole_bits, cart_pole_problem, double_integrator_problem  # noqa: E402
+from quantgraph.model.encoding import ControlGrid, bits_from_index, index_from_bits  # noqa: E402
+from quantgraph.model.systems import CartPole, LinearSystem, cart_pole, double_integrator, rollout  # noqa: E402
+from quantgraph.model.costs import AngleCost, FunctionCost, QuadraticCost, SumCost  # noqa: E402
+from quantgraph.model.problem import TrajectoryProblem, trajectory_cost  # noqa: E402
+from quantgraph.model.examples import cart_pole_bits, cart_pole_problem, double_integrator_problem  # noqa: E402
+from quantgraph.window.qubo import Qubo, all_costs, evaluate, make_qubo, window_qubo  # noqa: E402
+from quantgraph.window.rollout import plan_cost, window_costs  # noqa: E402
+from quantgraph.search.grover import marked_probability, outcome_probabilities, statevector  # noqa: E402
+from quantgraph.search.gas import GasConfig, GasResult, durr_hoyer_bound, grover_min  # noqa: E402
+from quantgraph.solver.config import QuantGraphConfig  # noqa: E402
+from quantgraph.solver.results import LocalResult, Solution  # noqa: E402
+from quantgraph.solver.local import local_stage  # noqa: E402
+from quantgraph.solver.receding import solve  # noqa: E402
+from quantgraph.solver.batch import solve_batch  # noqa: E402
+from quantgraph.graphs.dag import (GraphSolution, WeightedDAG, dag_shortest_path, paper_static_graph,  # noqa: E402
+                                   solve_graph)
 
-# circuits (Qiskit/Aer), plotting (matplotlib) and reference (CasADi) import their
-# libraries themselves: `from quantgraph import circuits`.
+# circuits/ (Qiskit, Aer), references/continuous (CasADi) and studies/plotting (matplotlib)
+# import their libraries themselves: `from quantgraph import circuits`.
 
 __version__ = "0.1.0"
 

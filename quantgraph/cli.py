@@ -24,11 +24,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-from ._io import json_text, write_text_atomic
-from .solver import LOOKAHEADS
-from .systems import CART_POLE_MODELS as MODELS
+from quantgraph._io import json_text, write_text_atomic
+from quantgraph.solver.config import LOOKAHEADS, POLICIES
+from quantgraph.model.systems import CART_POLE_MODELS as MODELS
 
-POLICIES = ("paper", "shifted", "cold")
 STATE_NAMES = {"double-integrator": ("q [m]", "q̇ [m/s]"),
                "cart-pole": ("q [m]", "θ [rad]", "q̇ [m/s]", "θ̇ [rad/s]")}
 # options of `run` that the static graph has no use for, and those only the cart pole has
@@ -74,13 +73,14 @@ def _run(problem: str, seeds: int, policy: str, out: Path | None, show_progress:
     """One paper experiment; ``options`` are the readings (``dt``, ``horizon``, ``model``,
     ``local_lookahead``, ``window_terminal``, ``prediction_horizon``; ``None``: the default);
     with ``out``, ``<stem>.json`` and ``<stem>.png`` (``stem`` defaults to ``problem``)."""
-    from . import paper
+    from quantgraph.studies import paper
 
     options = {k: v for k, v in options.items() if v is not None}
     update, close = _progress(seeds, show_progress, problem)
     try:
         if problem == "static-graph":
-            summary, arrays = paper.run_static_graph(seeds, progress=update)
+            summary, arrays = paper.run_static_graph(seeds, progress=update,
+                                                     **{k: v for k, v in options.items() if k == "gas"})
         elif problem == "double-integrator":
             summary, arrays = paper.run_double_integrator(seeds, policy, progress=update, **options)
         else:
@@ -91,7 +91,7 @@ def _run(problem: str, seeds: int, policy: str, out: Path | None, show_progress:
         out.mkdir(parents=True, exist_ok=True)
         stem = stem or problem
         if arrays:
-            from .plotting import plot_closed_loops
+            from quantgraph.studies.plotting import plot_closed_loops
 
             figure = plot_closed_loops(arrays, STATE_NAMES[problem], summary["dt"], out / f"{stem}.png",
                                        title=f"{problem}, dt={summary['dt']}: mean ± σ over {seeds} seeds")
@@ -132,6 +132,8 @@ def _print_table(summary: dict) -> None:
             value = f"{value:.6g}"
         elif isinstance(value, list):
             value = "[" + ", ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in value) + "]"
+        elif isinstance(value, dict):
+            value = ", ".join(f"{k} {v}" for k, v in value.items())
         print(f"{key:<{width}}  {value}")
 
 
@@ -157,12 +159,16 @@ def _cmd_run(args) -> int:
         raise ValueError(f"--local-lookahead {args.local_lookahead} needs a local stage, and the cart pole's "
                          "paper configuration has none")
     options = {name: getattr(args, name) for name in TRAJECTORY_OPTIONS}
+    if args.max_queries is not None:
+        from quantgraph.search.gas import GasConfig
+
+        options["gas"] = GasConfig(max_queries=args.max_queries)
     if args.problem != "static-graph":
         options["window_terminal"] = args.window_terminal
     progress = sys.stderr.isatty() and not args.json
     if args.problem == "cart-pole" and args.dt is None:
         # the script file's step and the figure's: the paper leaves it open, so report both
-        from .paper import CART_POLE_FIGURE_DT, CART_POLE_PAPER
+        from quantgraph.studies.paper import CART_POLE_FIGURE_DT, CART_POLE_PAPER
 
         runs = [_run(args.problem, args.seeds, args.policy, args.out, progress, f"cart-pole-dt{dt}",
                      **{**options, "dt": dt}) for dt in (CART_POLE_PAPER["dt"], CART_POLE_FIGURE_DT)]
@@ -185,7 +191,7 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_verify(args) -> int:
-    from .circuits import verify_instances
+    from quantgraph.circuits import verify_instances
 
     rows = []
     for row in verify_instances(max_qubits=args.max_qubits):
@@ -202,7 +208,7 @@ def _cmd_verify(args) -> int:
 
 
 def _cmd_study(args) -> int:
-    from .studies import run_study
+    from quantgraph.studies import run_study
 
     summary = run_study(args.name, args.out, quick=args.quick, progress=sys.stderr.isatty() and not args.json)
     if args.json:
@@ -252,6 +258,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-window-terminal", dest="window_terminal", action="store_false",
                      help="windows charge running costs only (the scripts), not the terminal cost at their "
                           "end (the text, default)")
+    run.add_argument("--max-queries", type=positive_float, default=None, metavar="Q",
+                     help="GroverMin's query budget per search (default: Dürr–Høyer's 22.5·√N + 1.4·lg²N); windows "
+                          "whose search ran out of it are counted under 'window_status' and 'failed_windows'")
     run.add_argument("--out", type=Path, default=None,
                      help="folder to write <problem>.json and, for trajectories, <problem>.png")
     run.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
@@ -266,7 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
     verify.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     verify.set_defaults(run=_cmd_verify)
 
-    from .studies import STUDIES
+    from quantgraph.studies import STUDIES
 
     study = sub.add_parser("study", help="run or resume one of the studies (a sweep of cells)",
                            description="Run one study as a sweep over a grid of cells (configuration × seed). "
@@ -289,7 +298,7 @@ def study_script(name: str, argv: list[str], out) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .sweeps import SweepBusy
+    from quantgraph.studies.sweeps import SweepBusy
 
     args = build_parser().parse_args(argv)
     try:

@@ -51,6 +51,39 @@ def random_spd(rng, n, scale=1.0):
     return scale * (M @ M.T / n + 0.1 * np.eye(n))
 
 
+# ------------------------------------------------------------------ cart poles by hand
+def numpy_rod_step(x, f, dt=0.05, m=0.1, M=1.0, l=0.5, g=9.81):
+    """The Barto–Sutton–Anderson rod, transcribed by hand (l the half length)."""
+    q, th, qd, thd = x
+    total = m + M
+    temp = (f + m * l * thd**2 * np.sin(th)) / total
+    thacc = (g * np.sin(th) - np.cos(th) * temp) / (l * (4 / 3 - m * np.cos(th) ** 2 / total))
+    qacc = temp - m * l * thacc * np.cos(th) / total
+    return np.array([q + qd * dt + qacc * dt**2, th + thd * dt + thacc * dt**2,
+                     qd + qacc * dt, thd + thacc * dt])
+
+
+def numpy_paper_step(x, F, dt=0.05, m=0.1, M=1.0, l=0.5, g=9.81):
+    """The paper's eq. cart_pole as printed (θ̇, not θ̇², in q̈), and the script's integrator."""
+    q, th, qd, thd = x
+    mu = M + m * np.sin(th) ** 2
+    thacc = ((np.cos(th) / l) * F + ((m + M) * g / l) * np.sin(th) - m * np.cos(th) * np.sin(th) * thd**2) / mu
+    qacc = (F + m * np.cos(th) * np.sin(th) * g - m * l * np.sin(th) * thd) / mu
+    return np.array([q + qd * dt + qacc * dt**2, th + thd * dt + thacc * dt**2, qd + qacc * dt, thd + thacc * dt])
+
+
+def numpy_point_mass_step(x, F, dt=0.05, m=0.1, M=1.0, l=0.5, g=9.81):
+    """The point mass at ``(q − l sin θ, l cos θ)``, its Lagrangian equations solved by hand."""
+    q, th, qd, thd = x
+    mu = M + m * np.sin(th) ** 2
+    qacc = (F + m * g * np.sin(th) * np.cos(th) - m * l * np.sin(th) * thd**2) / mu
+    thacc = (g * np.sin(th) + np.cos(th) * qacc) / l
+    return np.array([q + qd * dt + qacc * dt**2, th + thd * dt + thacc * dt**2, qd + qacc * dt, thd + thacc * dt])
+
+
+NUMPY_STEPS = {"paper": numpy_paper_step, "point-mass": numpy_point_mass_step, "rod": numpy_rod_step}
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(20251215)

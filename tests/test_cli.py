@@ -72,7 +72,7 @@ def test_cart_pole_readings_and_the_per_seed_report():
 
 def test_cart_pole_default_reports_the_script_s_and_the_figure_s_dt(tmp_path):
     """Without --dt the cart pole runs at both candidate steps (a short horizon keeps this quick; the
-    swing-up itself at T = 60 is checked in tests/test_studies.py::test_fidelity_study)."""
+    swing-up itself at T = 60 is checked in tests/studies/test_studies.py::test_fidelity_study)."""
     proc = _cli("run", "cart-pole", "--json", "--seeds", "1", "--horizon", "8", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)

@@ -18,9 +18,12 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import quantgraph as qg
-from quantgraph import cli, studies, sweeps
+from quantgraph import cli
+from quantgraph import studies
+from quantgraph.studies import sweeps
 from quantgraph._io import append_line, json_text, write_text_atomic
-from quantgraph.solver import BYTES_PER_STRING, MAX_CHUNK, _solve_batch, batch_bytes
+from quantgraph.solver.batch import _solve_batch, batch_bytes
+from quantgraph.solver.config import BYTES_PER_STRING, MAX_CHUNK
 from conftest import numpy_window_costs
 
 KEY = jax.random.key(0)
@@ -121,7 +124,7 @@ def test_all_costs_refuses_types_that_cannot_hold_the_costs(dtype):
 
 CONCURRENT = textwrap.dedent("""
     import sys, time
-    from quantgraph.sweeps import run_sweep, SweepBusy
+    from quantgraph.studies.sweeps import run_sweep, SweepBusy
     grid = [{"a": a, "seed": s} for a in (1, 2) for s in range(6)]
     def slow(config, seeds):
         time.sleep(0.2)
@@ -217,7 +220,8 @@ def _fail_if_called(*args, **kwargs):
                                   ["study", "noise", "--quick"]])
 @pytest.mark.parametrize("where", ["file", "under-a-file", "read-only", "proc"])
 def test_an_unwritable_out_exits_2_before_any_work(tmp_path, monkeypatch, capsys, argv, where):
-    from quantgraph import paper, studies
+    from quantgraph.studies import paper
+    from quantgraph import studies
 
     if where == "read-only" and os.geteuid() == 0:
         pytest.skip("root writes into read-only folders")
@@ -268,7 +272,7 @@ def test_a_batch_too_large_for_memory_runs_in_chunks_with_the_same_results(monke
 @pytest.mark.parametrize("build", ["double-integrator", "cart-pole"])
 def test_the_batch_memory_estimate_bounds_xla_s_own_analysis(build):
     """``batch_bytes`` ≥ XLA's temporaries and outputs of the compiled batch (QUBO and rollout paths)."""
-    from quantgraph.examples import cart_pole_problem, double_integrator_problem
+    from quantgraph.model.examples import cart_pole_problem, double_integrator_problem
 
     if build == "double-integrator":
         problem, config = double_integrator_problem(), qg.QuantGraphConfig(local_bits=10, global_bits=6)
@@ -284,7 +288,7 @@ def test_the_batch_memory_estimate_bounds_xla_s_own_analysis(build):
 
 def test_gas_rounds_are_bounded_whatever_the_schedule():
     config = qg.GasConfig(growth=1.01, patience=1e4)
-    assert config.round_limit(2**30) == qg.gas.MAX_ROUNDS
+    assert config.round_limit(2**30) == qg.search.gas.MAX_ROUNDS
     assert qg.GasConfig(growth=np.float32(1.01), patience=np.array(2.0)).patience == 2.0
     with pytest.raises(TypeError, match="patience must be a number"):
         qg.GasConfig(patience=True)

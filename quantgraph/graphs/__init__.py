@@ -1,0 +1,1 @@
+"""The graphs room: QuantGraph on weighted DAGs (``dag``: path encodings, the local and global stages)."""

@@ -1,0 +1,291 @@
+"""Weighted DAGs: min-cost paths by QuantGraph, and the exact DP baseline.
+
+**Path encoding.**  A path from ``source`` is a choice per step: with
+``b = ⌈log₂ d_max⌉`` bits per step (``d_max`` the largest out-degree) and
+``L`` steps (the most edges on any source→target path), a string of ``L·b``
+bits picks, at step ``k``, out-edge ``c_k`` of the current node.  The target
+is absorbing (only choice 0 stays there, at no cost), so every path is
+exactly one string; a choice past a node's out-degree, a dead end or a walk
+that has not reached the target after ``L`` steps costs ``+inf`` (never
+marked).
+
+**QuantGraph on a graph.**  Local stage: from ``source``, GroverMin over the
+current node's out-edges (those whose head can still reach the target) picks
+the cheapest, greedily, up to the target; its path cost is ``τ₀``.  Global
+stage: GroverMin over all ``2^(L·b)`` strings from ``τ₀``; if nothing beats
+``τ₀`` the local path is kept.  ``pruned_fraction`` is the share of paths
+that cost more than ``τ₀``: the threshold removes them from the marked set
+(the local path itself, at ``τ₀``, is the incumbent).
+
+The exact baseline is dynamic programming in topological order.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from functools import partial
+from typing import Hashable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from quantgraph._checks import check_key, check_number, check_window_size
+from quantgraph.search.gas import GasConfig, grover_min
+
+
+@dataclasses.dataclass(frozen=True)
+class WeightedDAG:
+    """A directed acyclic graph with real edge weights.
+
+    ``nodes`` in topological order; ``edges`` as ``(tail, head, weight)`` index
+    triples in the order given (which fixes each node's choice numbering).
+    """
+
+    nodes: tuple
+    edges: tuple
+
+    @classmethod
+    def from_edges(cls, edges) -> "WeightedDAG":
+        """Build from ``[(u, v, w), ...]``; node names are strings or ints."""
+        edges = list(edges)
+        if not edges:
+            raise ValueError("edges must not be empty")
+        names: list = []
+        seen: dict = {}
+        triples = []
+        for item in edges:
+            try:
+                u, v, w = item
+            except (TypeError, ValueError):
+                raise ValueError(f"each edge must be (tail, head, weight), got {item!r}") from None
+            for name in (u, v):
+                if isinstance(name, bool) or not isinstance(name, (str, int, np.integer)):
+                    raise TypeError(f"node names must be strings or ints, got {name!r}")
+                if name not in seen:
+                    seen[name] = len(names)
+                    names.append(name)
+            w = check_number(f"the weight of edge {u!r}->{v!r}", w)
+            if u == v:
+                raise ValueError(f"edge {u!r}->{v!r} is a self-loop; a DAG has none")
+            triples.append((seen[u], seen[v], w))
+        pairs = [(a, b) for a, b, _ in triples]
+        if len(set(pairs)) != len(pairs):
+            dup = next(p for p in pairs if pairs.count(p) > 1)
+            raise ValueError(f"edge {names[dup[0]]!r}->{names[dup[1]]!r} is given twice")
+        order = _topological_order(len(names), pairs)
+        if order is None:
+            raise ValueError("the edges contain a cycle; a WeightedDAG must be acyclic")
+        rank = {old: new for new, old in enumerate(order)}
+        nodes = tuple(names[i] for i in order)
+        return cls(nodes, tuple((rank[a], rank[b], w) for a, b, w in triples))
+
+    def index(self, name: Hashable) -> int:
+        try:
+            return self.nodes.index(name)
+        except ValueError:
+            raise ValueError(f"node {name!r} is not in the graph (nodes: {list(self.nodes)})") from None
+
+    def out_edges(self, node: int) -> list[tuple[int, float]]:
+        return [(b, w) for a, b, w in self.edges if a == node]
+
+
+def _topological_order(n: int, pairs) -> list[int] | None:
+    indeg = [0] * n
+    for _, b in pairs:
+        indeg[b] += 1
+    ready = [i for i in range(n) if indeg[i] == 0]
+    order = []
+    while ready:
+        i = ready.pop(0)
+        order.append(i)
+        for a, b in pairs:
+            if a == i:
+                indeg[b] -= 1
+                if indeg[b] == 0:
+                    ready.append(b)
+    return order if len(order) == n else None
+
+
+def dag_shortest_path(graph: WeightedDAG, source, target) -> tuple[list, float]:
+    """Exact minimum-cost path by DP in topological order: ``(node names, cost)``."""
+    s, g = graph.index(source), graph.index(target)
+    best = [math.inf] * len(graph.nodes)
+    parent = [-1] * len(graph.nodes)
+    best[s] = 0.0
+    for a, b, w in sorted(graph.edges, key=lambda e: e[0]):
+        if best[a] + w < best[b]:
+            best[b], parent[b] = best[a] + w, a
+    if not math.isfinite(best[g]):
+        raise ValueError(f"there is no path from {source!r} to {target!r}")
+    path, node = [g], g
+    while node != s:
+        node = parent[node]
+        path.append(node)
+    return [graph.nodes[i] for i in reversed(path)], best[g]
+
+
+class PathEncoding(NamedTuple):
+    """Tables of the path encoding: ``successor[v, c]`` (-1 invalid), ``weight[v, c]``."""
+
+    successor: np.ndarray
+    weight: np.ndarray
+    steps: int
+    bits_per_step: int
+    source: int
+    target: int
+
+    @property
+    def n_bits(self) -> int:
+        return self.steps * self.bits_per_step
+
+
+def path_encoding(graph: WeightedDAG, source, target) -> PathEncoding:
+    """The choice-per-step encoding of all ``source → target`` paths."""
+    s, g = graph.index(source), graph.index(target)
+    if s == g:
+        raise ValueError("source and target must differ")
+    reach = _reaches(graph, g)
+    if not reach[s]:
+        raise ValueError(f"there is no path from {source!r} to {target!r}")
+    longest = [-math.inf] * len(graph.nodes)
+    longest[s] = 0
+    for a, b, _ in sorted(graph.edges, key=lambda e: e[0]):
+        if longest[a] + 1 > longest[b]:
+            longest[b] = longest[a] + 1
+    steps = int(longest[g])
+    degree = max(len(graph.out_edges(v)) for v in range(len(graph.nodes)))
+    bits = max(1, math.ceil(math.log2(degree)))
+    successor = np.full((len(graph.nodes), 2**bits), -1, dtype=np.int64)
+    weight = np.full((len(graph.nodes), 2**bits), np.inf)
+    for v in range(len(graph.nodes)):
+        for c, (b, w) in enumerate(graph.out_edges(v)):
+            successor[v, c], weight[v, c] = b, w
+    successor[g], weight[g] = -1, np.inf
+    successor[g, 0], weight[g, 0] = g, 0.0
+    return PathEncoding(successor, weight, steps, bits, s, g)
+
+
+def _reaches(graph: WeightedDAG, target: int) -> list[bool]:
+    reach = [False] * len(graph.nodes)
+    reach[target] = True
+    for a, b, _ in sorted(graph.edges, key=lambda e: -e[0]):
+        reach[a] = reach[a] or reach[b]
+    return reach
+
+
+def path_costs(encoding: PathEncoding) -> jax.Array:
+    """Every string's path cost, ``(2**(L·b),)``; ``+inf`` for invalid strings."""
+    check_window_size(encoding.n_bits, 24, "path_costs",
+                      "Use a graph with fewer steps from source to target or fewer successors per node")
+    return _path_costs(jnp.asarray(encoding.successor), jnp.asarray(encoding.weight),
+                       encoding.steps, encoding.bits_per_step, encoding.source, encoding.target)
+
+
+def _walk(successor, weight, choices, source, target):
+    def step(carry, c):
+        node, total = carry
+        valid = node >= 0
+        nxt = jnp.where(valid, successor[jnp.maximum(node, 0), c], -1)
+        total = total + jnp.where(valid, weight[jnp.maximum(node, 0), c], jnp.inf)
+        return (nxt, total), None
+
+    (node, total), _ = jax.lax.scan(step, (source, jnp.float64(0.0)), choices)
+    return jnp.where(node == target, total, jnp.inf)
+
+
+@partial(jax.jit, static_argnums=(2, 3))
+def _path_costs(successor, weight, steps, bits, source, target):
+    index = jnp.arange(2 ** (steps * bits), dtype=jnp.int64)
+    shifts = bits * jnp.arange(steps, dtype=jnp.int64)
+    choices = (index[:, None] >> shifts) & (2**bits - 1)
+    return jax.vmap(lambda ch: _walk(successor, weight, ch, source, target))(choices)
+
+
+def decode_path(encoding: PathEncoding, index: int) -> list[int] | None:
+    """The node indices of string ``index``'s path, or ``None`` if it is invalid."""
+    node, path = encoding.source, [encoding.source]
+    for k in range(encoding.steps):
+        c = (int(index) >> (k * encoding.bits_per_step)) & (2**encoding.bits_per_step - 1)
+        node = int(encoding.successor[node, c])
+        if node < 0:
+            return None
+        if node != path[-1]:
+            path.append(node)
+    return path if node == encoding.target else None
+
+
+class GraphSolution(NamedTuple):
+    """QuantGraph on a graph: the path found and what the local stage contributed.
+
+    ``paths``: every ``source → target`` path as ``(names, cost)`` in string
+    order; ``queries``/``rounds``: of the global search; ``local_queries``:
+    of all local searches; ``optimal``: ``cost`` equals the DP optimum.
+    """
+
+    path: list
+    cost: float
+    local_path: list
+    local_cost: float
+    pruned_fraction: float
+    queries: int
+    rounds: int
+    local_queries: int
+    improved: bool
+    optimal: bool
+    paths: list
+
+
+def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasConfig(),
+                local: bool = True) -> GraphSolution:
+    """Min-cost ``source → target`` path by QuantGraph (local greedy stage + global GAS)."""
+    if not isinstance(graph, WeightedDAG):
+        raise TypeError(f"graph must be a WeightedDAG, got {type(graph).__name__}")
+    key = check_key(key)
+    enc = path_encoding(graph, source, target)
+    reach = _reaches(graph, enc.target)
+    key_local, key_global = jax.random.split(key)
+
+    local_nodes, local_cost, local_queries = [enc.source], math.inf, 0
+    if local:
+        node, total = enc.source, 0.0
+        for k in range(enc.steps):
+            if node == enc.target:
+                break
+            options = np.where([s >= 0 and reach[s] for s in enc.successor[node]], enc.weight[node], np.inf)
+            res = grover_min(jnp.asarray(options), jax.random.fold_in(key_local, k))
+            local_queries += int(res.queries)
+            if not math.isfinite(float(res.cost)):  # a dead end: no admissible edge
+                total = math.inf
+                break
+            total += float(res.cost)
+            node = int(enc.successor[node, int(res.index)])
+            local_nodes.append(node)
+        local_cost = total
+
+    costs = path_costs(enc)
+    res = grover_min(costs, key_global, threshold=local_cost, config=gas)
+    improved = bool(res.improved)
+    if improved or not local:
+        nodes, cost = decode_path(enc, int(res.index)), float(res.cost)
+    else:
+        nodes, cost = local_nodes, local_cost
+    values = np.asarray(costs)
+    valid = np.flatnonzero(np.isfinite(values))
+    paths = [([graph.nodes[i] for i in decode_path(enc, s)], float(values[s])) for s in valid]
+    pruned = float(np.mean(values[valid] > local_cost)) if local else 0.0
+    _, optimum = dag_shortest_path(graph, source, target)
+    return GraphSolution(
+        path=[graph.nodes[i] for i in nodes] if nodes is not None else [], cost=cost,
+        local_path=[graph.nodes[i] for i in local_nodes], local_cost=local_cost,
+        pruned_fraction=pruned, queries=int(res.queries), rounds=int(res.rounds),
+        local_queries=local_queries, improved=improved, optimal=math.isclose(cost, optimum),
+        paths=paths)
+
+
+def paper_static_graph() -> WeightedDAG:
+    """The static graph of the paper's Table I (DESIGN.md §3): source ``a``, target ``h``."""
+    return WeightedDAG.from_edges([
+        ("a", "b", 2), ("a", "d", 8), ("b", "c", 9), ("c", "f", 7), ("c", "d", 8),
+        ("d", "e", 5), ("e", "h", 10), ("e", "f", 1), ("f", "g", 2), ("g", "h", 2)])

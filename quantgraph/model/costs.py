@@ -1,0 +1,218 @@
+"""Stage and terminal costs ``ℓ_k(x, u)`` and ``φ(x)``.
+
+* ``QuadraticCost``: ``ℓ_k = (x − x_ref,k)ᵀ Q_k (x − x_ref,k) + (u − u_ref,k)ᵀ R_k (u − u_ref,k)``
+  and ``φ = (x − x_ref,T)ᵀ P (x − x_ref,T)``; every weight and reference may
+  be constant or given per stage (leading axis ``T``, or ``T + 1`` for
+  ``x_ref`` whose last row is the terminal reference).
+* ``AngleCost``: ``w ((sin θ_ref − sin θ)² + (cos θ_ref − cos θ)²)`` on one
+  state component, the cart pole's wrap-free angle penalty.
+* ``FunctionCost``: any JAX functions ``stage(x, u, k)`` and ``terminal(x)``.
+* Costs add: ``QuadraticCost(...) + AngleCost(...)`` is a ``SumCost``.
+* ``state_cost(x, k)``: the part of ``ℓ_k`` that depends on ``x`` only (the
+  local stage's ``"next-stage"`` lookahead charges it on ``x_{k+1}``).
+
+A cost is a pytree with ``stage(x, u, k)`` and ``terminal(x)``; only a lone
+``QuadraticCost`` on an LTI system yields an exact window QUBO.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+
+from quantgraph._checks import as_float_array, check_int, pytree_dataclass, set_field
+
+
+class _Addable:
+    def __add__(self, other):
+        left = self.terms if isinstance(self, SumCost) else (self,)
+        right = other.terms if isinstance(other, SumCost) else (other,)
+        return SumCost(left + right)
+
+    is_quadratic = False
+
+    def check_dims(self, n_states: int, n_inputs: int, horizon: int) -> None:
+        """Raise if the cost's shapes do not fit the problem (default: nothing to check)."""
+
+    def state_cost(self, x, k):
+        """The state part of ``ℓ_k`` (what ``ℓ_k`` charges on ``x`` alone)."""
+        raise TypeError(f"{type(self).__name__} does not split its stage cost into a state part; "
+                        "local_lookahead='next-stage' needs QuadraticCost, AngleCost or sums of them")
+
+
+@pytree_dataclass
+class QuadraticCost(_Addable):
+    """Quadratic tracking cost. Shapes: ``Q`` ``(n_x, n_x)`` or ``(T, n_x, n_x)``;
+    ``R`` ``(n_u, n_u)`` or ``(T, n_u, n_u)`` (a scalar for one input); ``P``
+    ``(n_x, n_x)`` (default 0); ``x_ref`` ``(n_x,)`` or ``(T + 1, n_x)`` (default 0);
+    ``u_ref`` ``(n_u,)`` or ``(T, n_u)`` (default 0).  ``Q``, ``R``, ``P`` are stored as
+    their symmetric parts ``(W + Wᵀ)/2``: the cost is the same, and the window QUBO's
+    linear terms ``2 Γᵀ W d`` hold only for a symmetric ``W``."""
+
+    Q: jax.Array
+    R: jax.Array
+    P: jax.Array | None = None
+    x_ref: jax.Array | None = None
+    u_ref: jax.Array | None = None
+
+    def __post_init__(self):
+        Q = as_float_array("Q", self.Q, ndim=(0, 2, 3))
+        R = as_float_array("R", self.R, ndim=(0, 2, 3))
+        Q = Q.reshape(1, 1) if Q.ndim == 0 else Q
+        R = R.reshape(1, 1) if R.ndim == 0 else R
+        n_x, n_u = Q.shape[-1], R.shape[-1]
+        for name, W in (("Q", Q), ("R", R)):
+            if W.shape[-1] != W.shape[-2]:
+                raise ValueError(f"{name} must be square (per stage), got shape {tuple(W.shape)}")
+        P = jnp.zeros((n_x, n_x)) if self.P is None else as_float_array("P", self.P, ndim=(0, 2))
+        P = P.reshape(1, 1) if P.ndim == 0 else P
+        if P.shape != (n_x, n_x):
+            raise ValueError(f"P must have shape {(n_x, n_x)} to match Q, got {tuple(P.shape)}")
+        x_ref = jnp.zeros(n_x) if self.x_ref is None else as_float_array("x_ref", self.x_ref, ndim=(1, 2))
+        u_ref = jnp.zeros(n_u) if self.u_ref is None else as_float_array("u_ref", self.u_ref, ndim=(0, 1, 2))
+        u_ref = u_ref.reshape(1) if u_ref.ndim == 0 else u_ref
+        if x_ref.shape[-1] != n_x:
+            raise ValueError(f"x_ref must have {n_x} entries per row to match Q, got {tuple(x_ref.shape)}")
+        if u_ref.shape[-1] != n_u:
+            raise ValueError(f"u_ref must have {n_u} entries per row to match R, got {tuple(u_ref.shape)}")
+        for name, value in (("Q", symmetric_part(Q)), ("R", symmetric_part(R)), ("P", symmetric_part(P)),
+                            ("x_ref", x_ref), ("u_ref", u_ref)):
+            set_field(self, name, value)
+
+    is_quadratic = True
+
+    def check_dims(self, n_states: int, n_inputs: int, horizon: int) -> None:
+        want = {"Q": (n_states, horizon, 3), "R": (n_inputs, horizon, 3),
+                "x_ref": (n_states, horizon + 1, 2), "u_ref": (n_inputs, horizon, 2)}
+        for name, (n, rows, staged_ndim) in want.items():
+            arr = getattr(self, name)
+            if arr.shape[-1] != n:
+                raise ValueError(f"cost.{name} has shape {tuple(arr.shape)}, which does not fit "
+                                 f"a system with {n_states} states and {n_inputs} inputs")
+            if arr.ndim == staged_ndim and arr.shape[0] != rows:
+                raise ValueError(f"cost.{name} is given per stage with {arr.shape[0]} rows; "
+                                 f"the horizon {horizon} needs {rows}")
+
+    def state_weight(self, k):
+        return self.Q[k] if self.Q.ndim == 3 else self.Q
+
+    def input_weight(self, k):
+        return self.R[k] if self.R.ndim == 3 else self.R
+
+    def state_ref(self, k):
+        return self.x_ref[k] if self.x_ref.ndim == 2 else self.x_ref
+
+    def input_ref(self, k):
+        return self.u_ref[k] if self.u_ref.ndim == 2 else self.u_ref
+
+    def terminal_ref(self):
+        return self.x_ref[-1] if self.x_ref.ndim == 2 else self.x_ref
+
+    def stage(self, x, u, k):
+        du = u - self.input_ref(k)
+        return self.state_cost(x, k) + du @ self.input_weight(k) @ du
+
+    def state_cost(self, x, k):
+        dx = x - self.state_ref(k)
+        return dx @ self.state_weight(k) @ dx
+
+    def terminal(self, x):
+        dx = x - self.terminal_ref()
+        return dx @ self.P @ dx
+
+
+def symmetric_part(W: jax.Array) -> jax.Array:
+    """``(W + Wᵀ)/2`` per stage: the only part of ``W`` that ``dᵀ W d`` sees."""
+    return 0.5 * (W + jnp.swapaxes(W, -1, -2))
+
+
+@pytree_dataclass(meta=("index",))
+class AngleCost(_Addable):
+    """``w·((sin θ_ref − sin θ)² + (cos θ_ref − cos θ)²)`` on state component ``index``;
+    ``weight`` per stage, ``terminal_weight`` on ``x_T``."""
+
+    weight: jax.Array
+    terminal_weight: jax.Array
+    index: int = 1
+    reference: jax.Array = 0.0
+
+    def __post_init__(self):
+        for name in ("weight", "terminal_weight", "reference"):
+            set_field(self, name, as_float_array(name, getattr(self, name), ndim=0))
+        set_field(self, "index", check_int("index", self.index, 0))
+
+    def check_dims(self, n_states: int, n_inputs: int, horizon: int) -> None:
+        if self.index >= n_states:
+            raise ValueError(f"AngleCost.index={self.index} but the system has {n_states} states")
+
+    def _penalty(self, x):
+        theta, ref = x[self.index], self.reference
+        return (jnp.sin(ref) - jnp.sin(theta)) ** 2 + (jnp.cos(ref) - jnp.cos(theta)) ** 2
+
+    def stage(self, x, u, k):
+        return self.state_cost(x, k)
+
+    def state_cost(self, x, k):
+        return self.weight * self._penalty(x)
+
+    def terminal(self, x):
+        return self.terminal_weight * self._penalty(x)
+
+
+@pytree_dataclass(meta=("stage_fn", "terminal_fn"))
+class FunctionCost(_Addable):
+    """Any JAX cost: ``stage_fn(x, u, k) -> scalar``, ``terminal_fn(x) -> scalar``."""
+
+    stage_fn: Callable
+    terminal_fn: Callable
+
+    def __post_init__(self):
+        for name in ("stage_fn", "terminal_fn"):
+            if not callable(getattr(self, name)):
+                raise TypeError(f"{name} must be callable, got {getattr(self, name)!r}")
+
+    def stage(self, x, u, k):
+        return _scalar_cost("stage_fn", self.stage_fn(x, u, k))
+
+    def terminal(self, x):
+        return _scalar_cost("terminal_fn", self.terminal_fn(x))
+
+
+def _scalar_cost(name: str, value) -> jax.Array:
+    """A ``FunctionCost`` output checked when it is traced: a real scalar, as float64."""
+    if value is None or isinstance(value, str):
+        raise TypeError(f"FunctionCost {name} must return a real scalar, got {value!r}")
+    value = jnp.asarray(value)
+    if value.shape != ():
+        raise ValueError(f"FunctionCost {name} must return a scalar, got an array of shape {tuple(value.shape)}")
+    if jnp.iscomplexobj(value) or not (jnp.issubdtype(value.dtype, jnp.number) or value.dtype == jnp.bool_):
+        raise TypeError(f"FunctionCost {name} must return a real number, got dtype {value.dtype}")
+    return value.astype(jnp.float64)
+
+
+@pytree_dataclass
+class SumCost(_Addable):
+    """Sum of costs, term by term."""
+
+    terms: tuple
+
+    def __post_init__(self):
+        set_field(self, "terms", tuple(self.terms))
+        for t in self.terms:
+            if not (hasattr(t, "stage") and hasattr(t, "terminal")):
+                raise TypeError(f"every term must have stage() and terminal(), got {t!r}")
+
+    def check_dims(self, n_states: int, n_inputs: int, horizon: int) -> None:
+        for t in self.terms:
+            t.check_dims(n_states, n_inputs, horizon)
+
+    def stage(self, x, u, k):
+        return sum(t.stage(x, u, k) for t in self.terms)
+
+    def state_cost(self, x, k):
+        return sum(t.state_cost(x, k) for t in self.terms)
+
+    def terminal(self, x):
+        return sum(t.terminal(x) for t in self.terms)

@@ -1,0 +1,141 @@
+"""``TrajectoryProblem``: a system, a cost, a control grid, a horizon ``T`` and ``x0``.
+
+The problem is minimise ``Σ_{k<T} ℓ_k(x_k, u_k) + φ(x_T)`` over controls on
+the grid, subject to ``x_{k+1} = f(x_k, u_k)`` and, optionally, the state box
+``lower ≤ x_k ≤ upper`` (strings that leave it are never marked).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from quantgraph._checks import as_float_array, check_int, check_shape, is_concrete, pytree_dataclass, real_numpy, set_field
+from quantgraph.model.encoding import ControlGrid
+
+
+@pytree_dataclass(meta=("grid", "horizon"))
+class TrajectoryProblem:
+    """Args:
+      system: ``LinearSystem``, ``CartPole`` or any object with ``n_states``,
+        ``n_inputs``, ``is_linear`` and ``step(x, u)``.
+      cost: a cost (``costs.py``) with ``stage(x, u, k)`` and ``terminal(x)``.
+      grid: ``ControlGrid`` (broadcast to the system's inputs).
+      horizon: ``T >= 1``.
+      x0: ``(n_x,)`` initial state.
+      state_bounds: ``None`` or ``(lower, upper)``, each ``(n_x,)``; use
+        ``±inf`` for unbounded components.
+    """
+
+    system: object
+    cost: object
+    grid: ControlGrid
+    horizon: int
+    x0: jax.Array
+    state_bounds: tuple[jax.Array, jax.Array] | None = None
+
+    def __post_init__(self):
+        system, cost = self.system, self.cost
+        for attr in ("n_states", "n_inputs", "step"):
+            if not hasattr(system, attr):
+                raise TypeError(f"system must have {attr!r}; got {type(system).__name__}")
+        if not (hasattr(cost, "stage") and hasattr(cost, "terminal")):
+            raise TypeError(f"cost must have stage() and terminal(); got {type(cost).__name__}")
+        if not isinstance(self.grid, ControlGrid):
+            raise TypeError(f"grid must be a ControlGrid, got {type(self.grid).__name__}")
+        n_x, n_u = system.n_states, system.n_inputs
+        set_field(self, "grid", self.grid.broadcast(n_u))
+        horizon = check_int("horizon", self.horizon, 1)
+        set_field(self, "horizon", horizon)
+        x0 = as_float_array("x0", self.x0, ndim=1)
+        check_shape("x0", x0, ((n_x,),))
+        set_field(self, "x0", x0)
+        if hasattr(cost, "check_dims"):
+            cost.check_dims(n_x, n_u, horizon)
+        if self.state_bounds is not None:
+            set_field(self, "state_bounds", _bounds(self.state_bounds, n_x, x0))
+
+    def with_bits(self, bits: int) -> "TrajectoryProblem":
+        """The same problem on a grid of ``bits`` per input (works inside ``jit``)."""
+        grid = ControlGrid(self.grid.u_min, self.grid.u_max, bits)
+        clone = object.__new__(TrajectoryProblem)
+        for field in dataclasses.fields(self):
+            object.__setattr__(clone, field.name, getattr(self, field.name))
+        object.__setattr__(clone, "grid", grid)
+        return clone
+
+    @property
+    def n_states(self) -> int:
+        return self.system.n_states
+
+    @property
+    def n_inputs(self) -> int:
+        return self.system.n_inputs
+
+    @property
+    def is_lti_quadratic(self) -> bool:
+        """True when window costs are an exact QUBO (LTI system, one quadratic cost)."""
+        return bool(getattr(self.system, "is_linear", False)) and bool(
+            getattr(self.cost, "is_quadratic", False))
+
+    def window_bits(self, control_horizon: int) -> int:
+        """``n = M · n_u · N_c``."""
+        return self.grid.window_bits(control_horizon)
+
+    def check_window(self, t, control_horizon: int) -> int:
+        """Validate a window ``(t, N_c)``: ``1 ≤ N_c ≤ T`` and ``0 ≤ t ≤ T − N_c``."""
+        n_c = check_int("control_horizon", control_horizon, 1, self.horizon)
+        if is_concrete(t):
+            t_val = np.asarray(t)
+            if t_val.ndim != 0 or not np.issubdtype(t_val.dtype, np.integer):
+                raise TypeError(f"t must be an integer time step, got {t!r}")
+            if not 0 <= int(t_val) <= self.horizon - n_c:
+                raise ValueError(f"t must be in [0, T - control_horizon] = [0, {self.horizon - n_c}]"
+                                 f" for T={self.horizon}, control_horizon={n_c}; got {int(t_val)}")
+        return n_c
+
+    def inside(self, x: jax.Array) -> jax.Array:
+        """Whether ``x`` lies in the state box (always true without one)."""
+        if self.state_bounds is None:
+            return jnp.bool_(True)
+        lower, upper = self.state_bounds
+        return jnp.all((x >= lower) & (x <= upper))
+
+
+def trajectory_cost(problem: TrajectoryProblem, xs: jax.Array, us: jax.Array) -> jax.Array:
+    """``Σ_k ℓ_k(x_k, u_k) + φ(x_T)`` of a trajectory: ``xs`` ``(T+1, n_x)``, ``us`` ``(T, n_u)``."""
+    xs, us = as_float_array("xs", xs, ndim=2), as_float_array("us", us, ndim=2)
+    if xs.shape[0] != us.shape[0] + 1:
+        raise ValueError(f"xs must have one row more than us (x_0 … x_T for u_0 … u_{{T-1}}), got "
+                         f"{tuple(xs.shape)} and {tuple(us.shape)}")
+    ks = jnp.arange(us.shape[0])
+    stages = jax.vmap(problem.cost.stage)(xs[:-1], us, ks)
+    return jnp.sum(stages) + problem.cost.terminal(xs[-1])
+
+
+def trajectory_feasible(problem: TrajectoryProblem, xs: jax.Array) -> jax.Array:
+    return jnp.all(jax.vmap(problem.inside)(xs))
+
+
+def _bounds(bounds, n_x: int, x0: jax.Array):
+    try:
+        lower, upper = bounds
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"state_bounds must be a pair (lower, upper), got {bounds!r}") from err
+    out = []
+    for name, b in (("lower", lower), ("upper", upper)):
+        arr = real_numpy(f"state_bounds {name}", b)
+        arr = np.broadcast_to(arr, (n_x,)) if arr.ndim == 0 else arr
+        if arr.shape != (n_x,) or np.any(np.isnan(arr)):
+            raise ValueError(f"state_bounds {name} must be {n_x} numbers (inf allowed, not NaN), got {b!r}")
+        out.append(jnp.asarray(arr))
+    lower, upper = out
+    if np.any(np.asarray(lower) > np.asarray(upper)):
+        raise ValueError(f"state_bounds must have lower <= upper, got {lower} and {upper}")
+    if is_concrete(x0) and not np.all((np.asarray(x0) >= lower) & (np.asarray(x0) <= upper)):
+        raise ValueError(f"x0={np.asarray(x0)} lies outside state_bounds [{np.asarray(lower)}, "
+                         f"{np.asarray(upper)}]")
+    return (lower, upper)

@@ -1,0 +1,213 @@
+"""Discrete-time dynamics ``x_{k+1} = f(x_k, u_k)`` and rollouts.
+
+* ``LinearSystem``: ``x_{k+1} = A x_k + B u_k``; ``from_continuous`` is the
+  exact zero-order hold ``[[A, B], [0, I]] = expm([[A_c, B_c], [0, 0]]·dt)``.
+* ``double_integrator(dt)``: ``A = [[1, dt], [0, 1]]``, ``B = [dt²/2, dt]``.
+* ``CartPole``: state ``(q, θ, q̇, θ̇)``, ``θ = 0`` upright, force ``u`` on the
+  cart; three models (``cart_pole_accelerations``): ``"paper"``, the paper's
+  eq. cart_pole as printed (``θ̇`` in the last term of ``q̈``, the default);
+  ``"point-mass"``, its Lagrangian form (``θ̇²`` there); ``"rod"``, the
+  Barto–Sutton–Anderson rod (``4/3``, ``l`` the half length).  Integrated as
+  in the authors' script: ``v ← v + a·dt``, ``p ← p + v_old·dt + a·dt²``.
+  The equations are written once, on ``MathOps``, and CasADi reuses them.
+
+Every system has ``n_states``, ``n_inputs``, ``is_linear`` and a pure
+``step(x, u)``; systems are pytrees, so ``jax.grad`` reaches their parameters.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import jax.scipy.linalg
+
+from quantgraph._checks import as_float_array, check_shape, is_concrete, pytree_dataclass, set_field
+
+
+@pytree_dataclass
+class LinearSystem:
+    """``x_{k+1} = A x + B u``. ``A``: ``(n_x, n_x)``; ``B``: ``(n_x, n_u)`` (or ``(n_x,)``)."""
+
+    A: jax.Array
+    B: jax.Array
+
+    def __post_init__(self):
+        A = as_float_array("A", self.A, ndim=2)
+        if A.shape[0] != A.shape[1] or A.shape[0] == 0:
+            raise ValueError(f"A must be square and non-empty, got shape {tuple(A.shape)}")
+        B = as_float_array("B", self.B, ndim=(1, 2))
+        if B.ndim == 1:
+            B = B[:, None]
+        if B.shape[0] != A.shape[0] or B.shape[1] == 0:
+            raise ValueError(f"B must have shape ({A.shape[0]}, n_u) with n_u >= 1 to match "
+                             f"A of shape {tuple(A.shape)}, got {tuple(B.shape)}")
+        set_field(self, "A", A)
+        set_field(self, "B", B)
+
+    is_linear = True
+
+    @property
+    def n_states(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def n_inputs(self) -> int:
+        return self.B.shape[1]
+
+    def step(self, x: jax.Array, u: jax.Array) -> jax.Array:
+        return self.A @ x + self.B @ u
+
+    @classmethod
+    def from_continuous(cls, Ac, Bc, dt) -> "LinearSystem":
+        """Exact zero-order-hold discretisation of ``ẋ = A_c x + B_c u`` with step ``dt``."""
+        Ac = as_float_array("Ac", Ac, ndim=2)
+        Bc = as_float_array("Bc", Bc, ndim=(1, 2))
+        if Bc.ndim == 1:
+            Bc = Bc[:, None]
+        n, m = Ac.shape[0], Bc.shape[1]
+        check_shape("Ac", Ac, ((n, n),))
+        check_shape("Bc", Bc, ((n, m),))
+        dt = _positive("dt", dt)
+        block = jnp.zeros((n + m, n + m)).at[:n, :n].set(Ac).at[:n, n:].set(Bc)
+        phi = jax.scipy.linalg.expm(block * dt)
+        return cls(phi[:n, :n], phi[:n, n:])
+
+
+def double_integrator(dt: float = 0.1) -> LinearSystem:
+    """Position/velocity under a force: the paper's double integrator (exact ZOH)."""
+    dt = _positive("dt", dt)
+    return LinearSystem(jnp.array([[1.0, dt], [0.0, 1.0]]), jnp.array([[dt**2 / 2], [dt]]))
+
+
+CART_POLE_MODELS = ("paper", "point-mass", "rod")
+
+
+class MathOps(NamedTuple):
+    """The elementary functions an equation needs, so that one transcription serves
+    JAX arrays and CasADi symbols alike (``reference.py`` passes CasADi's)."""
+
+    sin: Callable
+    cos: Callable
+    stack: Callable  # a list of scalars -> a column / vector
+
+
+JAX_OPS = MathOps(jnp.sin, jnp.cos, jnp.stack)
+
+
+def cart_pole_accelerations(model: str, params, theta, theta_dot, force, ops: MathOps = JAX_OPS):
+    """``(q̈, θ̈)`` of a cart-pole ``model``, the one transcription of its equations.
+
+    ``params = (m, M, l, g)``: pole mass, cart mass, length, gravity; ``θ = 0``
+    upright, ``F`` the force on the cart, ``μ(θ) = M + m sin²θ``.
+
+    * ``"paper"``: the paper's eq. cart_pole exactly as printed (and as the
+      authors' script codes it), with ``θ̇`` (not ``θ̇²``) in the last term of ``q̈``::
+
+          θ̈ = ((cos θ / l) F + ((m + M) g / l) sin θ − m cos θ sin θ θ̇²) / μ(θ)
+          q̈ = (F + m cos θ sin θ g − m l sin θ θ̇) / μ(θ)
+
+    * ``"point-mass"``: the same point mass ``m`` at distance ``l`` from the pivot
+      (at ``(q − l sin θ, l cos θ)``), from its Lagrangian: the paper's equations
+      with ``θ̇²`` in the last term of ``q̈`` (``m l sin θ θ̇²``).
+    * ``"rod"``: the Barto–Sutton–Anderson uniform rod, ``l`` its *half* length::
+
+          θ̈ = (g sin θ − cos θ (F + m l θ̇² sin θ)/(m + M)) / (l (4/3 − m cos²θ/(m + M)))
+          q̈ = (F + m l (θ̇² sin θ − θ̈ cos θ)) / (m + M)
+    """
+    if model not in CART_POLE_MODELS:
+        raise ValueError(f"model must be one of {CART_POLE_MODELS}, got {model!r}")
+    m, M, l, g = params
+    sin, cos = ops.sin(theta), ops.cos(theta)
+    if model == "rod":
+        total = m + M
+        push = (force + m * l * theta_dot**2 * sin) / total
+        theta_acc = (g * sin - cos * push) / (l * (4.0 / 3.0 - m * cos**2 / total))
+        return push - m * l * theta_acc * cos / total, theta_acc
+    mu = M + m * sin**2
+    rate = theta_dot if model == "paper" else theta_dot**2
+    theta_acc = ((cos / l) * force + ((m + M) * g / l) * sin - m * cos * sin * theta_dot**2) / mu
+    cart_acc = (force + m * cos * sin * g - m * l * sin * rate) / mu
+    return cart_acc, theta_acc
+
+
+@pytree_dataclass(meta=("model",))
+class CartPole:
+    """Nonlinear cart pole; parameters are pytree leaves (differentiable), ``model`` static.
+
+    ``length``: pivot to the pole's centre of mass (the point mass of ``"paper"``
+    and ``"point-mass"``; the half length of the ``"rod"``).
+    """
+
+    dt: jax.Array
+    pole_mass: jax.Array
+    cart_mass: jax.Array
+    length: jax.Array
+    gravity: jax.Array
+    model: str = "paper"
+
+    def __post_init__(self):
+        if self.model not in CART_POLE_MODELS:
+            raise ValueError(f"model must be one of {CART_POLE_MODELS}, got {self.model!r}")
+        for name in ("dt", "pole_mass", "cart_mass", "length", "gravity"):
+            set_field(self, name, _positive(name, getattr(self, name)))
+
+    is_linear = False
+    n_states = 4
+    n_inputs = 1
+
+    @property
+    def params(self):
+        """``(m, M, l, g)``."""
+        return self.pole_mass, self.cart_mass, self.length, self.gravity
+
+    def accelerations(self, x, force, ops: MathOps = JAX_OPS, params=None):
+        """``(q̈, θ̈)`` at state ``x`` under the cart force (``params`` overrides ``self.params``)."""
+        return cart_pole_accelerations(self.model, self.params if params is None else params,
+                                       x[1], x[3], force, ops)
+
+    def derivative(self, x, u, ops: MathOps = JAX_OPS, params=None):
+        """``ẋ = (q̇, θ̇, q̈, θ̈)``: the ODE the step integrates."""
+        cart_acc, theta_acc = self.accelerations(x, u[0], ops, params)
+        return ops.stack([x[2], x[3], cart_acc, theta_acc])
+
+    def step(self, x, u, ops: MathOps = JAX_OPS, params=None, dt=None):
+        """The script's integrator: ``v ← v + a·dt``, ``p ← p + v_old·dt + a·dt²``."""
+        dt = self.dt if dt is None else dt
+        cart_acc, theta_acc = self.accelerations(x, u[0], ops, params)
+        return ops.stack([x[0] + x[2] * dt + cart_acc * dt**2, x[1] + x[3] * dt + theta_acc * dt**2,
+                          x[2] + cart_acc * dt, x[3] + theta_acc * dt])
+
+
+def cart_pole(dt: float = 0.05, pole_mass: float = 0.1, cart_mass: float = 1.0,
+              length: float = 0.5, gravity: float = 9.81, model: str = "paper") -> CartPole:
+    """The paper's cart pole (DESIGN.md §3): ``m = 0.1``, ``M = 1``, ``l = 0.5``, ``g = 9.81``;
+    ``model`` ``"paper"`` (eq. cart_pole as printed), ``"point-mass"`` or ``"rod"``
+    (see ``cart_pole_accelerations``)."""
+    return CartPole(dt, pole_mass, cart_mass, length, gravity, model)
+
+
+def rollout(system, x0: jax.Array, us: jax.Array) -> jax.Array:
+    """States ``x_0 … x_T`` under controls ``us`` of shape ``(T, n_u)``; returns ``(T+1, n_x)``."""
+    x0 = as_float_array("x0", x0, ndim=1)
+    us = as_float_array("us", us, ndim=(1, 2))
+    if us.ndim == 1:
+        us = us[:, None]
+    check_shape("x0", x0, ((system.n_states,),))
+    if us.shape[1] != system.n_inputs:
+        raise ValueError(f"us must have shape (T, {system.n_inputs}), got {tuple(us.shape)}")
+
+    def advance(x, u):
+        nxt = system.step(x, u)
+        return nxt, nxt
+
+    _, xs = jax.lax.scan(advance, x0, us)
+    return jnp.concatenate([x0[None], xs])
+
+
+def _positive(name: str, value) -> jax.Array:
+    arr = as_float_array(name, value, ndim=0)
+    if is_concrete(arr) and not float(arr) > 0:
+        raise ValueError(f"{name} must be > 0, got {float(arr)}")
+    return arr

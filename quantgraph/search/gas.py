@@ -1,0 +1,290 @@
+"""GroverMin: Grover adaptive search for the minimum (paper Alg. 2).
+
+Keep a threshold ``τ`` and a rotation bound ``m``; each round draws
+``r ~ U{0, …, ⌈m⌉ − 1}``, applies ``r`` Grover iterations marking
+``{s : L(s) < τ}`` to the uniform superposition, measures a candidate and
+evaluates it classically.  On improvement ``τ ← L(cand)``, ``m ← 1``;
+otherwise ``m ← min(λ m, √N)`` (paper ``λ = 2``; Boyer–Brassard–Høyer–Tapp
+``6/5``; Dürr–Høyer ``8/7``).  The oracle queries of a round are its ``r``
+Grover iterations.  Stopping rules:
+
+* ``"stagnation"``: stop once ``patience·√N`` queries have been spent since
+  the last improvement (the default);
+* ``"cap_failures"``: stop after ``patience`` consecutive failures with ``m``
+  at its cap ``√N`` (the paper's rule);
+* ``"budget"``: run to the query budget.
+
+Every rule also stops at ``max_queries`` (default Dürr–Høyer's
+``22.5·√N + 1.4·lg²N``) and at ``max_rounds``.  The search is one
+``lax.while_loop`` over a pure ``gas_step``; randomness is the explicit key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from quantgraph._checks import check_int, check_key, check_number, check_window_size
+from quantgraph.model.encoding import bits_from_index
+from quantgraph.search import grover
+from quantgraph.search.results import RESULTS
+
+STOP_RULES = ("stagnation", "cap_failures", "budget")
+GROWTH = {"paper": 2.0, "bbht": 6.0 / 5.0, "durr_hoyer": 8.0 / 7.0}
+
+# Status codes of a finished search (``search.results.RESULTS``).
+CONVERGED, BUDGET_SPENT, ROUNDS_SPENT = RESULTS.successful, RESULTS.budget_spent, RESULTS.rounds_spent
+
+MIN_GROWTH = 1.01      # λ closer to 1 climbs to the cap √N too slowly to be a schedule
+MAX_PATIENCE = 1e4     # in units of √N queries (stagnation) or failures at the cap
+MAX_ROUNDS = 2**20     # measurements per search: the per-round history is 24 bytes each
+
+
+@dataclasses.dataclass(frozen=True)
+class GasConfig:
+    """Static settings of GroverMin (hashable; fixes the compiled program).
+
+    Args:
+      engine: ``"analytic"`` or ``"statevector"`` (``grover.py``).
+      growth: ``λ ≥ 1.01``, a number or one of ``"paper"`` (2), ``"bbht"`` (6/5),
+        ``"durr_hoyer"`` (8/7).
+      stop: ``"stagnation"``, ``"cap_failures"`` or ``"budget"``.
+      patience: for ``"stagnation"``, queries since the last improvement in
+        units of ``√N``; for ``"cap_failures"``, consecutive failures at the cap
+        (``0 < patience ≤ 10⁴``).
+      max_queries: total-query cutoff; ``None`` is ``22.5·√N + 1.4·lg²N``.
+      max_rounds: measurement cutoff, at most ``MAX_ROUNDS``; ``None`` picks a
+        bound the other rules practically never reach (capped at ``MAX_ROUNDS``).
+      fidelity: ``f`` of the global depolarizing model, ``0 < f ≤ 1`` (1: the ideal device).
+    """
+
+    engine: str = "analytic"
+    growth: float | str = 6.0 / 5.0
+    stop: str = "stagnation"
+    patience: float = 4.0
+    max_queries: float | None = None
+    max_rounds: int | None = None
+    fidelity: float = 1.0
+
+    def __post_init__(self):
+        if self.engine not in grover.ENGINES:
+            raise ValueError(f"engine must be one of {grover.ENGINES}, got {self.engine!r}")
+        if isinstance(self.growth, str) and self.growth not in GROWTH:
+            raise ValueError(f"growth must be a number >= {MIN_GROWTH} or one of {tuple(GROWTH)}, got {self.growth!r}")
+        growth = GROWTH.get(self.growth, self.growth) if isinstance(self.growth, str) else self.growth
+        # below MIN_GROWTH the rotation bound needs over ln(√N)/ln(λ) ≈ 100·ln(√N) rounds to reach √N
+        # (the bound less 1e-6, so that float32(1.01) passes)
+        object.__setattr__(self, "growth", check_number("growth", growth, MIN_GROWTH - 1e-6))
+        object.__setattr__(self, "fidelity", check_number("fidelity", self.fidelity, 0, 1, low_open=True))
+        if self.engine == "tabulated" and self.fidelity != 1.0:
+            raise ValueError("fidelity must be 1 with engine='tabulated': the tables carry their own noise")
+        if self.stop not in STOP_RULES:
+            raise ValueError(f"stop must be one of {STOP_RULES}, got {self.stop!r}")
+        # past MAX_PATIENCE·√N queries without improvement the default budget (22.5·√N) has long run out
+        object.__setattr__(self, "patience", check_number("patience", self.patience, 0, MAX_PATIENCE, low_open=True))
+        if self.max_queries is not None:
+            object.__setattr__(self, "max_queries", check_number("max_queries", self.max_queries, 0, low_open=True))
+        if self.max_rounds is not None:
+            # every round is recorded: the history holds max_rounds entries per search
+            object.__setattr__(self, "max_rounds", check_int("max_rounds", self.max_rounds, 1, MAX_ROUNDS))
+
+    def query_budget(self, n_total: int) -> float:
+        """``max_queries``, or Dürr–Høyer's ``22.5·√N + 1.4·lg²N``."""
+        if self.max_queries is not None:
+            return float(self.max_queries)
+        return durr_hoyer_bound(n_total)
+
+    def round_limit(self, n_total: int) -> int:
+        """``max_rounds``, or a generous bound from the schedule and the patience."""
+        if self.max_rounds is not None:
+            return self.max_rounds
+        climb = math.log(max(math.sqrt(n_total), 2.0)) / math.log(self.growth)
+        per_improvement = climb + 4 * (self.patience if self.stop != "budget" else 22.5) + 8
+        return min(int(math.ceil(per_improvement * (math.log2(n_total) + 4))), MAX_ROUNDS)
+
+    def history_bytes(self, n_total: int) -> int:
+        """Bytes of one search's per-round history (three arrays of ``round_limit`` entries)."""
+        return 24 * self.round_limit(n_total)
+
+
+class GasState(NamedTuple):
+    """Loop state of GroverMin; per-round history is padded past ``rounds``."""
+
+    key: jax.Array
+    threshold: jax.Array
+    marked_count: jax.Array
+    m: jax.Array
+    best_index: jax.Array
+    best_cost: jax.Array
+    queries: jax.Array
+    since_improvement: jax.Array
+    failures_at_cap: jax.Array
+    rounds: jax.Array
+    status: jax.Array
+    done: jax.Array
+    history_threshold: jax.Array
+    history_rotations: jax.Array
+    history_cost: jax.Array
+
+
+class GasResult(NamedTuple):
+    """Outcome of one GroverMin search.
+
+    ``index``/``bits``/``cost``: the best string measured (``bits`` least
+    significant first); ``queries``: Grover iterations ``Σ r``; ``rounds``:
+    measurements; ``improved``: whether ``cost`` beat the start threshold;
+    ``status``: a ``RESULTS`` code: 0 converged (stopping rule), 1 query budget spent, 2 round
+    limit; ``threshold_history``/``rotations``/``candidate_costs``: per round
+    (``τ`` after the round, ``r``, the measured cost), padded with NaN / -1
+    beyond ``rounds``.
+    """
+
+    index: jax.Array
+    bits: jax.Array
+    cost: jax.Array
+    queries: jax.Array
+    rounds: jax.Array
+    improved: jax.Array
+    status: jax.Array
+    threshold_history: jax.Array
+    rotations: jax.Array
+    candidate_costs: jax.Array
+
+
+def prepare(costs: jax.Array, engine: str):
+    """The engine's data for a window: the analytic table or the costs themselves."""
+    if engine == "tabulated":
+        raise ValueError("the tabulated engine samples given distributions: pass tabulated= to grover_min")
+    return grover.analytic_table(costs) if engine == "analytic" else costs
+
+
+def measure(data, key, threshold, rotations, marked_count, engine: str, fidelity: float = 1.0) -> jax.Array:
+    """One measurement after ``rotations`` Grover iterations (global depolarizing noise:
+    with probability ``1 − f^r`` the outcome is uniform over all strings)."""
+    k_ideal, k_noise, k_uniform = jax.random.split(key, 3)
+    if engine == "tabulated":
+        return grover.tabulated_sample(data, key, threshold, rotations)
+    if engine == "analytic":
+        ideal = grover.analytic_sample(data, k_ideal, threshold, rotations, marked_count)
+        n_total = data.costs.shape[0]
+    else:
+        ideal = grover.statevector_sample(data, k_ideal, threshold, rotations)
+        n_total = data.shape[0]
+    if fidelity == 1.0:
+        return ideal
+    depolarized = jax.random.uniform(k_noise) >= fidelity ** rotations
+    return jnp.where(depolarized, jax.random.randint(k_uniform, (), 0, n_total, dtype=jnp.int64), ideal)
+
+
+def count(data, threshold, engine: str) -> jax.Array:
+    """The analytic engine's ``t`` for a threshold, cached per threshold (0 otherwise)."""
+    if engine == "analytic":
+        return grover.count_marked(data, threshold)
+    return jnp.int64(0)
+
+
+def gas_init(key, threshold, data, n_total: int, config: GasConfig) -> GasState:
+    rounds = config.round_limit(n_total)
+    threshold = jnp.asarray(threshold, jnp.float64)
+    return GasState(
+        key=key, threshold=threshold, marked_count=count(data, threshold, config.engine),
+        m=jnp.float64(1.0),
+        best_index=jnp.int64(0), best_cost=jnp.float64(jnp.inf), queries=jnp.int64(0),
+        since_improvement=jnp.int64(0), failures_at_cap=jnp.int64(0), rounds=jnp.int64(0),
+        status=jnp.int32(int(CONVERGED)), done=jnp.bool_(False),
+        history_threshold=jnp.full(rounds, jnp.nan), history_rotations=jnp.full(rounds, -1, jnp.int64),
+        history_cost=jnp.full(rounds, jnp.nan))
+
+
+def gas_step(state: GasState, costs: jax.Array, data, config: GasConfig) -> GasState:
+    """One round: draw ``r``, measure, evaluate, update ``τ`` and ``m``, test the stop."""
+    n_total = costs.shape[0]
+    cap = math.sqrt(n_total)
+    key, k_rot, k_meas = jax.random.split(state.key, 3)
+    r = jnp.floor(jax.random.uniform(k_rot) * jnp.ceil(state.m)).astype(jnp.int64)
+    index = measure(data, k_meas, state.threshold, r, state.marked_count, config.engine, config.fidelity)
+    cost = costs[index]
+    success = cost < state.threshold
+    better = cost < state.best_cost
+    threshold = jnp.where(success, cost, state.threshold)
+    m = jnp.where(success, 1.0, jnp.minimum(config.growth * state.m, cap))
+    queries = state.queries + r
+    since = jnp.where(success, 0, state.since_improvement + r)
+    at_cap = (~success) & (state.m >= cap)
+    failures_at_cap = jnp.where(at_cap, state.failures_at_cap + 1, 0)
+    rounds = state.rounds + 1
+
+    if config.stop == "stagnation":
+        converged = since >= config.patience * cap
+    elif config.stop == "cap_failures":
+        converged = failures_at_cap >= config.patience
+    else:
+        converged = jnp.bool_(False)
+    budget_spent = queries >= config.query_budget(n_total)
+    rounds_spent = rounds >= state.history_threshold.shape[0]
+    status = jnp.where(converged, int(CONVERGED), jnp.where(budget_spent, int(BUDGET_SPENT), int(ROUNDS_SPENT)))
+    slot = state.rounds
+    marked_count = jax.lax.cond(success, lambda: count(data, threshold, config.engine),
+                                lambda: state.marked_count)
+    return GasState(
+        key=key, threshold=threshold, marked_count=marked_count, m=m,
+        best_index=jnp.where(better, index, state.best_index),
+        best_cost=jnp.where(better, cost, state.best_cost),
+        queries=queries, since_improvement=since, failures_at_cap=failures_at_cap,
+        rounds=rounds, status=status.astype(jnp.int32),
+        done=converged | budget_spent | rounds_spent,
+        history_threshold=state.history_threshold.at[slot].set(threshold),
+        history_rotations=state.history_rotations.at[slot].set(r),
+        history_cost=state.history_cost.at[slot].set(cost))
+
+
+def grover_min(costs, key, threshold=jnp.inf, config: GasConfig = GasConfig(),
+               tabulated: grover.Tabulated | None = None) -> GasResult:
+    """Grover adaptive search for the minimum of ``costs``.
+
+    Args:
+      costs: ``(2**n,)`` every string's cost (``+inf`` = never marked); no NaN.
+      key: a JAX PRNG key.
+      threshold: start threshold ``τ₀`` (``+inf``: a cold start).
+      config: ``GasConfig``.
+      tabulated: the distributions for ``engine="tabulated"`` (``circuits.tabulate``).
+    Returns:
+      ``GasResult`` (always the best string measured, even if it did not beat ``τ₀``).
+    """
+    if not isinstance(config, GasConfig):
+        raise TypeError(f"config must be a GasConfig, got {type(config).__name__}")
+    key = check_key(key)
+    costs, threshold = grover.check_costs(costs, threshold, power_of_two=True)
+    check_window_size(int(costs.shape[0]).bit_length() - 1, 24, "grover_min", "Use a smaller table of costs")
+    if (config.engine == "tabulated") != (tabulated is not None):
+        raise ValueError("tabulated= goes with engine='tabulated' and only with it")
+    return _grover_min(costs, key, threshold, config, tabulated)
+
+
+@partial(jax.jit, static_argnums=(3,))
+def _grover_min(costs, key, threshold, config, tabulated=None):
+    return grover_min_traced(costs, key, threshold, config, tabulated)
+
+
+def grover_min_traced(costs, key, threshold, config: GasConfig, tabulated=None) -> GasResult:
+    """``grover_min`` without checks, for use inside ``jit``/``vmap``/``scan``."""
+    n_total = costs.shape[0]
+    data = tabulated if config.engine == "tabulated" else prepare(costs, config.engine)
+    state = gas_init(key, threshold, data, n_total, config)
+    state = jax.lax.while_loop(lambda s: ~s.done, lambda s: gas_step(s, costs, data, config), state)
+    return GasResult(
+        index=state.best_index, bits=bits_from_index(state.best_index, n_total.bit_length() - 1),
+        cost=state.best_cost, queries=state.queries, rounds=state.rounds,
+        improved=state.best_cost < threshold, status=state.status,
+        threshold_history=state.history_threshold, rotations=state.history_rotations,
+        candidate_costs=state.history_cost)
+
+
+def durr_hoyer_bound(n_total: int) -> float:
+    """Dürr–Høyer's expected-query bound ``22.5·√N + 1.4·lg²N``."""
+    return 22.5 * math.sqrt(n_total) + 1.4 * math.log2(n_total) ** 2

@@ -1,0 +1,309 @@
+"""Exact simulation of Grover iterations ``G = D·O_τ`` on the uniform superposition.
+
+The oracle marks ``{s : L(s) < τ}`` (``t`` strings of ``N``); ``D = 2|u⟩⟨u| − I``.
+For a diagonal oracle the state stays in the plane of the uniform states over
+the marked and the unmarked set, so after ``r`` iterations
+
+    P(marked) = sin²((2r + 1) θ),   sin²θ = t / N,
+
+and within each set the outcome is uniform (DESIGN.md §2).  Two engines:
+
+* ``"analytic"``: a table of the costs prepared once; each measurement costs
+  ``O(log N)`` (count ``t`` by binary search, draw the set, draw a uniform
+  member).  Exact for the ideal device.
+* ``"statevector"``: applies ``O_τ`` and ``D`` ``r`` times to a length-``N``
+  real state (``O(N·r)``); the general engine and the cross-check.
+* ``"tabulated"``: samples from given distributions ``P[τ, r]`` (for example
+  Aer density-matrix runs under a gate-noise model: ``circuits.tabulate``).
+
+For ``N > 2**16`` the analytic table avoids sorting all ``N`` costs (XLA's CPU
+sort is slow): it sorts only the costs below a pivot (a sample quantile, chosen so that at most ``N/256``, within
+``[2**10, 2**14]``, lie below it).  Under ``vmap`` both sides of each branch
+run, so batched searches of windows over 16 bits pay a counting pass per
+round; windows up to 16 bits (the paper's) are sorted whole and never branch.  For a
+threshold at or below the pivot ``t`` is a binary search and a marked draw a
+uniform rank; above it ``t`` is one counting pass (done once per threshold:
+GroverMin caches it) and draws are by rejection from uniform proposals, which
+is exactly uniform.  Unmarked draws are by rejection too (acceptance
+``1 − t/N``).  The pivot only affects speed, never the distribution.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+import numpy as np
+
+from quantgraph._checks import check_int, check_number, is_concrete
+
+WHOLE_SORT_BITS = 16   # a table of at most 2**16 costs is sorted whole
+SORTED_CAP_BITS = 14   # above that, at most 2**14 costs below the pivot are sorted
+SAMPLE = 2**14         # costs sampled to place the pivot
+ROW = 16               # row width of the blocked compaction
+PROPOSALS = 256        # candidates per rejection-sampling batch
+ENGINES = ("analytic", "statevector", "tabulated")
+
+
+def marked_probability(marked: jax.Array, total: int, rotations: jax.Array) -> jax.Array:
+    """``sin²((2r+1)θ)`` with ``sin²θ = marked/total``."""
+    if any(jnp.iscomplexobj(v) for v in (marked, total, rotations)):
+        raise TypeError("marked_probability takes real counts and rotations, got a complex value")
+    theta = jnp.arcsin(jnp.sqrt(marked / total))
+    return jnp.sin((2 * rotations + 1) * theta) ** 2
+
+
+def _check_rotations(rotations):
+    """``r``: an int in ``[0, 2**62]`` (a tracer passes)."""
+    return check_int("rotations", rotations, 0, 2**62) if is_concrete(rotations) else rotations
+
+
+def statevector(costs: jax.Array, threshold, rotations) -> jax.Array:
+    """Real amplitudes after ``r`` Grover iterations from the uniform state, ``(N,)``."""
+    costs, threshold = check_costs(costs, threshold)
+    rotations = _check_rotations(rotations)
+    n_total = costs.shape[0]
+    sign = jnp.where(costs < threshold, -1.0, 1.0)
+    psi = jnp.full(n_total, 1.0 / jnp.sqrt(n_total))
+
+    def iterate(_, psi):
+        psi = sign * psi
+        return 2.0 * jnp.mean(psi) - psi
+
+    return jax.lax.fori_loop(0, rotations, iterate, psi)
+
+
+def outcome_probabilities(costs: jax.Array, threshold, rotations, engine: str = "analytic",
+                          fidelity=1.0) -> jax.Array:
+    """Distribution of the measured string after ``r`` iterations, ``(N,)``.
+
+    ``fidelity`` ``f``: global depolarizing noise, each iteration keeps the state
+    with probability ``f`` and otherwise leaves the maximally mixed state, so
+    ``p = f^r p_ideal + (1 − f^r)/N`` (marked mass ``f^r sin²((2r+1)θ) + (1 − f^r) t/N``).
+    ``rotations`` ``r ≥ 0`` an int, ``0 < f ≤ 1``, ``engine`` ``"analytic"`` or ``"statevector"``.
+    """
+    costs, threshold = check_costs(costs, threshold)
+    if engine not in ENGINES[:2]:
+        raise ValueError(f"engine must be one of {ENGINES[:2]} (a tabulated engine has its own tables), "
+                         f"got {engine!r}")
+    rotations = _check_rotations(rotations)
+    if is_concrete(fidelity):
+        fidelity = check_number("fidelity", fidelity, 0, 1, low_open=True)
+    keep = jnp.asarray(fidelity, jnp.float64) ** rotations
+    ideal = _ideal_probabilities(costs, threshold, rotations, engine)
+    return keep * ideal + (1.0 - keep) / costs.shape[0]
+
+
+def check_costs(costs, threshold, power_of_two: bool = False) -> tuple[jax.Array, jax.Array]:
+    """``(costs, τ)`` checked: a real 1-D table (``2**n`` entries, ``n ≥ 1``, if
+    ``power_of_two``) without NaN, as float64 unless float32; a real scalar ``τ``, not NaN."""
+    if costs is None or isinstance(costs, str) or jnp.iscomplexobj(costs):
+        raise TypeError(f"costs must be a real array, got {'None' if costs is None else jnp.asarray(costs).dtype}")
+    costs = jnp.asarray(costs)
+    n_total = costs.shape[0] if costs.ndim == 1 else 0
+    if costs.ndim != 1 or n_total < (2 if power_of_two else 1) or (power_of_two and n_total & (n_total - 1)):
+        want = "2**n entries (n >= 1)" if power_of_two else "at least one entry"
+        raise ValueError(f"costs must be a 1-D array of {want}, got shape {tuple(costs.shape)}")
+    if costs.dtype not in (jnp.float32, jnp.float64):
+        costs = costs.astype(jnp.float64)
+    if is_concrete(costs) and np.any(np.isnan(np.asarray(costs))):  # numpy: no tracer under an outer jit
+        raise ValueError("costs must not contain NaN (use +inf for strings never to be marked)")
+    if threshold is None or isinstance(threshold, str) or jnp.iscomplexobj(threshold):
+        raise TypeError(f"threshold must be a real number, got {threshold!r}")
+    threshold = jnp.asarray(threshold, jnp.float64)
+    if threshold.ndim != 0:
+        raise ValueError(f"threshold must be a scalar, got shape {tuple(threshold.shape)}")
+    if is_concrete(threshold) and np.isnan(np.asarray(threshold)):
+        raise ValueError("threshold must not be NaN (use +inf for a cold start)")
+    return costs, threshold
+
+
+def _ideal_probabilities(costs, threshold, rotations, engine):
+    if engine == "statevector":
+        return statevector(costs, threshold, rotations) ** 2
+    if engine != "analytic":
+        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    n_total = costs.shape[0]
+    marked = costs < threshold
+    t = jnp.sum(marked)
+    p = marked_probability(t, n_total, rotations)
+    p_marked = jnp.where(t > 0, p / jnp.maximum(t, 1), 0.0)
+    p_unmarked = jnp.where(t < n_total, (1.0 - p) / jnp.maximum(n_total - t, 1), 0.0)
+    uniform = jnp.full(n_total, 1.0 / n_total)
+    out = jnp.where(marked, p_marked, p_unmarked)
+    return jnp.where((t == 0) | (t == n_total), uniform, out)
+
+
+class AnalyticTable(NamedTuple):
+    """Costs prepared for ``O(log N)`` measurements (see the module docstring).
+
+    ``sorted_values``/``sorted_index``: every cost below ``pivot``, sorted and
+    padded with ``+inf`` (all ``N`` costs, ``pivot = +inf``, when ``N ≤ 2**16``).
+    """
+
+    costs: jax.Array
+    pivot: jax.Array
+    sorted_values: jax.Array
+    sorted_index: jax.Array
+
+    @property
+    def whole(self) -> bool:
+        """Static: the sorted part holds every string."""
+        return self.sorted_values.shape[0] == self.costs.shape[0]
+
+
+def analytic_table(costs: jax.Array) -> AnalyticTable:
+    """Prepare the analytic engine's table: two counting passes and one small sort."""
+    n_total = costs.shape[0]
+    if n_total <= 2**WHOLE_SORT_BITS:
+        values, index = jax.lax.sort_key_val(costs, jnp.arange(n_total, dtype=jnp.int64))
+        return AnalyticTable(costs, jnp.float64(jnp.inf), values, index)
+    cap = _sorted_cap(n_total)
+    pivot, row_counts = _pivot(costs, cap)
+    values, index = _compact_below(costs, pivot, row_counts, cap)
+    values, index = jax.lax.sort_key_val(values, index)
+    return AnalyticTable(costs, pivot, values, index)
+
+
+def _sorted_cap(n_total: int) -> int:
+    """Costs kept below the pivot: ``N/256`` within ``[2**10, 2**16]``.
+
+    Balances the sort (``∝ cap``) against the counting passes for thresholds
+    above the pivot (about ``ln(N/2cap)`` passes of ``N``).
+    """
+    bits = n_total.bit_length() - 1
+    return 2 ** min(max(bits - 8, 10), SORTED_CAP_BITS)
+
+
+def _pivot(costs, cap):
+    """Largest sample quantile near ``cap/2`` with at most ``cap`` costs below it.
+
+    Returns the pivot and the per-row counts of costs below it (rows of ``ROW``).
+    """
+    n_total = costs.shape[0]
+    sample = jnp.sort(costs[jax.random.randint(jax.random.key(0), (SAMPLE,), 0, n_total)])
+    rank0 = max(int(SAMPLE * cap / (2 * n_total)), 1)
+    rows = costs.reshape(-1, ROW)
+
+    def counts(pivot):
+        return jnp.sum(rows < pivot, axis=1, dtype=jnp.int32)
+
+    def too_many(state):
+        return jnp.sum(state[2]) > cap
+
+    def lower(state):
+        rank = state[0] // 2
+        pivot = jnp.where(rank > 0, sample[rank], -jnp.inf)
+        return rank, pivot, counts(pivot)
+
+    start = sample[rank0]
+    _, pivot, row_counts = jax.lax.while_loop(too_many, lower, (jnp.int64(rank0), start, counts(start)))
+    return pivot, row_counts
+
+
+def _compact_below(costs, pivot, row_counts, cap):
+    """The (at most ``cap``) costs below ``pivot`` and their indices, padded with ``+inf``/-1.
+
+    Blocked: first the rows holding any, then the entries inside those rows,
+    so the prefix sums run over ``N/ROW`` and ``cap·ROW`` entries, not ``N``.
+    """
+    rows = costs.reshape(-1, ROW)
+    n_rows = rows.shape[0]
+    width = min(cap, n_rows)
+    (hit_rows,) = jnp.nonzero(row_counts > 0, size=width, fill_value=n_rows)
+    padded = jnp.concatenate([rows, jnp.full((1, ROW), jnp.inf)])
+    values = padded[hit_rows]
+    index = hit_rows[:, None] * ROW + jnp.arange(ROW, dtype=jnp.int64)
+    (flat,) = jnp.nonzero((values < pivot).reshape(-1), size=cap, fill_value=width * ROW)
+    values = jnp.concatenate([values.reshape(-1), jnp.array([jnp.inf])])[flat]
+    index = jnp.concatenate([index.reshape(-1), jnp.array([-1], dtype=jnp.int64)])[flat]
+    return values, index
+
+
+def count_marked(table: AnalyticTable, threshold) -> jax.Array:
+    """``t = #{s : L(s) < τ}``: binary search at or below the pivot, else one pass."""
+    sorted_count = lambda: jnp.searchsorted(table.sorted_values, threshold, side="left").astype(jnp.int64)
+    if table.whole:
+        return sorted_count()
+    return jax.lax.cond(threshold <= table.pivot, sorted_count,
+                        lambda: _count_below(table.costs, threshold))
+
+
+def _count_below(values, threshold) -> jax.Array:
+    """``#{values < τ}``; int32 accumulation (2x faster on XLA:CPU) when it cannot overflow."""
+    dtype = jnp.int32 if values.shape[0] < 2**31 else jnp.int64
+    return jnp.sum(values < threshold, dtype=dtype).astype(jnp.int64)
+
+
+def _reject(key, costs, accept):
+    """Uniform draw of a string whose cost passes ``accept`` (uniform proposals)."""
+
+    def missing(state):
+        return state[1] < 0
+
+    def propose(state):
+        key, _ = state
+        key, sub = jax.random.split(key)
+        slots = jax.random.randint(sub, (PROPOSALS,), 0, costs.shape[0], dtype=jnp.int64)
+        ok = accept(costs[slots])
+        first = jnp.argmax(ok)
+        return key, jnp.where(ok[first], slots[first], -1)
+
+    _, found = jax.lax.while_loop(missing, propose, (key, jnp.int64(-1)))
+    return found
+
+
+def analytic_sample(table: AnalyticTable, key, threshold, rotations, marked_count=None) -> jax.Array:
+    """Measure after ``r`` iterations: exact draw from ``outcome_probabilities``.
+
+    ``marked_count``: ``t`` for this threshold if the caller has it (saves a pass).
+    """
+    n_total = table.costs.shape[0]
+    t = count_marked(table, threshold) if marked_count is None else marked_count
+    p = marked_probability(t, n_total, rotations)
+    k_set, k_member = jax.random.split(key)
+    marked = (t == n_total) | ((t > 0) & (jax.random.uniform(k_set) < p))
+    u = jax.random.uniform(k_member)
+
+    def draw_marked():
+        in_sorted = lambda: table.sorted_index[
+            jnp.minimum((u * t).astype(jnp.int64), jnp.maximum(t - 1, 0))]
+        if table.whole:
+            return in_sorted()
+        return jax.lax.cond(threshold <= table.pivot, in_sorted,
+                            lambda: _reject(k_member, table.costs, lambda v: v < threshold))
+
+    def draw_unmarked():
+        if table.whole:
+            rank = t + jnp.minimum((u * (n_total - t)).astype(jnp.int64), n_total - t - 1)
+            return table.sorted_index[rank]
+        return _reject(k_member, table.costs, lambda v: ~(v < threshold))
+
+    return jax.lax.cond(marked, draw_marked, draw_unmarked)
+
+
+def statevector_sample(costs: jax.Array, key, threshold, rotations) -> jax.Array:
+    """Measure the simulated state after ``r`` iterations (inverse-CDF draw, ``O(N)``)."""
+    cdf = jnp.cumsum(statevector(costs, threshold, rotations) ** 2)
+    x = jax.random.uniform(key) * cdf[-1]
+    return jnp.minimum(jnp.searchsorted(cdf, x, side="right"), costs.shape[0] - 1).astype(jnp.int64)
+
+
+class Tabulated(NamedTuple):
+    """Outcome distributions ``probs[k, r]`` ``(K, R, N)`` for the thresholds ``thresholds[k]``
+    (sorted; every value GroverMin's ``τ`` can take) and ``r = 0 … R − 1``."""
+
+    costs: jax.Array
+    thresholds: jax.Array
+    probs: jax.Array
+
+
+def tabulated_sample(table: Tabulated, key, threshold, rotations) -> jax.Array:
+    """Inverse-CDF draw from the tabulated distribution of ``(τ, r)``."""
+    k = jnp.clip(jnp.searchsorted(table.thresholds, threshold, side="left"), 0, table.thresholds.shape[0] - 1)
+    r = jnp.minimum(rotations, table.probs.shape[1] - 1)
+    cdf = jnp.cumsum(table.probs[k, r])
+    x = jax.random.uniform(key) * cdf[-1]
+    return jnp.minimum(jnp.searchsorted(cdf, x, side="right"), table.costs.shape[0] - 1).astype(jnp.int64)

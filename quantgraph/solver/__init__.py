@@ -1,0 +1,1 @@
+"""The solver room: configuration, the local stage, the receding-horizon loop, batching."""

@@ -1,0 +1,110 @@
+"""Static settings of QuantGraph (``QuantGraphConfig``) and their checks against a problem.
+
+Threshold policies ``POLICIES`` and local-stage lookaheads ``LOOKAHEADS`` are
+described in ``solver.receding`` and ``solver.local``.  Memory: a window of
+``n`` bits holds ``BYTES_PER_STRING·2^n`` bytes per key (costs, engine table,
+sort; XLA's memory analysis measures 24–42) plus, on the rollout path,
+``ROLLOUT_BATCH`` rolled-out strings at a time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from quantgraph._checks import check_int, check_window_options, check_window_size
+from quantgraph.model.problem import TrajectoryProblem
+from quantgraph.search.gas import GasConfig
+
+POLICIES = ("paper", "shifted", "cold")
+LOOKAHEADS = ("terminal", "next-stage")
+BYTES_PER_STRING = 48  # live bytes per window string and key: costs, table, sort (XLA's memory analysis: 24–42)
+ROLLOUT_BATCH = 4096   # strings rolled out at once (window_costs' batch_size); ~16·(n_x + n_u + 2) bytes each
+MAX_CHUNK = 1024       # keys per compiled call of solve_batch; more adds memory, not speed
+
+
+@dataclasses.dataclass(frozen=True)
+class QuantGraphConfig:
+    """Static settings of the solver.
+
+    Args:
+      local_bits: ``M_loc`` bits per input of the local stage, or ``None`` (no local stage).
+      global_bits: ``M`` of the global stage: one int, or one per window start
+        ``t = 0 … T − N_c`` (a tuple).
+      control_horizon: ``N_c``.
+      policy: ``"paper"``, ``"shifted"`` or ``"cold"``.
+      gas: ``GasConfig`` of every search (picks the engine).
+      prediction_horizon: the paper's ``N_p``: ``None`` (every window predicts to
+        ``T``, eq. MPC_objective) or ``N_p ≥ N_c``: window ``t`` predicts to
+        ``min(t + N_p, T)`` and charges the terminal cost there.
+      local_lookahead: what the local stage charges on ``x_{k+1}``:
+        ``"terminal"`` (the text, ``φ``) or ``"next-stage"`` (the script, the
+        state part of ``ℓ_{k+1}``; ``φ`` at the last step).
+      window_terminal: whether a window charges ``φ`` at its end (the text,
+        default) or only its running costs (``False``, the scripts).
+    """
+
+    local_bits: int | None = None
+    global_bits: int | tuple[int, ...] = 6
+    control_horizon: int = 2
+    policy: str = "shifted"
+    gas: GasConfig = GasConfig()
+    prediction_horizon: int | None = None
+    local_lookahead: str = "terminal"
+    window_terminal: bool = True
+
+    def __post_init__(self):
+        if self.local_bits is not None:
+            check_int("local_bits", self.local_bits, 1, 31)
+        if isinstance(self.global_bits, (list, tuple)):
+            object.__setattr__(self, "global_bits", tuple(
+                check_int("global_bits entry", b, 1, 31) for b in self.global_bits))
+            if not self.global_bits:
+                raise ValueError("global_bits must not be empty")
+        else:
+            check_int("global_bits", self.global_bits, 1, 31)
+        check_int("control_horizon", self.control_horizon, 1)
+        if self.policy not in POLICIES:
+            raise ValueError(f"policy must be one of {POLICIES}, got {self.policy!r}")
+        if not isinstance(self.gas, GasConfig):
+            raise TypeError(f"gas must be a GasConfig, got {type(self.gas).__name__}")
+        horizon, terminal = check_window_options(self.prediction_horizon, self.window_terminal,
+                                                 self.control_horizon)
+        object.__setattr__(self, "prediction_horizon", horizon)
+        object.__setattr__(self, "window_terminal", terminal)
+        if self.local_lookahead not in LOOKAHEADS:
+            raise ValueError(f"local_lookahead must be one of {LOOKAHEADS}, got {self.local_lookahead!r}")
+        if self.local_lookahead != "terminal" and self.local_bits is None:
+            raise ValueError(f"local_lookahead={self.local_lookahead!r} needs a local stage, but local_bits is None "
+                             "(set local_bits, or leave local_lookahead at 'terminal')")
+
+    def bits_per_window(self, n_windows: int) -> tuple[int, ...]:
+        if isinstance(self.global_bits, tuple):
+            if len(self.global_bits) != n_windows:
+                raise ValueError(f"global_bits has {len(self.global_bits)} entries; the horizon has "
+                                 f"{n_windows} windows (t = 0 … T − N_c)")
+            return self.global_bits
+        return (self.global_bits,) * n_windows
+
+
+def check_config(problem: TrajectoryProblem, config: QuantGraphConfig) -> None:
+    if not isinstance(problem, TrajectoryProblem):
+        raise TypeError(f"problem must be a TrajectoryProblem, got {type(problem).__name__}")
+    if not isinstance(config, QuantGraphConfig):
+        raise TypeError(f"config must be a QuantGraphConfig, got {type(config).__name__}")
+    n_c = config.control_horizon
+    if n_c > problem.horizon:
+        raise ValueError(f"control_horizon must be <= the horizon T={problem.horizon}, got {n_c}")
+    n_windows = problem.horizon - n_c + 1
+    for bits in sorted(set(config.bits_per_window(n_windows))):
+        check_window_size(bits * problem.n_inputs * n_c, BYTES_PER_STRING, f"global stage (M={bits}, N_c={n_c})")
+    if config.local_bits is not None:
+        check_window_size(config.local_bits * problem.n_inputs, BYTES_PER_STRING,
+                          f"local stage (M={config.local_bits})", "Use fewer local bits")
+
+
+def check_search(search, check, throw=False) -> None:
+    if search not in ("gas", "exhaustive"):
+        raise ValueError(f"search must be 'gas' or 'exhaustive', got {search!r}")
+    for name, flag in (("check", check), ("throw", throw)):
+        if not isinstance(flag, bool):
+            raise TypeError(f"{name} must be True or False, got {flag!r}")

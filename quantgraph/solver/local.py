@@ -1,0 +1,80 @@
+"""The local stage (paper Alg. 1, first part): one-step GroverMin searches.
+
+For ``k = 0 … T−1`` GroverMin over the ``2^(M_loc·n_u)`` one-step controls
+minimises ``ℓ_local,k = ℓ_k(x_k, u) + λ_{k+1}(f(x_k, u))``; the dynamics step
+with the chosen input.  The lookahead ``λ`` is either ``"terminal"`` (the
+paper's text: ``λ = φ``, for a quadratic cost ``(x − x_T^ref)ᵀ P (x − x_T^ref)``)
+or ``"next-stage"`` (the authors' script: the state part of the next stage's
+cost, ``(x − x_ref)ᵀ Q_{k+1} (x − x_ref)``, and ``φ`` only at the last step
+``k + 1 = T``).  Its trajectory's true cost ``J_loc = Σ ℓ_k + φ(x_T)`` is the
+global stage's threshold ``τ₀``.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+
+from quantgraph._checks import check_key
+from quantgraph.model.problem import TrajectoryProblem, trajectory_cost
+from quantgraph.model.systems import rollout
+from quantgraph.search.gas import grover_min_traced
+from quantgraph.solver.config import LOOKAHEADS, QuantGraphConfig, check_config
+from quantgraph.solver.results import LocalResult
+
+
+def local_stage(problem: TrajectoryProblem, key, config: QuantGraphConfig) -> LocalResult:
+    """One-step GroverMin per time step (any system). See the module docstring."""
+    check_config(problem, config)
+    if config.local_bits is None:
+        raise ValueError("config.local_bits is None: this configuration has no local stage")
+    return _local_stage(problem, check_key(key), config)
+
+
+@partial(jax.jit, static_argnums=(2,))
+def _local_stage(problem, key, config):
+    return local_stage_traced(problem, key, config)
+
+
+def local_costs_traced(problem: TrajectoryProblem, x, k, lookahead: str = "terminal") -> jax.Array:
+    """``ℓ_local,k`` of every one-step control string (``+inf`` if ``f(x, u)`` leaves the box);
+    ``lookahead`` as in ``QuantGraphConfig.local_lookahead``."""
+    grid = problem.grid
+    n = grid.window_bits(1)
+    cost = problem.cost
+
+    if lookahead not in LOOKAHEADS:
+        raise ValueError(f"lookahead must be one of {LOOKAHEADS}, got {lookahead!r}")
+
+    def ahead(nxt):
+        if lookahead == "terminal":
+            return cost.terminal(nxt)
+        nxt_stage = jnp.minimum(k + 1, problem.horizon - 1)
+        return jnp.where(k + 1 < problem.horizon, cost.state_cost(nxt, nxt_stage), cost.terminal(nxt))
+
+    def one(index):
+        u = grid.controls_from_index(index, 1)[0]
+        nxt = problem.system.step(x, u)
+        value = cost.stage(x, u, k) + ahead(nxt)
+        return jnp.where(problem.inside(nxt) & ~jnp.isnan(value), value, jnp.inf)
+
+    return jax.vmap(one)(jnp.arange(2**n, dtype=jnp.int64))
+
+
+def local_stage_traced(problem, key, config: QuantGraphConfig) -> LocalResult:
+    local = problem.with_bits(config.local_bits)
+
+    def step(x, inputs):
+        k, key_k = inputs
+        costs = local_costs_traced(local, x, k, config.local_lookahead)
+        res = grover_min_traced(costs, key_k, jnp.inf, config.gas)
+        u = local.grid.controls_from_index(res.index, 1)[0]
+        return problem.system.step(x, u), (u, res.queries, res.rounds)
+
+    keys = jax.random.split(key, problem.horizon)
+    _, (us, queries, rounds) = jax.lax.scan(step, problem.x0, (jnp.arange(problem.horizon), keys))
+    xs = rollout(problem.system, problem.x0, us)
+    return LocalResult(xs, us, trajectory_cost(problem, xs, us), queries, rounds)
+

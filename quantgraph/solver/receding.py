@@ -1,0 +1,175 @@
+"""The global stage (paper Alg. 1): a receding-horizon loop of GroverMin window searches.
+
+For ``t = 0 … T − N_c``: every string's window cost at the current state
+(exact QUBO for LTI + quadratic without a state box, rollouts otherwise: the
+same numbers; the window predicts to ``T``, or to ``min(t + N_p, T)`` with a
+prediction horizon, and charges ``φ`` at its end unless
+``window_terminal=False``, the scripts' running-costs-only window), GroverMin
+from a threshold set by the policy, apply the first input to the true
+dynamics; the last window's whole plan is applied, so exactly ``T`` controls
+result.  Threshold policies:
+
+* ``"paper"``: Alg. 1 as written: ``τ`` starts at ``τ₀`` and is carried,
+  ``τ ← min(τ, ℓ_min)``; a window where nothing beats ``τ`` keeps the best
+  string it measured (recorded in ``Solution.fallback``).  Costs of different
+  windows are compared, so ``τ`` can exclude a window's optimum.
+* ``"shifted"`` (default): the previous plan shifted by one step, its last
+  input held, is an incumbent string of the new window; its cost there is
+  ``τ``, and if GroverMin finds nothing better the incumbent is kept.  At
+  ``t = 0`` the incumbent is the local stage's first ``N_c`` inputs (if any).
+* ``"cold"``: ``τ = +∞`` every window.
+
+The loop over windows is one ``lax.scan`` per run of windows with equal bits.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+
+from quantgraph._checks import check_key
+from quantgraph.model.problem import TrajectoryProblem, trajectory_cost, trajectory_feasible
+from quantgraph.model.systems import rollout
+from quantgraph.search.gas import grover_min_traced
+from quantgraph.search.results import RESULTS
+from quantgraph.solver.config import ROLLOUT_BATCH, QuantGraphConfig, check_config, check_search
+from quantgraph.solver.local import local_stage_traced
+from quantgraph.solver.results import Solution, raise_on_failure
+from quantgraph.window.qubo import all_costs_traced, window_qubo_traced
+from quantgraph.window.rollout import window_costs_traced
+
+
+def global_window_costs(problem: TrajectoryProblem, x, t, n_c: int, steps: int | None = None,
+                        prediction_horizon: int | None = None, terminal: bool = True) -> jax.Array:
+    """Window costs by the exact QUBO where one exists, by rollouts otherwise
+    (``steps``: the static rollout length, at least the steps predicted)."""
+    if problem.is_lti_quadratic and problem.state_bounds is None:
+        return all_costs_traced(window_qubo_traced(problem, x, t, n_c, prediction_horizon, terminal))
+    return window_costs_traced(problem, x, t, n_c, ROLLOUT_BATCH, steps, prediction_horizon, terminal,
+                               forward_only=True)
+
+
+def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraphConfig(),
+          search: str = "gas", check: bool = True, throw: bool = False) -> Solution:
+    """QuantGraph on ``problem``: optional local stage, then the receding-horizon global stage.
+
+    Args:
+      problem: a ``TrajectoryProblem`` (its grid's bounds are used; bits come from ``config``).
+      key: a JAX PRNG key.
+      config: ``QuantGraphConfig``.
+      search: ``"gas"`` (GroverMin) or ``"exhaustive"`` (the exact optimum of every
+        window: the classical receding-horizon baseline, ``2**n`` evaluations each).
+      check: compare every window's choice with that window's exhaustive optimum
+        (``window_min``, ``window_optimal``); ``False`` skips it (``window_min`` NaN,
+        ``window_optimal`` False: unchecked).
+      throw: raise ``SolveError`` if a window's search did not succeed
+        (``Solution.status``; a spent budget counts only without ``stop="budget"``).
+        ``False`` (default) returns the solution with its codes.
+    """
+    check_config(problem, config)
+    check_search(search, check, throw)
+    solution = _solve(problem, check_key(key), config, search, check)
+    if throw:
+        raise_on_failure(solution, config.gas.stop)
+    return solution
+
+
+@partial(jax.jit, static_argnums=(2, 3, 4))
+def _solve(problem, key, config, search, check):
+    return solve_traced(problem, key, config, search, check)
+
+
+def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas",
+                 check: bool = True) -> Solution:
+    """``solve`` without checks, for ``jit``/``vmap``."""
+    n_c = config.control_horizon
+    horizon = problem.horizon
+    n_windows = horizon - n_c + 1
+    key_local, key_global = jax.random.split(key)
+    local = local_stage_traced(problem, key_local, config) if config.local_bits is not None else None
+
+    n_u = problem.n_inputs
+    if local is not None:
+        incumbent = local.us[:n_c]
+        has_incumbent = jnp.bool_(True)
+        tau = local.cost
+    else:
+        incumbent = jnp.zeros((n_c, n_u))
+        has_incumbent = jnp.bool_(False)
+        tau = jnp.float64(jnp.inf)
+
+    carry = (problem.x0, tau, incumbent, has_incumbent)  # incumbent: a plan for the next window
+    keys = jax.random.split(key_global, n_windows)
+    outputs = []
+    for bits, start, stop in _segments(config.bits_per_window(n_windows)):
+        segment = problem.with_bits(bits)
+        steps = horizon - start
+        if config.prediction_horizon is not None:
+            steps = min(steps, config.prediction_horizon)
+        body = partial(_window_step, segment, n_c, config, search, check, steps)
+        ts = jnp.arange(start, stop)
+        carry, out = jax.lax.scan(body, carry, (ts, keys[start:stop]))
+        outputs.append(out)
+    out = jax.tree.map(lambda *parts: jnp.concatenate(parts), *outputs)
+    plans = out["plan"]
+    us = jnp.concatenate([plans[:-1, 0], plans[-1]])
+    xs = rollout(problem.system, problem.x0, us)
+    return Solution(
+        xs=xs, us=us, cost=trajectory_cost(problem, xs, us),
+        feasible=trajectory_feasible(problem, xs),
+        queries=out["queries"], rounds=out["rounds"], thresholds=out["threshold"],
+        window_cost=out["cost"], window_min=out["min"],
+        window_optimal=jnp.isfinite(out["cost"]) & (out["cost"] <= out["min"]),
+        improved=out["improved"], fallback=out["fallback"], plans=plans, local=local, status=out["status"])
+
+
+def _segments(bits: tuple[int, ...]):
+    """Runs of equal bits: ``(bits, start, stop)``."""
+    start = 0
+    for i in range(1, len(bits) + 1):
+        if i == len(bits) or bits[i] != bits[start]:
+            yield bits[start], start, i
+            start = i
+
+
+def _window_step(problem, n_c, config, search, check, steps, carry, inputs):
+    x, tau, incumbent, has_incumbent = carry
+    t, key = inputs
+    grid = problem.grid
+    costs = global_window_costs(problem, x, t, n_c, steps, config.prediction_horizon, config.window_terminal)
+    if check or search == "exhaustive":
+        best = jnp.argmin(costs)
+    window_min = costs[best] if check else jnp.float64(jnp.nan)
+
+    incumbent_index = grid.index_from_levels(grid.nearest_levels(incumbent))
+    incumbent_cost = jnp.where(has_incumbent, costs[incumbent_index], jnp.inf)
+    if config.policy == "paper":
+        start = tau
+    elif config.policy == "shifted":
+        start = incumbent_cost
+    else:
+        start = jnp.float64(jnp.inf)
+
+    if search == "exhaustive":
+        index, improved = best, costs[best] < start
+        queries = rounds = jnp.int64(0)
+        status = jnp.int32(int(RESULTS.successful))
+    else:
+        res = grover_min_traced(costs, key, start, config.gas)
+        index, improved, queries, rounds, status = res.index, res.improved, res.queries, res.rounds, res.status
+    fallback = ~improved
+    if config.policy == "shifted":
+        index = jnp.where(improved | ~has_incumbent, index, incumbent_index)
+        fallback = fallback & has_incumbent
+    chosen_cost = costs[index]
+    plan = grid.controls_from_index(index, n_c)
+    x_next = problem.system.step(x, plan[0])
+    tau_next = jnp.minimum(tau, chosen_cost)
+    next_incumbent = jnp.concatenate([plan[1:], plan[-1:]])  # shift one step, hold the last
+    status = jnp.where(jnp.isfinite(chosen_cost), status, int(RESULTS.infeasible)).astype(jnp.int32)
+    out = dict(plan=plan, cost=chosen_cost, min=window_min, queries=queries, rounds=rounds,
+               threshold=start, improved=improved, fallback=fallback, status=status)
+    return (x_next, tau_next, next_incumbent, jnp.bool_(True)), out
+

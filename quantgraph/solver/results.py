@@ -1,0 +1,74 @@
+"""What the solver returns: ``LocalResult`` and ``Solution`` (closed loop, per-window records)."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import numpy as np
+
+from quantgraph.search.results import RESULTS, SolveError
+
+class LocalResult(NamedTuple):
+    """Local stage: states ``(T+1, n_x)``, controls ``(T, n_u)``, true cost ``J_loc``,
+    per-step queries and rounds ``(T,)``."""
+
+    xs: jax.Array
+    us: jax.Array
+    cost: jax.Array
+    queries: jax.Array
+    rounds: jax.Array
+
+
+class Solution(NamedTuple):
+    """Closed loop of the global stage (``W = T − N_c + 1`` windows).
+
+    ``xs`` ``(T+1, n_x)``, ``us`` ``(T, n_u)``, ``cost`` the true closed-loop
+    cost by rollout, ``feasible`` whether ``xs`` stays in the state box;
+    per window ``(W,)``: ``queries``, ``rounds``, ``thresholds`` (start
+    threshold), ``window_cost`` (chosen string's window cost),
+    ``window_min`` (the window's exact optimum), ``window_optimal`` (a finite
+    cost equal to ``window_min``: a window with no feasible string is never optimal),
+    ``status`` (a ``search.results.RESULTS`` code: how the window's search
+    ended, or ``infeasible`` when its chosen string costs ``+inf``),
+    ``improved`` (GroverMin beat the start threshold), ``fallback``
+    (nothing beat it: the incumbent (``shifted``) or the best measured string
+    (``paper``) was kept); ``plans`` ``(W, N_c, n_u)``; ``local`` the
+    ``LocalResult`` or ``None``.
+    """
+
+    xs: jax.Array
+    us: jax.Array
+    cost: jax.Array
+    feasible: jax.Array
+    queries: jax.Array
+    rounds: jax.Array
+    thresholds: jax.Array
+    window_cost: jax.Array
+    window_min: jax.Array
+    window_optimal: jax.Array
+    improved: jax.Array
+    fallback: jax.Array
+    plans: jax.Array
+    local: LocalResult | None
+    status: jax.Array
+
+
+
+def failed_windows(status, stop: str):
+    """Which windows did not succeed: every code but ``successful``, except a spent budget
+    under the ``"budget"`` stopping rule (there it is the rule)."""
+    status = np.asarray(status)
+    ok = (status == RESULTS.successful) | ((status == RESULTS.budget_spent) & (stop == "budget"))
+    return ~ok
+
+
+def raise_on_failure(solution: Solution, stop: str) -> None:
+    """``SolveError`` for the first window (of the first key) whose search did not succeed."""
+    status = np.asarray(solution.status)
+    bad = np.argwhere(failed_windows(status, stop))
+    if bad.size:
+        where = tuple(int(i) for i in bad[0])
+        code = RESULTS(int(status[where]))
+        raise SolveError(code, f"window {where[-1]}" + (f" of key {where[0]}" if status.ndim == 2 else "")
+                         + f" ({int(bad.shape[0])} windows in all)")

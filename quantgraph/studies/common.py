@@ -1,0 +1,96 @@
+"""Shared pieces of the studies: the ``Study`` record and the helpers every study uses.
+
+A study is a grid of cells (a configuration × a seed) run by
+``sweeps.run_sweep`` (closed loops batched with ``solve_batch``) and a summary
+of plain numbers (``studies.run_study`` writes them).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from quantgraph.search.grover import WHOLE_SORT_BITS
+
+
+@dataclasses.dataclass(frozen=True)
+class Study:
+    """A sweep and its summary: ``grid(quick) -> cells``, ``evaluate(config, seeds) -> results``,
+    ``summarize(rows) -> dict`` (``rows`` ``[(cell, result)]``), ``memory(config, n) -> bytes``,
+    ``table(summary) -> markdown``, ``figure(summary, path)``, ``fields(cell) -> {name: kind}``
+    (what every result holds, ``sweeps.check_result``: a results file is checked line by line)."""
+
+    name: str
+    grid: Callable[[bool], list[dict]]
+    evaluate: Callable[[dict, list], list[dict]]
+    summarize: Callable[[list], dict]
+    memory: Callable[[dict, int], int]
+    table: Callable[[dict], str]
+    figure: Callable[[dict, Path], Path]
+    fields: Callable[[dict], dict]
+    batch: int = 10
+
+
+def seed_keys(seeds) -> jax.Array:
+    return jnp.stack([jax.random.key(int(s)) for s in seeds])
+
+
+def window_bytes(n_bits: int, batch: int) -> int:
+    """Peak bytes of a batch of searches over ``2**n_bits`` costs: the costs, the
+    sorted table and the pivot compaction (~6 arrays of float64); batches over
+    ``WHOLE_SORT_BITS`` run one seed at a time (``solve_batch``)."""
+    return 6 * 8 * 2**n_bits * (batch if n_bits <= WHOLE_SORT_BITS else 1)
+
+
+def mean_std(values) -> tuple[float, float]:
+    values = np.asarray([v for v in values if v is not None], dtype=float)
+    return (float(values.mean()), float(values.std())) if values.size else (math.nan, math.nan)
+
+
+CLOSED_LOOP_FIELDS = {"cost": "number", "queries": "int", "rounds": "int", "queries_per_window": "number",
+                      "window_optimal": "number", "fallback": "number", "final_state": "numbers",
+                      "local_queries": "int"}
+
+
+def closed_loop_records(sol, seeds, check: bool) -> list[dict]:
+    out = []
+    for i in range(len(seeds)):
+        out.append({"cost": float(sol.cost[i]), "queries": int(np.sum(sol.queries[i])),
+                    "rounds": int(np.sum(sol.rounds[i])),
+                    "queries_per_window": float(np.mean(sol.queries[i])),
+                    "window_optimal": float(np.mean(sol.window_optimal[i])) if check else None,
+                    "fallback": float(np.mean(sol.fallback[i])),
+                    "final_state": np.asarray(sol.xs[i, -1]).tolist(),
+                    "local_queries": int(np.sum(sol.local.queries[i])) if sol.local is not None else 0})
+    return out
+
+
+def fit_line(x, y) -> dict:
+    """Least squares ``y = a + b·x`` with ``R²``."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if x.size < 2:
+        return {"slope": math.nan, "intercept": math.nan, "r2": math.nan, "points": int(x.size)}
+    b, a = np.polyfit(x, y, 1)
+    resid = y - (a + b * x)
+    total = np.sum((y - y.mean()) ** 2)
+    return {"slope": float(b), "intercept": float(a),
+            "r2": float(1 - np.sum(resid**2) / total) if total > 0 else 1.0, "points": int(x.size)}
+
+
+def markdown_table(header: list[str], rows: list[list]) -> str:
+    def fmt(v):
+        if v is None or (isinstance(v, float) and not math.isfinite(v)):
+            return "–"
+        if isinstance(v, float):
+            return f"{v:.4g}"
+        return str(v)
+
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines)

@@ -1,0 +1,208 @@
+"""The paper's three experiments, run end to end into JSON-ready summaries.
+
+* ``static_graph``: Table I (paths and costs, local path, pruned share, optimum).
+* ``double_integrator``: paper config, local stage ``M = 10`` then global stage
+  ``M = 6``, ``N_c = 2``, over seeds (paper Fig. 3).
+* ``cart_pole``: paper config (no local stage, ``M = 5`` then 7, ``N_c = 2``) on
+  eq. cart_pole as printed, over seeds (paper Fig. 4).
+
+Where the paper's text and the authors' scripts differ (DESIGN.md §3a), each
+reading is an option: ``local_lookahead`` (``"terminal"``, the text, or
+``"next-stage"``, the script), ``window_terminal`` (``True``, the text: a
+window charges ``φ`` at its end; ``False``, the scripts: running costs only),
+``prediction_horizon`` (the paper's ``N_p``; the double-integrator script's
+window is ``N_p = N_c``), ``last_stage_terminal_weight`` (the
+double-integrator script's 12th stage model carries ``P``), the cart pole's
+``model`` and ``dt``, and its bits schedule.
+
+Each ``run_*`` returns ``(summary, arrays)``: ``summary`` a dict of plain
+numbers (what ``quantgraph run --json`` prints: means and one record per seed),
+``arrays`` the trajectories for figures.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import jax
+import numpy as np
+
+from quantgraph.model.examples import cart_pole_bits, cart_pole_problem, double_integrator_problem
+from quantgraph.search.gas import GasConfig
+from quantgraph.graphs.dag import paper_static_graph, solve_graph
+from quantgraph.search.results import RESULTS
+from quantgraph.solver.batch import solve_batch
+from quantgraph.solver.config import QuantGraphConfig
+from quantgraph.solver.results import failed_windows
+
+PROBLEMS = ("static-graph", "double-integrator", "cart-pole")
+# Swung up: |wrap(θ_T)| < 0.05 rad and |θ̇_T| < 0.5 rad/s.
+SWING_UP_ANGLE, SWING_UP_RATE = 0.05, 0.5
+
+
+def wrap_angle(theta):
+    """Angle in ``[−π, π)``."""
+    return (np.asarray(theta) + np.pi) % (2 * np.pi) - np.pi
+
+
+def swung_up(final_state) -> np.ndarray:
+    """``|wrap(θ_T)| < 0.05`` rad and ``|θ̇_T| < 0.5`` rad/s, for final states ``(..., 4)``."""
+    x = np.asarray(final_state)
+    return (np.abs(wrap_angle(x[..., 1])) < SWING_UP_ANGLE) & (np.abs(x[..., 3]) < SWING_UP_RATE)
+
+
+def solve_seeds(problem, config, seeds: int, progress: Callable | None = None, search: str = "gas",
+                keys=None):
+    """``solve_batch`` over ``seeds`` keys (one compiled program), as numpy arrays."""
+    keys = jax.random.split(jax.random.key(2025), seeds) if keys is None else keys
+    sol = jax.device_get(solve_batch(problem, keys, config, search))
+    if progress:
+        for _ in range(seeds):
+            progress()
+    return sol
+
+
+def seed_records(sol, cart_pole: bool = False) -> list[dict]:
+    """One plain record per seed of a batched ``Solution``: final state, cost, queries,
+    window-optimal fraction, feasibility (and ``wrap(θ_T)``, ``swung_up`` for the cart pole)."""
+    out = []
+    for i in range(np.shape(sol.cost)[0]):
+        final = np.asarray(sol.xs[i, -1])
+        rec = {"final_state": final.tolist(), "cost": float(sol.cost[i]),
+               "queries": int(np.sum(sol.queries[i])),
+               "window_optimal_fraction": float(np.mean(sol.window_optimal[i])),
+               "feasible": bool(sol.feasible[i]), "window_status": status_counts(sol.status[i])}
+        if cart_pole:
+            rec["final_angle_wrapped"] = float(wrap_angle(final[1]))
+            rec["swung_up"] = bool(swung_up(final))
+        if sol.local is not None:
+            rec["local_final_state"] = np.asarray(sol.local.xs[i, -1]).tolist()
+            rec["local_cost"] = float(sol.local.cost[i])
+            rec["local_queries"] = int(np.sum(sol.local.queries[i]))
+        out.append(rec)
+    return out
+
+
+def status_counts(status) -> dict[str, int]:
+    """``{RESULTS name: windows}`` of the codes in ``status`` (names that occur only)."""
+    codes, counts = np.unique(np.asarray(status), return_counts=True)
+    return {RESULTS(int(c)).name: int(n) for c, n in zip(codes, counts)}
+
+
+def _closed_loop_summary(name, sol, seeds, config, extra=None, cart_pole=False) -> dict:
+    final = np.asarray(sol.xs[:, -1])
+    summary = {
+        "problem": name, "seeds": seeds, "policy": config.policy,
+        "prediction_horizon": config.prediction_horizon, "window_terminal": config.window_terminal,
+        "cost_mean": float(np.mean(sol.cost)), "cost_std": float(np.std(sol.cost)),
+        "final_state_mean": final.mean(axis=0).tolist(), "final_state_std": final.std(axis=0).tolist(),
+        "queries_mean": float(np.mean(np.sum(sol.queries, axis=1))),
+        "queries_per_window_mean": float(np.mean(sol.queries)),
+        "window_optimal_fraction": float(np.mean(sol.window_optimal)),
+        "fallback_fraction": float(np.mean(sol.fallback)),
+        "feasible_fraction": float(np.mean(sol.feasible)),
+        "window_status": status_counts(sol.status),
+        "failed_windows": int(np.sum(failed_windows(sol.status, config.gas.stop))),
+    }
+    summary.update(extra or {})
+    summary["per_seed"] = seed_records(sol, cart_pole)
+    return summary
+
+
+def double_integrator_setup(dt: float = 0.1, horizon: int = 12, policy: str = "shifted", gas=GasConfig(),
+                            prediction_horizon=None, local_lookahead: str = "terminal",
+                            window_terminal: bool = True, last_stage_terminal_weight: bool = False):
+    """The paper's double-integrator problem and solver config (DESIGN.md §3), with the readings."""
+    problem = double_integrator_problem(dt=dt, horizon=horizon,
+                                        last_stage_terminal_weight=last_stage_terminal_weight)
+    config = QuantGraphConfig(local_bits=10, global_bits=6, control_horizon=2, policy=policy, gas=gas,
+                              prediction_horizon=prediction_horizon, local_lookahead=local_lookahead,
+                              window_terminal=window_terminal)
+    return problem, config
+
+
+def run_double_integrator(seeds: int = 10, policy: str = "shifted", progress=None, gas=GasConfig(),
+                          prediction_horizon=None, local_lookahead: str = "terminal", window_terminal: bool = True,
+                          dt: float = 0.1, horizon: int = 12, last_stage_terminal_weight: bool = False):
+    """Paper config (DESIGN.md §3) over ``seeds`` keys: summary and LS/GS trajectories."""
+    problem, config = double_integrator_setup(dt, horizon, policy, gas, prediction_horizon, local_lookahead,
+                                              window_terminal, last_stage_terminal_weight)
+    sol = solve_seeds(problem, config, seeds, progress)
+    final = np.asarray(sol.xs[:, -1, 0])
+    summary = _closed_loop_summary("double-integrator", sol, seeds, config, {
+        "dt": dt, "horizon": horizon, "local_lookahead": local_lookahead,
+        "last_stage_terminal_weight": last_stage_terminal_weight,
+        "local_cost_mean": float(np.mean(sol.local.cost)), "local_cost_std": float(np.std(sol.local.cost)),
+        "local_final_state_mean": np.asarray(sol.local.xs[:, -1]).mean(axis=0).tolist(),
+        "local_queries_mean": float(np.mean(np.sum(sol.local.queries, axis=1))),
+        "final_position_error_mean": float(np.mean(np.abs(final - 1.0))),
+        "final_position_error_std": float(np.std(np.abs(final - 1.0))),
+        "global_le_local_all_seeds": bool(np.all(sol.cost <= sol.local.cost)),
+    })
+    arrays = {"LS": (sol.local.xs, sol.local.us), "GS": (sol.xs, sol.us)}
+    return summary, arrays
+
+
+CART_POLE_PAPER = dict(horizon=60, dt=0.05, control_horizon=2, coarse=5, fine=7)
+# The figure's time axis: ≈ 6 s with control steps of 0.1 s (DESIGN.md §3).
+CART_POLE_FIGURE_DT = 0.1
+
+
+def cart_pole_setup(horizon=CART_POLE_PAPER["horizon"], dt=CART_POLE_PAPER["dt"],
+                    control_horizon=CART_POLE_PAPER["control_horizon"], coarse=CART_POLE_PAPER["coarse"],
+                    fine=CART_POLE_PAPER["fine"], policy: str = "shifted", gas=GasConfig(), prediction_horizon=None,
+                    window_terminal: bool = True, model: str = "paper", local_lookahead: str = "terminal"):
+    """The paper's cart-pole problem and solver config (DESIGN.md §3; no local stage)."""
+    problem = cart_pole_problem(horizon=horizon, dt=dt, bits=fine, model=model)
+    config = QuantGraphConfig(global_bits=cart_pole_bits(horizon, control_horizon, coarse, fine),
+                              control_horizon=control_horizon, policy=policy, gas=gas,
+                              prediction_horizon=prediction_horizon, window_terminal=window_terminal,
+                              local_lookahead=local_lookahead)
+    return problem, config
+
+
+def run_cart_pole(seeds: int = 10, policy: str = "shifted", progress=None, gas=GasConfig(),
+                  horizon=CART_POLE_PAPER["horizon"], dt=CART_POLE_PAPER["dt"],
+                  control_horizon=CART_POLE_PAPER["control_horizon"], coarse=CART_POLE_PAPER["coarse"],
+                  fine=CART_POLE_PAPER["fine"], prediction_horizon=None, window_terminal: bool = True,
+                  model: str = "paper", local_lookahead: str = "terminal"):
+    """Cart-pole swing-up over ``seeds`` keys (no local stage); ``prediction_horizon``
+    ``None`` is the paper's window to ``T``."""
+    problem, config = cart_pole_setup(horizon, dt, control_horizon, coarse, fine, policy, gas, prediction_horizon,
+                                      window_terminal, model, local_lookahead)
+    sol = solve_seeds(problem, config, seeds, progress)
+    final = np.asarray(sol.xs[:, -1])
+    summary = _closed_loop_summary("cart-pole", sol, seeds, config, {
+        "model": model, "horizon": horizon, "dt": dt, "control_horizon": control_horizon, "bits": [coarse, fine],
+        "local_stage": False,
+        "final_angle_wrapped_mean": float(np.mean(wrap_angle(final[:, 1]))),
+        "final_angle_wrapped_abs_max": float(np.max(np.abs(wrap_angle(final[:, 1])))),
+        "final_rate_abs_max": float(np.max(np.abs(final[:, 3]))),
+        "swung_up_fraction": float(np.mean(swung_up(final))),
+    }, cart_pole=True)
+    return summary, {"GS": (sol.xs, sol.us)}
+
+
+def run_static_graph(seeds: int = 10, progress=None, gas=GasConfig()):
+    """Table I over ``seeds`` keys: paths, local stage, pruned share, best path."""
+    graph = paper_static_graph()
+    keys = jax.random.split(jax.random.key(2025), seeds)
+    sols = []
+    for k in keys:
+        sols.append(solve_graph(graph, "a", "h", k, gas=gas))
+        if progress:
+            progress()
+    first = sols[0]
+    summary = {
+        "problem": "static-graph", "seeds": seeds,
+        "paths": [{"path": "-".join(p), "cost": c} for p, c in first.paths],
+        "local_path": "-".join(first.local_path), "local_cost": first.local_cost,
+        "pruned_fraction": first.pruned_fraction,
+        "best_path": "-".join(min(sols, key=lambda s: s.cost).path),
+        "best_cost": float(min(s.cost for s in sols)),
+        "cost_mean": float(np.mean([s.cost for s in sols])), "cost_std": float(np.std([s.cost for s in sols])),
+        "optimal_fraction": float(np.mean([s.optimal for s in sols])),
+        "queries_mean": float(np.mean([s.queries for s in sols])),
+        "local_queries_mean": float(np.mean([s.local_queries for s in sols])),
+    }
+    return summary, {}

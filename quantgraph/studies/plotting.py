@@ -1,0 +1,153 @@
+"""Matplotlib figures from results.
+
+``plot_closed_loops`` draws, for each labelled batch of trajectories
+(e.g. ``{"LS": local, "GS": global}``), the mean over seeds of every state
+component and of the input, with a ±σ band (paper Figs. 3 and 4).
+``plot_precision``, ``plot_query_scaling``, ``plot_warm_start`` and
+``plot_noise`` draw the summaries of ``studies.py``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from quantgraph._io import atomic_path
+
+
+def plot_closed_loops(batches: dict, state_names, dt: float, path, title: str = "",
+                      input_name: str = "u") -> Path:
+    """Write a figure of mean ± σ bands; ``batches`` maps a label to ``(xs, us)``
+    with ``xs`` ``(seeds, T+1, n_x)`` and ``us`` ``(seeds, T, n_u)``; ``dt`` is one
+    step for all or a mapping label → step.  Returns the path."""
+    names = list(state_names) + [input_name]
+    fig, axes = _subplots(len(names), 1, figsize=(7, 1.9 * len(names)), sharex=True)
+    for label, (xs, us) in batches.items():
+        xs, us = np.asarray(xs), np.asarray(us)
+        held = np.concatenate([us[:, :, 0], us[:, -1:, 0]], axis=1)  # the last input spans to T
+        series = [xs[:, :, i] for i in range(xs.shape[2])] + [held]
+        for ax, values, name in zip(axes, series, names):
+            step = dt[label] if isinstance(dt, dict) else dt
+            time = step * np.arange(values.shape[1])
+            mean, std = values.mean(axis=0), values.std(axis=0)
+            drawstyle = "steps-post" if name == input_name else "default"
+            (line,) = ax.plot(time, mean, label=label, drawstyle=drawstyle)
+            ax.fill_between(time, mean - std, mean + std, alpha=0.25, color=line.get_color(),
+                            step="post" if name == input_name else None)
+            ax.set_ylabel(name)
+    axes[0].legend(loc="best")
+    axes[-1].set_xlabel("time [s]")
+    if title:
+        axes[0].set_title(title)
+    return _save(fig, path)
+
+
+def plot_message(message: str, path) -> Path:
+    """A figure that only says ``message`` (a result with nothing to draw)."""
+    fig, ax = _subplots(figsize=(6, 1.5))
+    ax.axis("off")
+    ax.text(0.5, 0.5, message, ha="center", va="center")
+    return _save(fig, path)
+
+
+def _subplots(*args, **kwargs):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(*args, **kwargs)
+
+
+def _save(fig, path) -> Path:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def _positive(xs, ys):
+    pts = [(x, y) for x, y in zip(xs, ys) if x is not None and y is not None and y > 0]
+    return [x for x, _ in pts], [y for _, y in pts]
+
+
+def plot_precision(summary: dict, path) -> Path:
+    """Left: errors against M; right: the budget view ``ε_c(Q)``, ``ε_q(Q)``."""
+    fig, (left, right) = _subplots(1, 2, figsize=(11, 4))
+    rows = summary["rows"]
+    M = [r["M"] for r in rows]
+    for key, label in (("window_error", "ε_w: window error (mean over windows)"),
+                       ("error_vs_open_loop", "J − J_open loop"), ("error_vs_continuous_time", "J − J_continuous time")):
+        left.semilogy(*_positive(M, [r[key] for r in rows]), "o-", label=label)
+    left.semilogy(*_positive(M, [abs(r["error_vs_receding"]) if r["error_vs_receding"] is not None else None
+                                 for r in rows]), "s--", label="|J − J_RH| (sign changes)")
+    left.set_xlabel("M (bits per control)")
+    left.set_ylabel("error")
+    left.legend(fontsize=7)
+    budget = summary["budget_view"]
+    right.loglog(*_positive(budget["budgets"], budget["classical_error"]), "o-", drawstyle="steps-post",
+                 label="exhaustive: 4^M evaluations")
+    right.loglog(*_positive(budget["budgets"], budget["gas_error"]), "s-", drawstyle="steps-post",
+                 label="GroverMin: measured queries")
+    right.set_xlabel("budget Q per window (evaluations / queries)")
+    right.set_ylabel("best window error ε")
+    right.set_title(f"log ε_q ≈ {budget['exponent_fit']['slope']:.2f} · log ε_c", fontsize=9)
+    right.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def plot_query_scaling(summary: dict, path) -> Path:
+    """Left: receding-horizon queries against T; right: monolithic queries against bits."""
+    fig, (left, right) = _subplots(1, 2, figsize=(11, 4))
+    rec = summary["receding"]
+    T = [r["T"] for r in rec]
+    left.errorbar(T, [r["queries_mean"] for r in rec], [r["queries_std"] for r in rec], fmt="o-",
+                  label="receding-horizon GroverMin (queries)")
+    left.plot(T, [r["exhaustive_evaluations"] for r in rec], "s--", label="receding exhaustive (evaluations)")
+    fit = summary["receding_linear_fit"]
+    left.plot(T, [fit["intercept"] + fit["slope"] * t for t in T], "k:", label=f"fit, R² = {fit['r2']:.4f}")
+    left.set_yscale("log")
+    left.set_xlabel("T")
+    left.set_ylabel("total per closed loop")
+    left.legend(fontsize=7)
+    for M in sorted({r["M"] for r in summary["monolithic"]}):
+        mono = [r for r in summary["monolithic"] if r["M"] == M]
+        right.semilogy([r["bits"] for r in mono], [r["queries_mean"] for r in mono], "o-",
+                       label=f"monolithic GroverMin, M={M}")
+        dp = [d for d in summary["dp"] if d["M"] == M and d["evaluations"]]
+        right.semilogy([d["M"] * d["T"] for d in dp], [d["evaluations"] for d in dp], "^--",
+                       label=f"DP evaluations, M={M}")
+    bits = sorted({r["bits"] for r in summary["monolithic"]})
+    right.semilogy(bits, [2.0**n for n in bits], "k:", label="exhaustive 2^n")
+    right.set_xlabel("n = M·T bits")
+    right.set_ylabel("queries / evaluations")
+    right.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def plot_warm_start(summary: dict, path) -> Path:
+    """Global-stage queries (mean ± σ) per threshold policy, with and without the local stage."""
+    fig, ax = _subplots(1, 1, figsize=(7, 3.5))
+    rows = summary["rows"]
+    labels = [f"{r['policy']}\n{'+ local' if r['local'] else 'no local'}" for r in rows]
+    ax.bar(range(len(rows)), [r["queries_mean"] for r in rows], yerr=[r["queries_std"] for r in rows])
+    ax.set_xticks(range(len(rows)), labels, fontsize=8)
+    ax.set_ylabel("global-stage queries per closed loop")
+    return _save(fig, path)
+
+
+def plot_noise(summary: dict, path) -> Path:
+    """GroverMin's success against the two-qubit error rate: Aer gate noise and the JAX model."""
+    fig, ax = _subplots(1, 1, figsize=(6, 3.5))
+    rows = summary["rows"]
+    p2 = [max(r["p2"], 1e-4) for r in rows]
+    ax.semilogx(p2, [r["aer_success"] for r in rows], "o-", label="Aer, depolarizing gates")
+    ax.semilogx(p2, [r["jax_success"] for r in rows], "s--", label="JAX global depolarizing")
+    ax.set_xlabel("p₂ (p = 0 drawn at 1e-4)")
+    ax.set_ylabel("P(GroverMin finds the minimum)")
+    ax.legend(fontsize=8)
+    return _save(fig, path)

@@ -1,0 +1,265 @@
+"""Resumable sweeps: a grid of cells (a configuration × a seed), evaluated in batches.
+
+A *cell* is a flat dict of JSON values with a ``"seed"`` entry; the cells that
+share everything but the seed form a *configuration* and are evaluated together
+(``evaluate(config, seeds) -> [result, …]``, e.g. one ``solve_batch`` over the
+seeds' keys).  Every finished cell is appended to ``<out>/<name>.jsonl`` as one
+line ``{"cell": …, "result": …}`` with a single ``write`` and ``fsync``
+(``_io.append_line``).  Re-running the sweep reads that file and skips the cells
+it holds, so a sweep killed at any point (even by SIGKILL) loses at most the
+batch it was computing.
+
+Only one sweep writes a results file at a time: ``run_sweep`` holds an
+exclusive ``flock`` on it, and a second sweep into the same file stops at once
+with a message.  A line that is not such a record, or whose result lacks the
+study's fields (``fields(cell) -> {name: kind}``, ``check_result``), stops the
+sweep with its line number, and the file is left as it is; the one exception
+is a last line cut off mid-write (a full disk, a crash), which the sweep
+copies to ``<name>.jsonl.cut-off-line-<N>`` before truncating it, and whose
+cell it runs again.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import os
+import sys
+import warnings
+from pathlib import Path
+from typing import Callable, Iterable
+
+from quantgraph._checks import check_int, format_bytes, memory_limit_bytes
+from quantgraph._io import append_line, plain_json, write_text_atomic
+
+# kinds of result fields: what a JSON value of each must be (NaN and ±inf are stored as null)
+KINDS = ("number", "int", "bool", "text", "numbers")
+
+
+def cell_key(cell: dict) -> str:
+    """The canonical text of a cell (keys sorted): equal cells, equal keys."""
+    return json.dumps(cell, sort_keys=True)
+
+
+def check_result(result: dict, fields: dict[str, str]) -> str | None:
+    """Why ``result`` does not fit ``fields`` (``{name: kind}``, a name ending in ``?``
+    may be absent), or ``None``.  Kinds: ``number`` (or null), ``int``, ``bool``,
+    ``text``, ``numbers`` (nested lists of numbers or nulls)."""
+    for name, kind in fields.items():
+        optional = name.endswith("?")
+        name = name.rstrip("?")
+        if name not in result:
+            if optional:
+                continue
+            return f"its result has no field {name!r}"
+        if not _is_kind(result[name], kind):
+            return f"its result's field {name!r} must be of kind {kind!r}, got {result[name]!r}"
+    return None
+
+
+def _is_kind(value, kind: str) -> bool:
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if kind == "number":
+        return number or value is None
+    if kind == "int":
+        return isinstance(value, int) and not isinstance(value, bool)
+    if kind == "bool":
+        return isinstance(value, bool)
+    if kind == "text":
+        return isinstance(value, str)
+    if kind == "numbers":
+        return isinstance(value, list) and all(_is_kind(v, "numbers") or _is_kind(v, "number") for v in value)
+    raise ValueError(f"unknown field kind {kind!r}; the kinds are {KINDS}")
+
+
+def read_results(path, fields: Callable[[dict], dict] | None = None) -> dict[str, dict]:
+    """``{cell_key: result}`` of a results file (missing file: empty).
+
+    Raises ``ValueError`` naming the file and line of the first line that is not
+    a whole ``{"cell": {…}, "result": {…}}`` record, that repeats a cell, or
+    (with ``fields``) whose result lacks its cell's fields.
+    """
+    path = Path(path)
+    if not path.exists():
+        return {}
+    done: dict[str, dict] = {}
+    text = path.read_text()
+    for number, line in enumerate(text.splitlines(keepends=True), start=1):
+        problem = None
+        if not line.endswith("\n"):
+            problem = "it is cut off (no newline at the end)"
+        else:
+            try:
+                record = json.loads(line)
+            except json.JSONDecodeError as err:
+                problem = f"it is not JSON ({err.msg})"
+            else:
+                if not (isinstance(record, dict) and set(record) == {"cell", "result"}
+                        and isinstance(record["cell"], dict) and isinstance(record["result"], dict)):
+                    problem = 'it is not a {"cell": {...}, "result": {...}} record'
+                elif cell_key(record["cell"]) in done:
+                    problem = "it repeats a cell recorded on an earlier line"
+                elif fields is not None:
+                    try:
+                        wanted = fields(record["cell"])
+                    except (KeyError, TypeError) as err:
+                        problem = f"its cell does not belong to this sweep (no entry {err})"
+                    else:
+                        problem = check_result(record["result"], wanted)
+        if problem:
+            raise ValueError(f"results file {path}, line {number}: {problem}. The file was left as it is; "
+                             f"repair or delete that line (or move the file away) to resume the sweep")
+        done[cell_key(record["cell"])] = record["result"]
+    return done
+
+
+def set_aside_cut_off_line(path) -> Path | None:
+    """If ``path``'s last line has no newline (a write cut off), copy it to
+    ``<path>.cut-off-line-<N>``, truncate the file after its last whole line and
+    return the copy's path (with a warning); otherwise ``None``."""
+    path = Path(path)
+    if not path.exists():
+        return None
+    data = path.read_bytes()
+    if not data or data.endswith(b"\n"):
+        return None
+    keep = data.rfind(b"\n") + 1
+    number = data.count(b"\n") + 1
+    side = path.with_name(f"{path.name}.cut-off-line-{number}")
+    while side.exists():
+        side = side.with_name(side.name + "+")
+    write_text_atomic(side, data[keep:].decode(errors="replace"))
+    os.truncate(path, keep)
+    warnings.warn(f"results file {path}, line {number} was cut off mid-write (a full disk or a crash); "
+                  f"it was set aside in {side} and its cell will be run again", stacklevel=3)
+    return side
+
+
+class SweepBusy(RuntimeError):
+    """Another process holds the results file's lock."""
+
+
+@contextlib.contextmanager
+def locked(path):
+    """Hold an exclusive lock on ``path`` (created if missing); a second holder is refused."""
+    path = Path(path)
+    with open(path, "a") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise SweepBusy(f"results file {path} is being written by another sweep; wait for it to finish "
+                            "or write to another folder") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def configurations(cells: Iterable[dict]) -> list[tuple[dict, list]]:
+    """Group cells by everything but ``"seed"``, in first-seen order: ``[(config, seeds)]``."""
+    groups: dict[str, tuple[dict, list]] = {}
+    for cell in cells:
+        if "seed" not in cell:
+            raise ValueError(f"every cell needs a 'seed' entry, got {cell!r}")
+        config = {k: v for k, v in cell.items() if k != "seed"}
+        groups.setdefault(cell_key(config), (config, []))[1].append(cell["seed"])
+    return list(groups.values())
+
+
+def run_sweep(name: str, cells: list[dict], evaluate: Callable[[dict, list], list[dict]], out_dir,
+              batch: int = 10, memory: Callable[[dict, int], int] | None = None,
+              progress: bool | None = None,
+              fields: Callable[[dict], dict] | None = None) -> list[tuple[dict, dict]]:
+    """Evaluate every cell not yet in ``<out_dir>/<name>.jsonl``; return ``[(cell, result)]`` in grid order.
+
+    Args:
+      name: the results file's stem.
+      cells: the grid (flat dicts with a ``"seed"``); duplicates are refused.
+      evaluate: ``(config, seeds) -> results``, one dict per seed, in order.
+      out_dir: folder of the results file (created).
+      batch: at most this many seeds of one configuration per ``evaluate`` call.
+      memory: ``(config, n_seeds) -> bytes`` a batch needs; a configuration
+        over the limit (half the RAM or ``QUANTGRAPH_MAX_BYTES``) is refused
+        before anything runs, with its size.
+      progress: a tqdm bar on stderr (``None``: when stderr is a terminal).
+      fields: ``cell -> {name: kind}``, the fields every result must have
+        (``check_result``): checked for each recorded line and each new result.
+    """
+    check_int("batch", batch, 1)
+    keys = [cell_key(c) for c in cells]
+    if len(set(keys)) != len(keys):
+        raise ValueError(f"sweep {name!r}: the grid lists a cell twice")
+    groups = configurations(cells)
+    if memory is not None:
+        limit = memory_limit_bytes()
+        for config, seeds in groups:
+            need = memory(config, min(batch, len(seeds)))
+            if need > limit:
+                raise ValueError(f"sweep {name!r}: the cell {cell_key(config)} needs {format_bytes(need)} for "
+                                 f"a batch of {min(batch, len(seeds))} seeds, more than the limit of "
+                                 f"{format_bytes(limit)} (half the RAM, or QUANTGRAPH_MAX_BYTES); "
+                                 f"shrink the grid or the batch")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{name}.jsonl"
+    with locked(path):
+        set_aside_cut_off_line(path)
+        done = read_results(path, fields)
+        _evaluate_missing(name, cells, keys, groups, evaluate, path, done, batch, progress, fields)
+    return [(cell, done[key]) for cell, key in zip(cells, keys)]
+
+
+def _evaluate_missing(name, cells, keys, groups, evaluate, path, done, batch, progress, fields) -> None:
+    """Evaluate, batch by batch, the cells not in ``done``; append each to ``path`` and ``done``."""
+    wanted = set(keys)
+    bar = _bar(name, len(cells), sum(k in done for k in wanted), progress)
+    try:
+        for config, seeds in groups:
+            todo = [s for s in seeds if cell_key({**config, "seed": s}) not in done]
+            for start in range(0, len(todo), batch):
+                chunk = todo[start:start + batch]
+                results = list(evaluate(dict(config), chunk))
+                if len(results) != len(chunk):
+                    raise RuntimeError(f"sweep {name!r}: evaluate returned {len(results)} results for "
+                                       f"{len(chunk)} seeds of {cell_key(config)}")
+                records = []
+                for seed, result in zip(chunk, results):
+                    cell = {**config, "seed": seed}
+                    result = _plain(result)
+                    problem = None if fields is None else check_result(result, fields(cell))
+                    if problem:
+                        raise RuntimeError(f"sweep {name!r}: evaluate's result for {cell_key(cell)} does not fit "
+                                           f"the study: {problem}")
+                    records.append((cell, result))
+                for cell, result in records:
+                    append_line(path, json.dumps({"cell": cell, "result": result}, allow_nan=False))
+                    done[cell_key(cell)] = result
+                bar.update(len(chunk))
+    finally:
+        bar.close()
+
+
+def _plain(result: dict) -> dict:
+    """A result as JSON values (NaN and ±inf become ``None``)."""
+    if not isinstance(result, dict):
+        raise TypeError(f"evaluate must return dicts, got {type(result).__name__}")
+    return plain_json(result)
+
+
+class _NoBar:
+    def update(self, n):
+        pass
+
+    def close(self):
+        pass
+
+
+def _bar(name, total, initial, progress):
+    if progress is None:
+        progress = sys.stderr.isatty()
+    if not progress:
+        return _NoBar()
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, desc=name, unit="cell", file=sys.stderr)

@@ -1,0 +1,211 @@
+"""Window QUBOs ``L(b) = bᵀ Q b + qᵀ b + c`` and the all-costs kernel.
+
+**Window QUBO.**  For LTI dynamics every predicted state of a window is
+affine in the stacked window controls ``v = (u_t, …, u_{t+N_c−1})``:
+``x_{t+j} = s_j + Γ_j v`` with ``s_{j+1} = A s_j``, ``Γ_{j+1} = A Γ_j + B S_j``
+(``S_j`` picks ``u_{t+min(j, N_c−1)}``: the held tail).  The window cost is
+then ``vᵀ H v + gᵀ v + c₀``, and ``v = o + E b`` (``ControlGrid.encoding_matrix``)
+makes it ``bᵀ (EᵀHE) b + (2 oᵀH E + gᵀE) b + (oᵀHo + gᵀo + c₀)``.  The diagonal
+is folded into ``q`` (``b_j² = b_j``), so ``Q`` is symmetric with zero diagonal.
+
+**All costs.**  Split the bits into low ``b_lo`` (``n_lo = ⌊n/2⌋``) and high
+``b_hi``; with string index ``s = hi·2^{n_lo} + lo``,
+``L = a_hi[hi] + a_lo[lo] + b_hiᵀ W b_lo``, ``W = Q_hl + Q_lhᵀ``.  All
+``2^n`` costs are one matrix product of the ``(2^{n_hi}, n_hi + 2)`` matrix
+``[B_hi W, a_hi, 1]`` with the ``(n_hi + 2, 2^{n_lo})`` matrix
+``[B_loᵀ; 1; a_lo]``: the output is written once, the only ``O(2^n)`` buffer.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from quantgraph.model.costs import symmetric_part
+from quantgraph._checks import (as_float_array, check_shape, check_window_options, check_window_size, is_concrete,
+                      real_numpy)
+
+
+COST_DTYPES = ("float64", "float32")
+
+
+class Qubo(NamedTuple):
+    """``L(b) = bᵀ Q b + qᵀ b + c``: ``Q`` ``(n, n)``, ``q`` ``(n,)``, ``c`` scalar."""
+
+    Q: jax.Array
+    q: jax.Array
+    c: jax.Array
+
+    @property
+    def n_bits(self) -> int:
+        return self.q.shape[0]
+
+
+def make_qubo(Q, q, c=0.0) -> Qubo:
+    """A checked ``Qubo``: finite entries, ``Q`` ``(n, n)`` and ``q`` ``(n,)``, ``n ≥ 1``."""
+    Q = as_float_array("Q", Q, ndim=2)
+    q = as_float_array("q", q, ndim=1)
+    c = as_float_array("c", c, ndim=0)
+    if q.shape[0] == 0:
+        raise ValueError("q must have at least one entry (a QUBO of at least one bit)")
+    check_shape("Q", Q, ((q.shape[0], q.shape[0]),))
+    return Qubo(Q, q, c)
+
+
+def evaluate(qubo: Qubo, bits: jax.Array) -> jax.Array:
+    """``L(b)`` for bits ``(..., n)`` of 0/1; returns ``(...)``."""
+    if is_concrete(bits):
+        raw = real_numpy("bits", bits)
+        if raw.ndim == 0 or raw.shape[-1] != qubo.q.shape[0] or not np.all((raw == 0) | (raw == 1)):
+            raise ValueError(f"bits must be 0/1 strings of {qubo.q.shape[0]} bits (shape (..., "
+                             f"{qubo.q.shape[0]})), got {bits!r}")
+    b = jnp.asarray(bits, dtype=qubo.Q.dtype)
+    return jnp.einsum("...i,ij,...j->...", b, qubo.Q, b) + b @ qubo.q + qubo.c
+
+
+def all_costs(qubo: Qubo, dtype=jnp.float64) -> jax.Array:
+    """Every string's cost, ``(2**n,)`` indexed by string index (blocked kernel).
+
+    Args:
+      qubo: a ``Qubo`` of ``n`` bits (checked with ``make_qubo``).
+      dtype: float64 (default) or float32 where the costs' dynamic range allows;
+        other types are refused (integers round or saturate the costs, float16's
+        11-bit significand ties and reorders them, so the argmin moves).
+    """
+    if not isinstance(qubo, (tuple, list)) or len(qubo) != 3:
+        raise TypeError(f"qubo must be a Qubo (Q, q, c), got {type(qubo).__name__}")
+    qubo = make_qubo(*qubo)
+    try:
+        name = np.dtype(dtype).name
+    except TypeError as err:
+        raise TypeError(f"dtype must be float64 or float32, got {dtype!r}") from err
+    if name not in COST_DTYPES:
+        raise TypeError(f"dtype must be float64 or float32, got {name}: integer and bool types round or "
+                        "saturate the costs, and float16 has too few digits to keep their order")
+    check_window_size(qubo.n_bits, np.dtype(name).itemsize, "all_costs")
+    return _all_costs(qubo, name)
+
+
+@partial(jax.jit, static_argnums=(1,))
+def _all_costs(qubo: Qubo, dtype: str) -> jax.Array:
+    return all_costs_traced(qubo, dtype)
+
+
+def all_costs_traced(qubo: Qubo, dtype: str = "float64") -> jax.Array:
+    """``all_costs`` without checks, for use inside ``jit``/``vmap``."""
+    n = qubo.q.shape[0]
+    n_lo = n // 2
+    n_hi = n - n_lo
+    Q = qubo.Q.astype(dtype)
+    q = qubo.q.astype(dtype)
+    c = qubo.c.astype(dtype)
+    B_lo = _bit_table(n_lo, dtype)
+    B_hi = _bit_table(n_hi, dtype)
+    Q_ll, Q_hh = Q[:n_lo, :n_lo], Q[n_lo:, n_lo:]
+    W = Q[n_lo:, :n_lo] + Q[:n_lo, n_lo:].T
+    a_lo = jnp.einsum("si,ij,sj->s", B_lo, Q_ll, B_lo) + B_lo @ q[:n_lo]
+    a_hi = jnp.einsum("si,ij,sj->s", B_hi, Q_hh, B_hi) + B_hi @ q[n_lo:] + c
+    left = jnp.concatenate([B_hi @ W, a_hi[:, None], jnp.ones((2**n_hi, 1), dtype)], axis=1)
+    right = jnp.concatenate([B_lo.T, jnp.ones((1, 2**n_lo), dtype), a_lo[None, :]], axis=0)
+    return (left @ right).reshape(-1)
+
+
+def _bit_table(n_bits: int, dtype) -> jax.Array:
+    """``(2**n_bits, n_bits)`` table of every string's bits (a ``(1, 0)`` table for 0 bits)."""
+    s = jnp.arange(2**n_bits, dtype=jnp.int64)[:, None]
+    return ((s >> jnp.arange(n_bits, dtype=jnp.int64)) & 1).astype(dtype)
+
+
+def window_qubo(problem, x, t, control_horizon: int, prediction_horizon: int | None = None,
+                terminal: bool = True) -> Qubo:
+    """The exact QUBO of the receding-horizon window at ``(x, t)``.
+
+    Args:
+      problem: ``TrajectoryProblem`` with a ``LinearSystem`` and a ``QuadraticCost``
+        and no state box (a QUBO cannot hold one: use ``window_costs``).
+      x: ``(n_x,)`` the state at time ``t``.
+      t: window start, ``0 ≤ t ≤ T − N_c`` (may be traced).
+      control_horizon: ``N_c``.
+      prediction_horizon: ``N_p ≥ N_c``: the window ends at ``min(t + N_p, T)``;
+        ``None`` (default) predicts to ``T``.
+      terminal: charge ``φ`` at the window's end (default); ``False`` is the
+        scripts' running-costs-only window.
+    Returns:
+      ``Qubo`` over ``n = M·n_u·N_c`` bits (``Q`` symmetric, zero diagonal).
+    """
+    if not problem.is_lti_quadratic:
+        raise ValueError(
+            "window_qubo needs a LinearSystem and a single QuadraticCost (the window cost of "
+            f"{type(problem.system).__name__} with {type(problem.cost).__name__} is no QUBO); "
+            "use window_costs, which rolls out any system")
+    if problem.state_bounds is not None:
+        raise ValueError("window_qubo cannot encode state_bounds (a QUBO has no constraints); "
+                         "use window_costs, which gives +inf to strings that leave the box")
+    n_c = problem.check_window(t, control_horizon)
+    x = as_float_array("x", x, ndim=1)
+    check_shape("x", x, ((problem.n_states,),))
+    prediction_horizon, terminal = check_window_options(prediction_horizon, terminal, n_c)
+    return _window_qubo(problem, x, jnp.asarray(t), n_c, prediction_horizon, terminal)
+
+
+@partial(jax.jit, static_argnums=(3, 4, 5))
+def _window_qubo(problem, x, t, n_c, prediction_horizon, terminal):
+    return window_qubo_traced(problem, x, t, n_c, prediction_horizon, terminal)
+
+
+def window_qubo_traced(problem, x, t, n_c: int, prediction_horizon: int | None = None,
+                       terminal: bool = True) -> Qubo:
+    """``window_qubo`` without checks, for use inside ``jit``/``scan`` (``prediction_horizon``
+    and ``terminal`` as in ``windows.plan_cost``)."""
+    A, B = problem.system.A, problem.system.B
+    cost = problem.cost
+    horizon = problem.horizon
+    end = horizon if prediction_horizon is None else jnp.minimum(t + prediction_horizon, horizon)
+    n_x, n_u = A.shape[0], B.shape[1]
+    n_v = n_c * n_u
+
+    def select(j):
+        """``S_j``: ``(n_u, n_v)`` picks the control applied at window step ``j``."""
+        block = jnp.minimum(j, n_c - 1)
+        cols = jnp.arange(n_v)
+        return (cols[None, :] == block * n_u + jnp.arange(n_u)[:, None]).astype(A.dtype)
+
+    def advance(carry, j):
+        s, G, H, g, c0 = carry
+        k = t + j
+        active = k < end
+        kk = jnp.minimum(k, horizon - 1)
+        Qk, Rk = symmetric_part(cost.state_weight(kk)), symmetric_part(cost.input_weight(kk))
+        d, ur = s - cost.state_ref(kk), cost.input_ref(kk)
+        S = select(j)
+        dH = G.T @ Qk @ G + S.T @ Rk @ S
+        dg = 2.0 * (G.T @ Qk @ d - S.T @ Rk @ ur)
+        dc = d @ Qk @ d + ur @ Rk @ ur
+        H = H + jnp.where(active, dH, 0.0)
+        g = g + jnp.where(active, dg, 0.0)
+        c0 = c0 + jnp.where(active, dc, 0.0)
+        s = jnp.where(active, A @ s, s)
+        G = jnp.where(active, A @ G + B @ S, G)
+        return (s, G, H, g, c0), None
+
+    init = (x, jnp.zeros((n_x, n_v)), jnp.zeros((n_v, n_v)), jnp.zeros(n_v), jnp.zeros(()))
+    (s, G, H, g, c0), _ = jax.lax.scan(advance, init, jnp.arange(horizon))
+    if terminal:
+        d = s - cost.terminal_ref()
+        P = symmetric_part(cost.P)
+        H = H + G.T @ P @ G
+        g = g + 2.0 * G.T @ P @ d
+        c0 = c0 + d @ P @ d
+    H = 0.5 * (H + H.T)
+
+    offset, E = problem.grid.encoding_matrix(n_c)
+    offset, E = jnp.asarray(offset), jnp.asarray(E)
+    full = E.T @ H @ E
+    linear = 2.0 * (offset @ H @ E) + g @ E
+    constant = offset @ H @ offset + g @ offset + c0
+    diag = jnp.diagonal(full)
+    return Qubo(full - jnp.diag(diag), linear + diag, constant)

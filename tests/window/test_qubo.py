@@ -1,0 +1,193 @@
+"""Window QUBOs against rollouts and an independent numpy brute force."""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import quantgraph as qg
+from quantgraph.window.qubo import window_qubo_traced, all_costs_traced
+from quantgraph.window.rollout import window_costs_traced
+from conftest import numpy_window_costs, random_spd
+
+PER_SHAPE = 8          # problems stacked and vmapped per shape
+N_SHAPES = 26          # 26 * 8 = 208 random LTI problems
+
+
+def _shapes(rng):
+    """Random (n_x, n_u, M, N_c, T, staged) with at most 12 window bits."""
+    out = []
+    while len(out) < N_SHAPES:
+        n_x, n_u, M, n_c = rng.integers(1, 5), rng.integers(1, 3), rng.integers(1, 7), rng.integers(1, 4)
+        if M * n_u * n_c > 12:
+            continue
+        T = int(n_c + rng.integers(0, 4))
+        out.append((int(n_x), int(n_u), int(M), int(n_c), T, bool(rng.integers(0, 2))))
+    return out
+
+
+def _random_problem(rng, n_x, n_u, M, n_c, T, staged, grid):
+    A = rng.normal(size=(n_x, n_x)) / np.sqrt(n_x)
+    B = rng.normal(size=(n_x, n_u))
+    if staged:
+        Qs = np.stack([random_spd(rng, n_x) for _ in range(T)])
+        Rs = np.stack([random_spd(rng, n_u, 0.1) for _ in range(T)])
+        xrefs = rng.normal(size=(T + 1, n_x))
+        urefs = rng.normal(size=(T, n_u))
+        cost = qg.QuadraticCost(Qs, Rs, random_spd(rng, n_x, 10.0), xrefs, urefs)
+    else:
+        Q, R = random_spd(rng, n_x), random_spd(rng, n_u, 0.1)
+        xr, ur = rng.normal(size=n_x), rng.normal(size=n_u)
+        Qs, Rs = np.stack([Q] * T), np.stack([R] * T)
+        xrefs, urefs = np.stack([xr] * (T + 1)), np.stack([ur] * T)
+        cost = qg.QuadraticCost(Q, R, random_spd(rng, n_x, 10.0), xr, ur)
+    P = np.asarray(cost.P)
+    x = rng.normal(size=n_x)
+    problem = qg.TrajectoryProblem(qg.LinearSystem(A, B), cost, grid, T, x)
+    return problem, (A, B, Qs, Rs, P, xrefs, urefs, x)
+
+
+@functools.partial(jax.jit, static_argnums=(2,))
+def _both_paths(stacked, t, n_c):
+    """Every string's window cost by the QUBO and by rollouts, for a stack of problems (``t`` traced)."""
+    def one(p):
+        return all_costs_traced(window_qubo_traced(p, p.x0, t, n_c)), window_costs_traced(p, p.x0, t, n_c)
+
+    return jax.vmap(one)(stacked)
+
+
+def test_window_qubo_equals_rollouts_and_numpy_brute_force(rng):
+    checked = 0
+    for n_x, n_u, M, n_c, T, staged in _shapes(rng):
+        grid = qg.ControlGrid(tuple(-1.0 - rng.random(n_u)), tuple(1.0 + rng.random(n_u)), M)
+        made = [_random_problem(rng, n_x, n_u, M, n_c, T, staged, grid) for _ in range(PER_SHAPE)]
+        stacked = jax.tree.map(lambda *leaves: jnp.stack(leaves), *[p for p, _ in made])
+        for t in range(T - n_c + 1):
+            from_qubo, from_rollout = _both_paths(stacked, t, n_c)
+            for i, (_, arrays) in enumerate(made):
+                A, B, Qs, Rs, P, xrefs, urefs, x = arrays
+                truth = numpy_window_costs(A, B, Qs, Rs, P, xrefs, urefs, x, t, T, n_c, M,
+                                           np.array(grid.u_min), np.array(grid.u_max))
+                scale = np.abs(truth).max()
+                np.testing.assert_allclose(from_qubo[i], truth, rtol=1e-9, atol=1e-9 * scale)
+                np.testing.assert_allclose(from_rollout[i], truth, rtol=1e-9, atol=1e-9 * scale)
+        checked += PER_SHAPE
+    assert checked >= 200
+
+
+def test_public_window_functions_agree_on_paper_double_integrator():
+    problem = qg.double_integrator_problem()
+    x = jnp.array([0.3, 1.2])
+    for t in (0, 5, 10):
+        a = qg.all_costs(qg.window_qubo(problem, x, t, 2))
+        b = qg.window_costs(problem, x, t, 2)
+        np.testing.assert_allclose(a, b, rtol=1e-9)
+
+
+def test_state_bounds_give_inf_and_match_numpy(rng):
+    A, B = np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[0.005], [0.1]])
+    cost = qg.QuadraticCost(np.eye(2), 0.1, np.eye(2))
+    bounds = (np.array([-np.inf, -0.3]), np.array([np.inf, 0.3]))
+    problem = qg.TrajectoryProblem(qg.LinearSystem(A, B), cost, qg.ControlGrid(-5, 5, 3), 4,
+                                   np.zeros(2), state_bounds=bounds)
+    got = qg.window_costs(problem, problem.x0, 1, 2)
+    T = 4
+    truth = numpy_window_costs(A, B, np.stack([np.eye(2)] * T), np.stack([[[0.1]]] * T), np.eye(2),
+                               np.zeros((T + 1, 2)), np.zeros((T, 1)), np.zeros(2), 1, T, 2, 3,
+                               np.array([-5.0]), np.array([5.0]), bounds)
+    assert np.isinf(truth).any() and np.isfinite(truth).any()
+    np.testing.assert_array_equal(np.isinf(got), np.isinf(truth))
+    np.testing.assert_allclose(got[np.isfinite(truth)], truth[np.isfinite(truth)], rtol=1e-12)
+    with pytest.raises(ValueError, match="state_bounds"):
+        qg.window_qubo(problem, problem.x0, 0, 2)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 7, 10, 13])
+def test_all_costs_equals_string_by_string_evaluation(rng, n):
+    Q, q, c = rng.normal(size=(n, n)), rng.normal(size=n), rng.normal()
+    got = np.asarray(qg.all_costs(qg.make_qubo(Q, q, c)))
+    want = np.empty(2**n)
+    for s in range(2**n):
+        b = np.array([(s >> j) & 1 for j in range(n)], float)
+        want[s] = b @ Q @ b + q @ b + c
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+    bits = qg.bits_from_index(jnp.arange(2**n), n)
+    np.testing.assert_allclose(qg.evaluate(qg.make_qubo(Q, q, c), bits), want, rtol=1e-12, atol=1e-12)
+
+
+def test_all_costs_float32_option(rng):
+    Q, q = rng.normal(size=(8, 8)), rng.normal(size=8)
+    lo = qg.all_costs(qg.make_qubo(Q, q, 0.0), dtype=jnp.float32)
+    hi = qg.all_costs(qg.make_qubo(Q, q, 0.0))
+    assert lo.dtype == jnp.float32 and hi.dtype == jnp.float64
+    np.testing.assert_allclose(lo, hi, rtol=1e-5, atol=1e-5)
+
+
+def test_window_qubo_is_symmetric_with_zero_diagonal():
+    problem = qg.double_integrator_problem(bits=3)
+    qubo = qg.window_qubo(problem, problem.x0, 0, 2)
+    np.testing.assert_allclose(qubo.Q, qubo.Q.T)
+    np.testing.assert_array_equal(np.diag(qubo.Q), 0.0)
+
+
+# ---------------------------------------------------------------- bad input
+def _lti(**overrides):
+    kw = dict(system=qg.double_integrator(0.1), cost=qg.QuadraticCost(np.eye(2), 0.1, np.eye(2)),
+              grid=qg.ControlGrid(-1.0, 1.0, 2), horizon=5, x0=np.zeros(2))
+    kw.update(overrides)
+    return qg.TrajectoryProblem(**kw)
+
+
+@pytest.mark.parametrize("build,match", [
+    (lambda: qg.LinearSystem([[np.nan, 0], [0, 1]], [[0], [1]]), "A must be finite"),
+    (lambda: qg.LinearSystem([[1, 0], [0, 1]], [[np.inf], [1]]), "B must be finite"),
+    (lambda: qg.LinearSystem([[1, 0, 0], [0, 1, 0]], [[0], [1]]), "A must be square"),
+    (lambda: qg.LinearSystem(np.eye(2), np.ones((3, 1))), "B must have shape"),
+    (lambda: qg.QuadraticCost(np.full((2, 2), np.nan), 0.1), "Q must be finite"),
+    (lambda: qg.QuadraticCost(np.eye(2), 0.1, np.eye(3)), "P must have shape"),
+    (lambda: _lti(x0=np.zeros(3)), "x0 must have shape"),
+    (lambda: _lti(x0=[0.0, np.nan]), "x0 must be finite"),
+    (lambda: _lti(horizon=0), "horizon must be >= 1"),
+    (lambda: _lti(cost=qg.QuadraticCost(np.eye(3), 0.1)), "cost.Q"),
+    (lambda: _lti(cost=qg.QuadraticCost(np.stack([np.eye(2)] * 4), 0.1)), "horizon 5 needs 5"),
+    (lambda: _lti(state_bounds=([-1, -1], [1, 1]), x0=[2.0, 0.0]), "outside state_bounds"),
+    (lambda: qg.window_qubo(_lti(), np.zeros(2), 0, 0), "control_horizon must be >= 1"),
+    (lambda: qg.window_qubo(_lti(), np.zeros(2), 0, 6), "control_horizon must be >= 1 and <= 5"),
+    (lambda: qg.window_costs(_lti(), np.zeros(2), 4, 2), r"t must be in \[0, T - control_horizon\]"),
+    (lambda: qg.window_costs(_lti(), np.zeros(3), 0, 2), "x must have shape"),
+    (lambda: qg.window_qubo(_lti(system=qg.cart_pole(), cost=qg.QuadraticCost(np.eye(4), 0.1),
+                                 x0=np.zeros(4)), np.zeros(4), 0, 1), "LinearSystem"),
+    (lambda: qg.make_qubo(np.eye(2), np.ones(3)), "Q must have shape"),
+    (lambda: qg.make_qubo(np.eye(2), [1.0, np.nan]), "q must be finite"),
+])
+def test_bad_input_raises_with_the_argument_named(build, match):
+    with pytest.raises((ValueError, TypeError), match=match):
+        build()
+
+
+def test_window_too_large_for_memory_is_refused_before_allocating(monkeypatch):
+    problem = _lti(grid=qg.ControlGrid(-1.0, 1.0, 20))
+    with pytest.raises(ValueError, match=r"2\*\*40 strings and needs 8.19e\+03 GiB"):
+        qg.window_costs(problem, np.zeros(2), 0, 2)
+    monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", str(2**20))
+    with pytest.raises(ValueError, match="at most 17 bits fit"):
+        qg.all_costs(qg.make_qubo(np.zeros((18, 18)), np.zeros(18)))
+
+
+@pytest.mark.parametrize("H", [2, 3, 5])
+def test_prediction_horizon_truncates_the_window_in_both_paths(rng, H):
+    T = 6
+    problem, arrays = _random_problem(rng, 2, 1, 3, 2, T, True, qg.ControlGrid(-1.0, 1.0, 3))
+    A, B, Qs, Rs, P, xrefs, urefs, x = arrays
+    for t in range(T - 1):
+        end = min(t + H, T)
+        refs = xrefs.copy()
+        refs[end] = xrefs[T]  # stages k < end use x_ref[k]; the terminal cost uses x_ref[T]
+        truth = numpy_window_costs(A, B, Qs, Rs, P, refs, urefs, x, t, end, 2, 3,
+                                   np.array([-1.0]), np.array([1.0]))
+        from_qubo = all_costs_traced(window_qubo_traced(problem, jnp.asarray(x), t, 2, H))
+        from_rollout = window_costs_traced(problem, jnp.asarray(x), t, 2, prediction_horizon=H)
+        np.testing.assert_allclose(from_qubo, truth, rtol=1e-9)
+        np.testing.assert_allclose(from_rollout, truth, rtol=1e-9)

@@ -23,7 +23,7 @@ from quantgraph import studies
 from quantgraph.studies import sweeps
 from quantgraph._io import append_line, json_text, write_text_atomic
 from quantgraph.solver.batch import _solve_batch, batch_bytes
-from quantgraph.solver.config import BYTES_PER_STRING, MAX_CHUNK
+from quantgraph.solver.config import MAX_CHUNK
 from conftest import numpy_window_costs
 
 KEY = jax.random.key(0)
@@ -283,7 +283,7 @@ def test_the_batch_memory_estimate_bounds_xla_s_own_analysis(build):
     analysis = compiled.memory_analysis()
     used = analysis.temp_size_in_bytes + analysis.output_size_in_bytes
     assert used <= batch_bytes(problem, config, n_keys) <= 4 * used
-    assert MAX_CHUNK >= n_keys and BYTES_PER_STRING >= 24
+    assert MAX_CHUNK >= n_keys
 
 
 def test_gas_rounds_are_bounded_whatever_the_schedule():

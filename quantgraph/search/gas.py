@@ -5,8 +5,10 @@ Keep a threshold ``τ`` and a rotation bound ``m``; each round draws
 ``{s : L(s) < τ}`` to the uniform superposition, measures a candidate and
 evaluates it classically.  On improvement ``τ ← L(cand)``, ``m ← 1``;
 otherwise ``m ← min(λ m, √N)`` (paper ``λ = 2``; Boyer–Brassard–Høyer–Tapp
-``6/5``; Dürr–Høyer ``8/7``).  The oracle queries of a round are its ``r``
-Grover iterations.  Stopping rules:
+``6/5``; Dürr–Høyer ``8/7``; any ``search.schedules`` object).  The oracle
+queries of a round are its ``r`` Grover iterations; the measurement is the
+engine's (``search.engines``: one protocol, so the loop never names an engine).
+Stopping rules:
 
 * ``"stagnation"``: stop once ``patience·√N`` queries have been spent since
   the last improvement (the default);
@@ -32,10 +34,12 @@ import jax.numpy as jnp
 from quantgraph._checks import check_int, check_key, check_number, check_window_size
 from quantgraph.model.encoding import bits_from_index
 from quantgraph.search import grover
+from quantgraph.search.engines import ENGINES, Depolarized, Engine, Tabulated
 from quantgraph.search.results import RESULTS
+from quantgraph.search.schedules import NAMED, Geometric, is_schedule
 
 STOP_RULES = ("stagnation", "cap_failures", "budget")
-GROWTH = {"paper": 2.0, "bbht": 6.0 / 5.0, "durr_hoyer": 8.0 / 7.0}
+GROWTH = NAMED
 
 # Status codes of a finished search (``search.results.RESULTS``).
 CONVERGED, BUDGET_SPENT, ROUNDS_SPENT = RESULTS.successful, RESULTS.budget_spent, RESULTS.rounds_spent
@@ -50,9 +54,11 @@ class GasConfig:
     """Static settings of GroverMin (hashable; fixes the compiled program).
 
     Args:
-      engine: ``"analytic"`` or ``"statevector"`` (``grover.py``).
+      engine: ``"analytic"``, ``"statevector"``, ``"tabulated"`` or any
+        ``search.engines.Engine`` instance (the protocol is in ``engines/base.py``).
       growth: ``λ ≥ 1.01``, a number or one of ``"paper"`` (2), ``"bbht"`` (6/5),
-        ``"durr_hoyer"`` (8/7).
+        ``"durr_hoyer"`` (8/7), for ``m ← min(λ m, √N)``; or any schedule object
+        (``search.schedules``: ``grow(m, cap)``, ``rounds_to_cap(cap)``).
       stop: ``"stagnation"``, ``"cap_failures"`` or ``"budget"``.
       patience: for ``"stagnation"``, queries since the last improvement in
         units of ``√N``; for ``"cap_failures"``, consecutive failures at the cap
@@ -60,11 +66,12 @@ class GasConfig:
       max_queries: total-query cutoff; ``None`` is ``22.5·√N + 1.4·lg²N``.
       max_rounds: measurement cutoff, at most ``MAX_ROUNDS``; ``None`` picks a
         bound the other rules practically never reach (capped at ``MAX_ROUNDS``).
-      fidelity: ``f`` of the global depolarizing model, ``0 < f ≤ 1`` (1: the ideal device).
+      fidelity: ``f`` of the global depolarizing model, ``0 < f ≤ 1`` (1: the ideal
+        device); ``f < 1`` wraps the engine in ``engines.Depolarized``.
     """
 
-    engine: str = "analytic"
-    growth: float | str = 6.0 / 5.0
+    engine: str | Engine = "analytic"
+    growth: float | str | object = 6.0 / 5.0
     stop: str = "stagnation"
     patience: float = 4.0
     max_queries: float | None = None
@@ -72,16 +79,19 @@ class GasConfig:
     fidelity: float = 1.0
 
     def __post_init__(self):
-        if self.engine not in grover.ENGINES:
-            raise ValueError(f"engine must be one of {grover.ENGINES}, got {self.engine!r}")
+        if isinstance(self.engine, str):
+            if self.engine not in ENGINES:
+                raise ValueError(f"engine must be one of {tuple(ENGINES)} or an Engine, got {self.engine!r}")
+        elif not isinstance(self.engine, Engine):
+            raise TypeError(f"engine must be one of {tuple(ENGINES)} or an Engine instance, got {self.engine!r}")
         if isinstance(self.growth, str) and self.growth not in GROWTH:
             raise ValueError(f"growth must be a number >= {MIN_GROWTH} or one of {tuple(GROWTH)}, got {self.growth!r}")
         growth = GROWTH.get(self.growth, self.growth) if isinstance(self.growth, str) else self.growth
-        # below MIN_GROWTH the rotation bound needs over ln(√N)/ln(λ) ≈ 100·ln(√N) rounds to reach √N
         # (the bound less 1e-6, so that float32(1.01) passes)
-        object.__setattr__(self, "growth", check_number("growth", growth, MIN_GROWTH - 1e-6))
+        if not is_schedule(growth):
+            object.__setattr__(self, "growth", check_number("growth", growth, MIN_GROWTH - 1e-6))
         object.__setattr__(self, "fidelity", check_number("fidelity", self.fidelity, 0, 1, low_open=True))
-        if self.engine == "tabulated" and self.fidelity != 1.0:
+        if isinstance(self.base_engine, Tabulated) and self.fidelity != 1.0:
             raise ValueError("fidelity must be 1 with engine='tabulated': the tables carry their own noise")
         if self.stop not in STOP_RULES:
             raise ValueError(f"stop must be one of {STOP_RULES}, got {self.stop!r}")
@@ -93,6 +103,21 @@ class GasConfig:
             # every round is recorded: the history holds max_rounds entries per search
             object.__setattr__(self, "max_rounds", check_int("max_rounds", self.max_rounds, 1, MAX_ROUNDS))
 
+    @property
+    def base_engine(self) -> Engine:
+        """The engine object named or given by ``engine`` (``search.engines``)."""
+        return ENGINES[self.engine] if isinstance(self.engine, str) else self.engine
+
+    @property
+    def search_engine(self) -> Engine:
+        """The engine GroverMin runs: ``base_engine``, wrapped in ``Depolarized`` when ``fidelity < 1``."""
+        return self.base_engine if self.fidelity == 1.0 else Depolarized(self.base_engine, self.fidelity)
+
+    @property
+    def schedule(self):
+        """The growth schedule object (``search.schedules``)."""
+        return self.growth if is_schedule(self.growth) else Geometric(self.growth)
+
     def query_budget(self, n_total: int) -> float:
         """``max_queries``, or Dürr–Høyer's ``22.5·√N + 1.4·lg²N``."""
         if self.max_queries is not None:
@@ -103,7 +128,7 @@ class GasConfig:
         """``max_rounds``, or a generous bound from the schedule and the patience."""
         if self.max_rounds is not None:
             return self.max_rounds
-        climb = math.log(max(math.sqrt(n_total), 2.0)) / math.log(self.growth)
+        climb = self.schedule.rounds_to_cap(math.sqrt(n_total))
         per_improvement = climb + 4 * (self.patience if self.stop != "budget" else 22.5) + 8
         return min(int(math.ceil(per_improvement * (math.log2(n_total) + 4))), MAX_ROUNDS)
 
@@ -156,43 +181,11 @@ class GasResult(NamedTuple):
     candidate_costs: jax.Array
 
 
-def prepare(costs: jax.Array, engine: str):
-    """The engine's data for a window: the analytic table or the costs themselves."""
-    if engine == "tabulated":
-        raise ValueError("the tabulated engine samples given distributions: pass tabulated= to grover_min")
-    return grover.analytic_table(costs) if engine == "analytic" else costs
-
-
-def measure(data, key, threshold, rotations, marked_count, engine: str, fidelity: float = 1.0) -> jax.Array:
-    """One measurement after ``rotations`` Grover iterations (global depolarizing noise:
-    with probability ``1 − f^r`` the outcome is uniform over all strings)."""
-    k_ideal, k_noise, k_uniform = jax.random.split(key, 3)
-    if engine == "tabulated":
-        return grover.tabulated_sample(data, key, threshold, rotations)
-    if engine == "analytic":
-        ideal = grover.analytic_sample(data, k_ideal, threshold, rotations, marked_count)
-        n_total = data.costs.shape[0]
-    else:
-        ideal = grover.statevector_sample(data, k_ideal, threshold, rotations)
-        n_total = data.shape[0]
-    if fidelity == 1.0:
-        return ideal
-    depolarized = jax.random.uniform(k_noise) >= fidelity ** rotations
-    return jnp.where(depolarized, jax.random.randint(k_uniform, (), 0, n_total, dtype=jnp.int64), ideal)
-
-
-def count(data, threshold, engine: str) -> jax.Array:
-    """The analytic engine's ``t`` for a threshold, cached per threshold (0 otherwise)."""
-    if engine == "analytic":
-        return grover.count_marked(data, threshold)
-    return jnp.int64(0)
-
-
 def gas_init(key, threshold, data, n_total: int, config: GasConfig) -> GasState:
     rounds = config.round_limit(n_total)
     threshold = jnp.asarray(threshold, jnp.float64)
     return GasState(
-        key=key, threshold=threshold, marked_count=count(data, threshold, config.engine),
+        key=key, threshold=threshold, marked_count=config.search_engine.count(data, threshold),
         m=jnp.float64(1.0),
         best_index=jnp.int64(0), best_cost=jnp.float64(jnp.inf), queries=jnp.int64(0),
         since_improvement=jnp.int64(0), failures_at_cap=jnp.int64(0), rounds=jnp.int64(0),
@@ -207,12 +200,13 @@ def gas_step(state: GasState, costs: jax.Array, data, config: GasConfig) -> GasS
     cap = math.sqrt(n_total)
     key, k_rot, k_meas = jax.random.split(state.key, 3)
     r = jnp.floor(jax.random.uniform(k_rot) * jnp.ceil(state.m)).astype(jnp.int64)
-    index = measure(data, k_meas, state.threshold, r, state.marked_count, config.engine, config.fidelity)
+    engine = config.search_engine
+    index = engine.measure(data, k_meas, state.threshold, r, state.marked_count, n_total)
     cost = costs[index]
     success = cost < state.threshold
     better = cost < state.best_cost
     threshold = jnp.where(success, cost, state.threshold)
-    m = jnp.where(success, 1.0, jnp.minimum(config.growth * state.m, cap))
+    m = jnp.where(success, 1.0, config.schedule.grow(state.m, cap))
     queries = state.queries + r
     since = jnp.where(success, 0, state.since_improvement + r)
     at_cap = (~success) & (state.m >= cap)
@@ -229,7 +223,7 @@ def gas_step(state: GasState, costs: jax.Array, data, config: GasConfig) -> GasS
     rounds_spent = rounds >= state.history_threshold.shape[0]
     status = jnp.where(converged, int(CONVERGED), jnp.where(budget_spent, int(BUDGET_SPENT), int(ROUNDS_SPENT)))
     slot = state.rounds
-    marked_count = jax.lax.cond(success, lambda: count(data, threshold, config.engine),
+    marked_count = jax.lax.cond(success, lambda: engine.count(data, threshold),
                                 lambda: state.marked_count)
     return GasState(
         key=key, threshold=threshold, marked_count=marked_count, m=m,
@@ -260,8 +254,9 @@ def grover_min(costs, key, threshold=jnp.inf, config: GasConfig = GasConfig(),
         raise TypeError(f"config must be a GasConfig, got {type(config).__name__}")
     key = check_key(key)
     costs, threshold = grover.check_costs(costs, threshold, power_of_two=True)
-    check_window_size(int(costs.shape[0]).bit_length() - 1, 24, "grover_min", "Use a smaller table of costs")
-    if (config.engine == "tabulated") != (tabulated is not None):
+    check_window_size(int(costs.shape[0]).bit_length() - 1, config.search_engine.bytes_per_string, "grover_min",
+                      "Use a smaller table of costs")
+    if isinstance(config.base_engine, Tabulated) != (tabulated is not None):
         raise ValueError("tabulated= goes with engine='tabulated' and only with it")
     return _grover_min(costs, key, threshold, config, tabulated)
 
@@ -274,7 +269,7 @@ def _grover_min(costs, key, threshold, config, tabulated=None):
 def grover_min_traced(costs, key, threshold, config: GasConfig, tabulated=None) -> GasResult:
     """``grover_min`` without checks, for use inside ``jit``/``vmap``/``scan``."""
     n_total = costs.shape[0]
-    data = tabulated if config.engine == "tabulated" else prepare(costs, config.engine)
+    data = config.search_engine.prepare(costs, tabulated)
     state = gas_init(key, threshold, data, n_total, config)
     state = jax.lax.while_loop(lambda s: ~s.done, lambda s: gas_step(s, costs, data, config), state)
     return GasResult(

@@ -10,26 +10,39 @@ import numpy as np
 
 from quantgraph._checks import check_key, format_bytes, memory_limit_bytes
 from quantgraph.model.problem import TrajectoryProblem
-from quantgraph.search.grover import WHOLE_SORT_BITS
-from quantgraph.solver.config import (BYTES_PER_STRING, MAX_CHUNK, ROLLOUT_BATCH, QuantGraphConfig,
-                                      check_config, check_search)
+from quantgraph.solver.config import MAX_CHUNK, ROLLOUT_BATCH, QuantGraphConfig, check_config, check_search
 from quantgraph.solver.receding import solve_traced
 from quantgraph.solver.results import Solution, raise_on_failure
+
+
+def _widths(problem: TrajectoryProblem, config: QuantGraphConfig) -> list[int]:
+    """Bits of every window searched: the global stage's, then the local stage's."""
+    n_windows = problem.horizon - config.control_horizon + 1
+    widths = [b * problem.n_inputs * config.control_horizon for b in config.bits_per_window(n_windows)]
+    if config.local_bits is not None:
+        widths.append(config.local_bits * problem.n_inputs)
+    return widths
+
+
+def one_key_at_a_time(problem: TrajectoryProblem, config: QuantGraphConfig) -> bool:
+    """Whether a batch runs its keys one after another (``lax.map``): a window is wider
+    than the engine's ``vmap_bits``."""
+    limit = config.gas.search_engine.vmap_bits
+    return limit is not None and max(_widths(problem, config)) > limit
 
 
 def batch_bytes(problem: TrajectoryProblem, config: QuantGraphConfig, n_keys: int) -> int:
     """Bytes ``solve_batch`` over ``n_keys`` keys holds at once (an upper estimate,
     checked against XLA's memory analysis in the tests)."""
     n_windows = problem.horizon - config.control_horizon + 1
-    widths = [b * problem.n_inputs * config.control_horizon for b in config.bits_per_window(n_windows)]
-    if config.local_bits is not None:
-        widths.append(config.local_bits * problem.n_inputs)
     n_x, n_u, T = problem.n_states, problem.n_inputs, problem.horizon
     rolled = not (problem.is_lti_quadratic and problem.state_bounds is None)
-    search = max(BYTES_PER_STRING * 2**n + config.gas.history_bytes(2**n)
-                 + (min(ROLLOUT_BATCH, 2**n) * 16 * (n_x + n_u + 2) if rolled else 0) for n in widths)
+    per_string = config.gas.search_engine.bytes_per_string
+    search = max(per_string * 2**n + config.gas.history_bytes(2**n)
+                 + (min(ROLLOUT_BATCH, 2**n) * 16 * (n_x + n_u + 2) if rolled else 0)
+                 for n in _widths(problem, config))
     outputs = 8 * (2 * (T + 1) * n_x + 2 * T * (n_u + 2) + n_windows * (10 + config.control_horizon * n_u))
-    if max(widths) > WHOLE_SORT_BITS:  # searched one key after another
+    if one_key_at_a_time(problem, config):
         return search + n_keys * outputs
     return n_keys * (search + outputs)
 
@@ -43,9 +56,9 @@ def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = Qua
     (``batch_bytes``; half the RAM or ``QUANTGRAPH_MAX_BYTES``), all of one
     compiled shape (the last chunk is padded); results do not depend on the chunking.
     With several devices a chunk's keys are sharded over them (``jax.sharding``).
-    Windows over ``grover.WHOLE_SORT_BITS`` bits are searched one key after
-    another (``lax.map``) inside the compiled program: under ``vmap`` their pivot
-    tables' branches would both run every round.
+    Windows wider than the engine's ``vmap_bits`` (the analytic engine's 16) are
+    searched one key after another (``lax.map``) inside the compiled program:
+    under ``vmap`` their pivot tables' branches would both run every round.
     """
     check_config(problem, config)
     check_search(search, check, throw)
@@ -88,8 +101,6 @@ def _solve_batch(problem, keys, config, search, check):
     def one(key):
         return solve_traced(problem, key, config, search, check)
 
-    n_windows = problem.horizon - config.control_horizon + 1
-    widest = max(config.bits_per_window(n_windows)) * problem.n_inputs * config.control_horizon
-    if search == "gas" and widest > WHOLE_SORT_BITS:
+    if search == "gas" and one_key_at_a_time(problem, config):
         return jax.lax.map(one, keys)
     return jax.vmap(one)(keys)

@@ -2,9 +2,9 @@
 
 Threshold policies ``POLICIES`` and local-stage lookaheads ``LOOKAHEADS`` are
 described in ``solver.receding`` and ``solver.local``.  Memory: a window of
-``n`` bits holds ``BYTES_PER_STRING·2^n`` bytes per key (costs, engine table,
-sort; XLA's memory analysis measures 24–42) plus, on the rollout path,
-``ROLLOUT_BATCH`` rolled-out strings at a time.
+``n`` bits holds the engine's ``bytes_per_string·2^n`` bytes per key (costs,
+engine table) plus, on the rollout path, ``ROLLOUT_BATCH`` rolled-out strings
+at a time.
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ from quantgraph.search.gas import GasConfig
 
 POLICIES = ("paper", "shifted", "cold")
 LOOKAHEADS = ("terminal", "next-stage")
-BYTES_PER_STRING = 48  # live bytes per window string and key: costs, table, sort (XLA's memory analysis: 24–42)
 ROLLOUT_BATCH = 4096   # strings rolled out at once (window_costs' batch_size); ~16·(n_x + n_u + 2) bytes each
 MAX_CHUNK = 1024       # keys per compiled call of solve_batch; more adds memory, not speed
 
@@ -95,10 +94,11 @@ def check_config(problem: TrajectoryProblem, config: QuantGraphConfig) -> None:
     if n_c > problem.horizon:
         raise ValueError(f"control_horizon must be <= the horizon T={problem.horizon}, got {n_c}")
     n_windows = problem.horizon - n_c + 1
+    per_string = config.gas.search_engine.bytes_per_string
     for bits in sorted(set(config.bits_per_window(n_windows))):
-        check_window_size(bits * problem.n_inputs * n_c, BYTES_PER_STRING, f"global stage (M={bits}, N_c={n_c})")
+        check_window_size(bits * problem.n_inputs * n_c, per_string, f"global stage (M={bits}, N_c={n_c})")
     if config.local_bits is not None:
-        check_window_size(config.local_bits * problem.n_inputs, BYTES_PER_STRING,
+        check_window_size(config.local_bits * problem.n_inputs, per_string,
                           f"local stage (M={config.local_bits})", "Use fewer local bits")
 
 

@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph.search.grover import WHOLE_SORT_BITS
+from quantgraph.search.engines import ENGINES
 
 
 @dataclasses.dataclass(frozen=True)
@@ -44,8 +44,9 @@ def seed_keys(seeds) -> jax.Array:
 def window_bytes(n_bits: int, batch: int) -> int:
     """Peak bytes of a batch of searches over ``2**n_bits`` costs: the costs, the
     sorted table and the pivot compaction (~6 arrays of float64); batches over
-    ``WHOLE_SORT_BITS`` run one seed at a time (``solve_batch``)."""
-    return 6 * 8 * 2**n_bits * (batch if n_bits <= WHOLE_SORT_BITS else 1)
+    the analytic engine's ``vmap_bits`` run one seed at a time (``solve_batch``)."""
+    engine = ENGINES["analytic"]
+    return engine.bytes_per_string * 2**n_bits * (batch if n_bits <= engine.vmap_bits else 1)
 
 
 def mean_std(values) -> tuple[float, float]:

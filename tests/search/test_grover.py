@@ -133,12 +133,15 @@ def test_depolarizing_model_mixes_towards_uniform(rng, fidelity):
 
 
 def test_noisy_gas_measurements_follow_the_model(rng):
-    from quantgraph.search.gas import measure, prepare
+    """The depolarizing wrapper around the analytic engine samples ``f^r p_ideal + (1 − f^r)/N``."""
+    from quantgraph.search.engines import Analytic, Depolarized
+
     N = 2**6
     costs = jnp.asarray(rng.normal(size=N))
     th, r, f = float(np.sort(np.asarray(costs))[2]), 3, 0.7
-    table = prepare(costs, "analytic")
+    engine = Depolarized(Analytic(), f)
+    table = engine.prepare(costs)
     keys = jax.random.split(jax.random.key(1), 40_000)
-    idx = np.asarray(jax.vmap(lambda k: measure(table, k, th, r, None, "analytic", f))(keys))
+    idx = np.asarray(jax.vmap(lambda k: engine.measure(table, k, th, r, None, N))(keys))
     probs = np.asarray(grover.outcome_probabilities(costs, th, r, "analytic", f))
     assert _chi2_pvalue(np.bincount(idx, minlength=N), probs) > 0.01

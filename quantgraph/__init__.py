@@ -1,13 +1,25 @@
 """quantgraph: receding-horizon Grover adaptive search for trajectory optimisation.
 
 Implements QuantGraph (arXiv 2512.15476) with JAX kernels: exact window QUBOs,
-an all-costs kernel, exact Grover simulation and GroverMin.  Importing the
-package enables JAX's float64 (costs with 1e8 terminal weights need it).
+an all-costs kernel, exact Grover simulation and GroverMin.
+
+float64: costs with 1e8 terminal weights next to unit differences need it.
+Importing the package enables JAX's float64 unless the environment sets
+``JAX_ENABLE_X64``; a user who turns it off gets a warning at import, since
+window costs then tie or reorder in float32.
 """
+
+import os as _os
+import warnings as _warnings
 
 import jax as _jax
 
-_jax.config.update("jax_enable_x64", True)
+if "JAX_ENABLE_X64" not in _os.environ:
+    _jax.config.update("jax_enable_x64", True)
+elif not _jax.config.jax_enable_x64:
+    _warnings.warn("quantgraph: JAX_ENABLE_X64 turns float64 off, so window costs are float32: terminal weights "
+                   "like the paper's 1e8 swamp the unit differences that order the strings, and argmins can move. "
+                   "Unset JAX_ENABLE_X64 (quantgraph then enables float64) or set it to 1.", stacklevel=2)
 
 from quantgraph.model.encoding import ControlGrid, bits_from_index, index_from_bits  # noqa: E402
 from quantgraph.model.systems import CartPole, LinearSystem, cart_pole, double_integrator, rollout  # noqa: E402

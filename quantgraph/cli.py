@@ -298,13 +298,14 @@ def study_script(name: str, argv: list[str], out) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from quantgraph._extras import MissingExtra
     from quantgraph.studies.sweeps import SweepBusy
 
     args = build_parser().parse_args(argv)
     try:
         check_output_folder(getattr(args, "out", None))
         return args.run(args)
-    except (ValueError, TypeError, SweepBusy) as err:
+    except (ValueError, TypeError, SweepBusy, MissingExtra) as err:
         print(f"quantgraph: error: {err}", file=sys.stderr)
         return 2
     except OSError as err:

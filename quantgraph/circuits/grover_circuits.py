@@ -26,6 +26,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from quantgraph._extras import require
+
+for _module in ("qiskit", "qiskit_aer"):
+    require(_module, "circuits", "quantgraph.circuits (the Qiskit/Aer verification)")
+
 MAX_SIMULATED_QUBITS = 26
 
 

@@ -125,6 +125,9 @@ def _bounds(bounds, n_x: int, x0: jax.Array):
         lower, upper = bounds
     except (TypeError, ValueError) as err:
         raise ValueError(f"state_bounds must be a pair (lower, upper), got {bounds!r}") from err
+    if not (is_concrete(lower) and is_concrete(upper)):  # traced (jit/vmap): shapes only
+        out = tuple(jnp.broadcast_to(jnp.asarray(b, dtype=jnp.float64), (n_x,)) for b in (lower, upper))
+        return out
     out = []
     for name, b in (("lower", lower), ("upper", upper)):
         arr = real_numpy(f"state_bounds {name}", b)

@@ -197,6 +197,12 @@ def rollout(system, x0: jax.Array, us: jax.Array) -> jax.Array:
     check_shape("x0", x0, ((system.n_states,),))
     if us.shape[1] != system.n_inputs:
         raise ValueError(f"us must have shape (T, {system.n_inputs}), got {tuple(us.shape)}")
+    return _rollout(system, x0, us)
+
+
+@jax.jit
+def _rollout(system, x0, us):
+    """``rollout`` compiled once per system type and shape (the system is a pytree)."""
 
     def advance(x, u):
         nxt = system.step(x, u)

@@ -25,9 +25,12 @@ from typing import NamedTuple
 import numpy as np
 
 from quantgraph._checks import check_int
+from quantgraph._extras import require
 from quantgraph.model.costs import AngleCost, QuadraticCost, SumCost
 from quantgraph.model.systems import CartPole, LinearSystem, MathOps
 from quantgraph.search.results import RESULTS, SolveError
+
+require("casadi", "reference", "quantgraph.references.continuous (the CasADi optima)")
 
 
 class Reference(NamedTuple):

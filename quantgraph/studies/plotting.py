@@ -14,6 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from quantgraph._io import atomic_path
+from quantgraph._extras import require
+
+require("matplotlib", "plot", "quantgraph's figures")
 
 
 def plot_closed_loops(batches: dict, state_names, dt: float, path, title: str = "",

@@ -160,7 +160,7 @@ def _window_qubo(problem, x, t, n_c, prediction_horizon, terminal):
 def window_qubo_traced(problem, x, t, n_c: int, prediction_horizon: int | None = None,
                        terminal: bool = True) -> Qubo:
     """``window_qubo`` without checks, for use inside ``jit``/``scan`` (``prediction_horizon``
-    and ``terminal`` as in ``windows.plan_cost``)."""
+    and ``terminal`` as in ``window.rollout.plan_cost``)."""
     A, B = problem.system.A, problem.system.B
     cost = problem.cost
     horizon = problem.horizon

@@ -51,6 +51,18 @@ def plan_cost(problem: TrajectoryProblem, x: jax.Array, t, plan: jax.Array,
             raise TypeError(f"{name} must be True or False, got {flag!r}")
     if is_concrete(plan) or is_concrete(x):
         plan, x = _check_plan(problem, x, t, plan)
+    return _plan_cost(problem, x, jnp.asarray(t), plan, steps, prediction_horizon, bool(terminal), bool(forward_only))
+
+
+@partial(jax.jit, static_argnums=(4, 5, 6, 7))
+def _plan_cost(problem, x, t, plan, steps, prediction_horizon, terminal, forward_only):
+    return plan_cost_traced(problem, x, t, plan, steps, prediction_horizon, terminal, forward_only)
+
+
+def plan_cost_traced(problem, x, t, plan, steps=None, prediction_horizon=None, terminal=True,
+                     forward_only=False) -> jax.Array:
+    """``plan_cost`` without checks, for use inside ``jit``/``vmap``; a traced ``t`` outside
+    ``[0, T − N_c]`` costs ``+inf`` (no window starts there)."""
     n_c = plan.shape[0]
     horizon = problem.horizon
     steps = horizon if steps is None else steps
@@ -77,7 +89,8 @@ def plan_cost(problem: TrajectoryProblem, x: jax.Array, t, plan: jax.Array,
         (x_final, total, feasible), _ = jax.lax.scan(advance, init, jnp.arange(steps))
     if terminal:
         total = total + cost.terminal(x_final)
-    return jnp.where(feasible & ~jnp.isnan(total), total, jnp.inf)
+    in_range = (t >= 0) & (t <= horizon - n_c)
+    return jnp.where(feasible & in_range & ~jnp.isnan(total), total, jnp.inf)
 
 
 def _check_plan(problem, x, t, plan):
@@ -135,8 +148,8 @@ def window_costs_traced(problem, x, t, n_c: int, batch_size: int = 4096,
     grid = problem.grid
 
     def one(index):
-        return plan_cost(problem, x, t, grid.controls_from_index(index, n_c), steps, prediction_horizon,
-                         terminal, forward_only)
+        return plan_cost_traced(problem, x, t, grid.controls_from_index(index, n_c), steps, prediction_horizon,
+                                terminal, forward_only)
 
     indices = jnp.arange(2**n, dtype=jnp.int64)
     return jax.lax.map(one, indices, batch_size=min(batch_size, 2**n))

@@ -36,9 +36,9 @@ from quantgraph.model.encoding import bits_from_index
 from quantgraph.search import grover
 from quantgraph.search.engines import ENGINES, Depolarized, Engine, Tabulated
 from quantgraph.search.results import RESULTS
-from quantgraph.search.schedules import NAMED, Geometric, is_schedule
+from quantgraph.search.schedules import NAMED, STOP_OBJECTS, Geometric, is_schedule, is_stop_rule
 
-STOP_RULES = ("stagnation", "cap_failures", "budget")
+STOP_RULES = tuple(STOP_OBJECTS)
 GROWTH = NAMED
 
 # Status codes of a finished search (``search.results.RESULTS``).
@@ -59,7 +59,8 @@ class GasConfig:
       growth: ``λ ≥ 1.01``, a number or one of ``"paper"`` (2), ``"bbht"`` (6/5),
         ``"durr_hoyer"`` (8/7), for ``m ← min(λ m, √N)``; or any schedule object
         (``search.schedules``: ``grow(m, cap)``, ``rounds_to_cap(cap)``).
-      stop: ``"stagnation"``, ``"cap_failures"`` or ``"budget"``.
+      stop: ``"stagnation"``, ``"cap_failures"``, ``"budget"`` or any stopping-rule
+        object (``search.schedules``: ``converged``, ``patience_rounds``).
       patience: for ``"stagnation"``, queries since the last improvement in
         units of ``√N``; for ``"cap_failures"``, consecutive failures at the cap
         (``0 < patience ≤ 10⁴``).
@@ -72,7 +73,7 @@ class GasConfig:
 
     engine: str | Engine = "analytic"
     growth: float | str | object = 6.0 / 5.0
-    stop: str = "stagnation"
+    stop: str | object = "stagnation"
     patience: float = 4.0
     max_queries: float | None = None
     max_rounds: int | None = None
@@ -93,8 +94,9 @@ class GasConfig:
         object.__setattr__(self, "fidelity", check_number("fidelity", self.fidelity, 0, 1, low_open=True))
         if isinstance(self.base_engine, Tabulated) and self.fidelity != 1.0:
             raise ValueError("fidelity must be 1 with engine='tabulated': the tables carry their own noise")
-        if self.stop not in STOP_RULES:
-            raise ValueError(f"stop must be one of {STOP_RULES}, got {self.stop!r}")
+        if not (is_stop_rule(self.stop) or (isinstance(self.stop, str) and self.stop in STOP_RULES)):
+            raise ValueError(f"stop must be one of {STOP_RULES} or a stopping rule (search.schedules), "
+                             f"got {self.stop!r}")
         # past MAX_PATIENCE·√N queries without improvement the default budget (22.5·√N) has long run out
         object.__setattr__(self, "patience", check_number("patience", self.patience, 0, MAX_PATIENCE, low_open=True))
         if self.max_queries is not None:
@@ -114,6 +116,11 @@ class GasConfig:
         return self.base_engine if self.fidelity == 1.0 else Depolarized(self.base_engine, self.fidelity)
 
     @property
+    def stop_rule(self):
+        """The stopping-rule object (``search.schedules``)."""
+        return STOP_OBJECTS[self.stop] if isinstance(self.stop, str) else self.stop
+
+    @property
     def schedule(self):
         """The growth schedule object (``search.schedules``)."""
         return self.growth if is_schedule(self.growth) else Geometric(self.growth)
@@ -129,7 +136,7 @@ class GasConfig:
         if self.max_rounds is not None:
             return self.max_rounds
         climb = self.schedule.rounds_to_cap(math.sqrt(n_total))
-        per_improvement = climb + 4 * (self.patience if self.stop != "budget" else 22.5) + 8
+        per_improvement = climb + self.stop_rule.patience_rounds(self.patience) + 8
         return min(int(math.ceil(per_improvement * (math.log2(n_total) + 4))), MAX_ROUNDS)
 
     def history_bytes(self, n_total: int) -> int:
@@ -213,12 +220,7 @@ def gas_step(state: GasState, costs: jax.Array, data, config: GasConfig) -> GasS
     failures_at_cap = jnp.where(at_cap, state.failures_at_cap + 1, 0)
     rounds = state.rounds + 1
 
-    if config.stop == "stagnation":
-        converged = since >= config.patience * cap
-    elif config.stop == "cap_failures":
-        converged = failures_at_cap >= config.patience
-    else:
-        converged = jnp.bool_(False)
+    converged = config.stop_rule.converged(since, failures_at_cap, cap, config.patience)
     budget_spent = queries >= config.query_budget(n_total)
     rounds_spent = rounds >= state.history_threshold.shape[0]
     status = jnp.where(converged, int(CONVERGED), jnp.where(budget_spent, int(BUDGET_SPENT), int(ROUNDS_SPENT)))

@@ -14,8 +14,9 @@ import dataclasses
 from quantgraph._checks import check_int, check_window_options, check_window_size
 from quantgraph.model.problem import TrajectoryProblem
 from quantgraph.search.gas import GasConfig
+from quantgraph.solver.policies import POLICY_OBJECTS, is_policy
 
-POLICIES = ("paper", "shifted", "cold")
+POLICIES = tuple(POLICY_OBJECTS)
 LOOKAHEADS = ("terminal", "next-stage")
 ROLLOUT_BATCH = 4096   # strings rolled out at once (window_costs' batch_size); ~16·(n_x + n_u + 2) bytes each
 MAX_CHUNK = 1024       # keys per compiled call of solve_batch; more adds memory, not speed
@@ -30,7 +31,8 @@ class QuantGraphConfig:
       global_bits: ``M`` of the global stage: one int, or one per window start
         ``t = 0 … T − N_c`` (a tuple).
       control_horizon: ``N_c``.
-      policy: ``"paper"``, ``"shifted"`` or ``"cold"``.
+      policy: ``"paper"``, ``"shifted"``, ``"cold"`` or any policy object
+        (``solver.policies``: ``start``, ``keeps_incumbent``).
       gas: ``GasConfig`` of every search (picks the engine).
       prediction_horizon: the paper's ``N_p``: ``None`` (every window predicts to
         ``T``, eq. MPC_objective) or ``N_p ≥ N_c``: window ``t`` predicts to
@@ -45,7 +47,7 @@ class QuantGraphConfig:
     local_bits: int | None = None
     global_bits: int | tuple[int, ...] = 6
     control_horizon: int = 2
-    policy: str = "shifted"
+    policy: str | object = "shifted"
     gas: GasConfig = GasConfig()
     prediction_horizon: int | None = None
     local_lookahead: str = "terminal"
@@ -62,8 +64,9 @@ class QuantGraphConfig:
         else:
             check_int("global_bits", self.global_bits, 1, 31)
         check_int("control_horizon", self.control_horizon, 1)
-        if self.policy not in POLICIES:
-            raise ValueError(f"policy must be one of {POLICIES}, got {self.policy!r}")
+        if not (is_policy(self.policy) or (isinstance(self.policy, str) and self.policy in POLICIES)):
+            raise ValueError(f"policy must be one of {POLICIES} or a policy object (solver.policies), "
+                             f"got {self.policy!r}")
         if not isinstance(self.gas, GasConfig):
             raise TypeError(f"gas must be a GasConfig, got {type(self.gas).__name__}")
         horizon, terminal = check_window_options(self.prediction_horizon, self.window_terminal,
@@ -75,6 +78,11 @@ class QuantGraphConfig:
         if self.local_lookahead != "terminal" and self.local_bits is None:
             raise ValueError(f"local_lookahead={self.local_lookahead!r} needs a local stage, but local_bits is None "
                              "(set local_bits, or leave local_lookahead at 'terminal')")
+
+    @property
+    def threshold_policy(self):
+        """The policy object (``solver.policies``)."""
+        return POLICY_OBJECTS[self.policy] if isinstance(self.policy, str) else self.policy
 
     def bits_per_window(self, n_windows: int) -> tuple[int, ...]:
         if isinstance(self.global_bits, tuple):

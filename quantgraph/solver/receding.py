@@ -145,12 +145,8 @@ def _window_step(problem, n_c, config, search, check, steps, carry, inputs):
 
     incumbent_index = grid.index_from_levels(grid.nearest_levels(incumbent))
     incumbent_cost = jnp.where(has_incumbent, costs[incumbent_index], jnp.inf)
-    if config.policy == "paper":
-        start = tau
-    elif config.policy == "shifted":
-        start = incumbent_cost
-    else:
-        start = jnp.float64(jnp.inf)
+    policy = config.threshold_policy
+    start = policy.start(tau, incumbent_cost)
 
     if search == "exhaustive":
         index, improved = best, costs[best] < start
@@ -160,7 +156,7 @@ def _window_step(problem, n_c, config, search, check, steps, carry, inputs):
         res = grover_min_traced(costs, key, start, config.gas)
         index, improved, queries, rounds, status = res.index, res.improved, res.queries, res.rounds, res.status
     fallback = ~improved
-    if config.policy == "shifted":
+    if policy.keeps_incumbent:
         index = jnp.where(improved | ~has_incumbent, index, incumbent_index)
         fallback = fallback & has_incumbent
     chosen_cost = costs[index]

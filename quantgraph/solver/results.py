@@ -59,7 +59,8 @@ def failed_windows(status, stop: str):
     """Which windows did not succeed: every code but ``successful``, except a spent budget
     under the ``"budget"`` stopping rule (there it is the rule)."""
     status = np.asarray(status)
-    ok = (status == RESULTS.successful) | ((status == RESULTS.budget_spent) & (stop == "budget"))
+    budget_rule = getattr(stop, "name", stop) == "budget"
+    ok = (status == RESULTS.successful) | ((status == RESULTS.budget_spent) & budget_rule)
     return ~ok
 
 

@@ -92,7 +92,7 @@ def status_counts(status) -> dict[str, int]:
 def _closed_loop_summary(name, sol, seeds, config, extra=None, cart_pole=False) -> dict:
     final = np.asarray(sol.xs[:, -1])
     summary = {
-        "problem": name, "seeds": seeds, "policy": config.policy,
+        "problem": name, "seeds": seeds, "policy": getattr(config.policy, "name", str(config.policy)),
         "prediction_horizon": config.prediction_horizon, "window_terminal": config.window_terminal,
         "cost_mean": float(np.mean(sol.cost)), "cost_std": float(np.std(sol.cost)),
         "final_state_mean": final.mean(axis=0).tolist(), "final_state_std": final.std(axis=0).tolist(),

@@ -15,11 +15,11 @@ import numpy as np
 
 from quantgraph.model.examples import double_integrator_problem
 from quantgraph.solver.batch import solve_batch
-from quantgraph.solver.config import QuantGraphConfig
+from quantgraph.solver.config import POLICIES, QuantGraphConfig
 from quantgraph.studies.common import (CLOSED_LOOP_FIELDS, Study, closed_loop_records, markdown_table,
                                        mean_std, seed_keys, window_bytes)
 
-WARM_POLICIES = ("paper", "shifted", "cold")
+WARM_POLICIES = POLICIES
 
 
 def _warm_grid(quick: bool) -> list[dict]:

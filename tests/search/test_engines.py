@@ -63,3 +63,36 @@ def test_the_built_in_engines_are_objects_behind_one_protocol():
     by_name = qg.grover_min(costs, jax.random.key(3), config=qg.GasConfig(engine="statevector"))
     by_object = qg.grover_min(costs, jax.random.key(3), config=qg.GasConfig(engine=ENGINES["statevector"]))
     assert int(by_name.index) == int(by_object.index) and int(by_name.queries) == int(by_object.queries)
+
+
+@dataclasses.dataclass(frozen=True)
+class MyShifted:
+    """The shifted policy written again from the protocol alone."""
+
+    keeps_incumbent = True
+
+    def start(self, tau, incumbent_cost):
+        return incumbent_cost
+
+
+@dataclasses.dataclass(frozen=True)
+class MyStagnation:
+    """The stagnation rule written again from the protocol alone."""
+
+    name = "my-stagnation"
+
+    def converged(self, since, failures_at_cap, cap, patience):
+        return since >= patience * cap
+
+    def patience_rounds(self, patience):
+        return 4 * patience
+
+
+def test_policies_and_stopping_rules_are_objects_too():
+    problem = qg.double_integrator_problem(bits=3, horizon=5)
+    keys = jax.random.split(jax.random.key(5), 3)
+    named = qg.solve_batch(problem, keys, qg.QuantGraphConfig(local_bits=3, global_bits=3))
+    mine = qg.solve_batch(problem, keys, qg.QuantGraphConfig(local_bits=3, global_bits=3, policy=MyShifted(),
+                                                             gas=qg.GasConfig(stop=MyStagnation())))
+    for a, b in zip(jax.tree.leaves(named), jax.tree.leaves(mine)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

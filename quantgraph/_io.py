@@ -46,10 +46,10 @@ def _mode_for(path: Path) -> int:
         return 0o666 & ~umask
 
 
-def write_text_atomic(path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically; returns the path."""
+def write_text_atomic(path, text: str | bytes) -> Path:
+    """Write ``text`` (or raw bytes, written as they are) to ``path`` atomically; returns the path."""
     with atomic_path(path) as tmp:
-        with open(tmp, "w") as handle:
+        with open(tmp, "wb" if isinstance(text, bytes) else "w") as handle:
             handle.write(text)
             handle.flush()
             os.fsync(handle.fileno())

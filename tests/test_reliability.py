@@ -397,6 +397,17 @@ def test_a_cut_off_last_line_is_set_aside_and_its_cell_redone(tmp_path):
     assert len(path.read_text().splitlines()) == 2 and path.read_text().endswith("\n")
 
 
+def test_a_line_cut_inside_a_character_is_set_aside_byte_for_byte(tmp_path):
+    """Records are ASCII (``json.dumps``), but a foreign or damaged tail is kept exactly as it was."""
+    path = tmp_path / "toy.jsonl"
+    cut = '{"cell": {"a": 1, "seed": 0}, "note": "θ'.encode()[:-1]  # the cut splits the two-byte "θ"
+    path.write_bytes(cut)
+    with pytest.warns(UserWarning, match="line 1 was cut off"):
+        sweeps.run_sweep("toy", [{"a": 1, "seed": 0}], lambda c, s: [{"value": 0.0, "count": 0}], tmp_path,
+                         progress=False, fields=_fields)
+    assert (tmp_path / "toy.jsonl.cut-off-line-1").read_bytes() == cut
+
+
 def test_a_full_disk_mid_append_leaves_whole_lines_and_the_sweep_resumes(tmp_path, monkeypatch):
     path = tmp_path / "toy.jsonl"
     append_line(path, json.dumps({"cell": {"a": 1, "seed": 0}, "result": {"value": 0}}))

@@ -129,7 +129,7 @@ def set_aside_cut_off_line(path) -> Path | None:
     side = path.with_name(f"{path.name}.cut-off-line-{number}")
     while side.exists():
         side = side.with_name(side.name + "+")
-    write_text_atomic(side, data[keep:].decode(errors="replace"))
+    write_text_atomic(side, data[keep:])  # the bytes as they are: a cut may split a character
     os.truncate(path, keep)
     warnings.warn(f"results file {path}, line {number} was cut off mid-write (a full disk or a crash); "
                   f"it was set aside in {side} and its cell will be run again", stacklevel=3)

@@ -223,12 +223,13 @@ def bench_rollout_loop() -> list[str]:
     from functools import partial
 
     from quantgraph.window.rollout import window_costs_traced
+    from quantgraph.window.spec import Window
 
     problem = qg.cart_pole_problem(bits=7)
     rows = ["| window start t | steps predicted | masked scan over 60 steps (ms) | exact-length loop (ms) | "
             "speed-up | same costs |", "|---|---|---|---|---|---|"]
     for t in (0, 30, 58):
-        fns = {mode: jax.jit(partial(window_costs_traced, n_c=2, steps=problem.horizon, forward_only=mode))
+        fns = {mode: jax.jit(partial(window_costs_traced, window=Window(2), steps=problem.horizon, forward_only=mode))
                for mode in (False, True)}
         x = problem.x0
         out = {mode: np.asarray(fn(problem, x, t)) for mode, fn in fns.items()}

@@ -6,10 +6,6 @@ resumable sweep, `noise.jsonl` (one line per finished cell), `noise.json`,
 `noise.md` and `noise.png`.  Grid and summary: `quantgraph/studies/noise.py`.
 """
 
-import sys
-from pathlib import Path
-
 from quantgraph.cli import study_script
 
-if __name__ == "__main__":
-    sys.exit(study_script("noise", sys.argv[1:], Path(__file__).resolve().parent / "results"))
+if __name__ == "__main__": study_script("noise", __file__)

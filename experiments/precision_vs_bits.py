@@ -6,10 +6,6 @@ resumable sweep, `precision.jsonl` (one line per finished cell), `precision.json
 `precision.md` and `precision.png`.  Grid and summary: `quantgraph/studies/precision.py`.
 """
 
-import sys
-from pathlib import Path
-
 from quantgraph.cli import study_script
 
-if __name__ == "__main__":
-    sys.exit(study_script("precision", sys.argv[1:], Path(__file__).resolve().parent / "results"))
+if __name__ == "__main__": study_script("precision", __file__)

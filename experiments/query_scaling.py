@@ -6,10 +6,6 @@ resumable sweep, `queries.jsonl` (one line per finished cell), `queries.json`,
 `queries.md` and `queries.png`.  Grid and summary: `quantgraph/studies/queries.py`.
 """
 
-import sys
-from pathlib import Path
-
 from quantgraph.cli import study_script
 
-if __name__ == "__main__":
-    sys.exit(study_script("queries", sys.argv[1:], Path(__file__).resolve().parent / "results"))
+if __name__ == "__main__": study_script("queries", __file__)

@@ -6,10 +6,6 @@ resumable sweep, `warm-start.jsonl` (one line per finished cell), `warm-start.js
 `warm-start.md` and `warm-start.png`.  Grid and summary: `quantgraph/studies/warm_start.py`.
 """
 
-import sys
-from pathlib import Path
-
 from quantgraph.cli import study_script
 
-if __name__ == "__main__":
-    sys.exit(study_script("warm-start", sys.argv[1:], Path(__file__).resolve().parent / "results"))
+if __name__ == "__main__": study_script("warm-start", __file__)

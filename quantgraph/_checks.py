@@ -80,15 +80,6 @@ def _scalar(value: Any) -> Any:
     return value
 
 
-def check_window_options(prediction_horizon, terminal, control_horizon: int):
-    """``(prediction_horizon, terminal)`` checked: ``None`` or an int ``≥ N_c``, and a bool."""
-    if prediction_horizon is not None:
-        prediction_horizon = check_int("prediction_horizon", prediction_horizon, control_horizon)
-    if not isinstance(terminal, (bool, np.bool_)):
-        raise TypeError(f"terminal must be True or False, got {terminal!r}")
-    return prediction_horizon, bool(terminal)
-
-
 def check_number(name: str, value: Any, low: float | None = None, high: float | None = None,
                  low_open: bool = False) -> float:
     """``value`` as a finite float in ``[low, high]`` (``(low, high]`` with ``low_open``);

@@ -8,8 +8,11 @@
                                        --prediction-horizon
   quantgraph verify [--max-qubits N]   Aer circuits against the JAX engines
   quantgraph study NAME [--quick]      fidelity | precision | precision-cart-pole | queries |
-                                       warm-start | noise: a resumable
-                                       sweep into --out (NAME.jsonl, .json, .md, .png)
+                                       warm-start | noise | cart-pole | gas-schedules |
+                                       resources | static-graph | double-integrator: a
+                                       resumable sweep into --out (NAME.jsonl, .json, .md,
+                                       .png); --seeds N for cart-pole, gas-schedules,
+                                       static-graph and double-integrator
 
 Bad input (including an --out that cannot be written, checked before any work) and a
 results file another sweep is writing exit with code 2 and one line on stderr; a failed
@@ -210,7 +213,8 @@ def _cmd_verify(args) -> int:
 def _cmd_study(args) -> int:
     from quantgraph.studies import run_study
 
-    summary = run_study(args.name, args.out, quick=args.quick, progress=sys.stderr.isatty() and not args.json)
+    summary = run_study(args.name, args.out, quick=args.quick, progress=sys.stderr.isatty() and not args.json,
+                        seeds=args.seeds)
     if args.json:
         print(json_text(summary))
     else:
@@ -227,9 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     demo = sub.add_parser("demo", help="double integrator, paper config: summary and figure")
     demo.add_argument("--seeds", type=positive_int, default=10, help="number of seeds (default 10)")
-    demo.add_argument("--out", type=Path, default=Path("results"),
-                      help="folder for the summary JSON and the figure (default ./results)")
-    demo.set_defaults(run=_cmd_demo)
+    _finish(demo, _cmd_demo, out=(Path("results"), "folder for the summary JSON and the figure (default ./results)"))
 
     run = sub.add_parser("run", help="run one of the paper's experiments",
                          description="Run one of the paper's experiments over several seeds.")
@@ -261,10 +263,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--max-queries", type=positive_float, default=None, metavar="Q",
                      help="GroverMin's query budget per search (default: Dürr–Høyer's 22.5·√N + 1.4·lg²N); windows "
                           "whose search ran out of it are counted under 'window_status' and 'failed_windows'")
-    run.add_argument("--out", type=Path, default=None,
-                     help="folder to write <problem>.json and, for trajectories, <problem>.png")
-    run.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
-    run.set_defaults(run=_cmd_run)
+    _finish(run, _cmd_run, out=(None, "folder to write <problem>.json and, for trajectories, <problem>.png"),
+            json="print one JSON object instead of a table")
 
     verify = sub.add_parser("verify", help="gate-level agreement: Aer circuits against the JAX engines",
                             description="Simulate Grover circuits (arithmetic QuadraticFormGate oracle and "
@@ -272,8 +272,7 @@ def build_parser() -> argparse.ArgumentParser:
                                         "with the JAX statevector and analytic engines (pass: <= 1e-9).")
     verify.add_argument("--max-qubits", type=positive_int, default=16,
                         help="skip instances with more qubits than this (default 16)")
-    verify.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
-    verify.set_defaults(run=_cmd_verify)
+    _finish(verify, _cmd_verify, json="print one JSON object instead of a table")
 
     from quantgraph.studies import STUDIES
 
@@ -283,18 +282,36 @@ def build_parser() -> argparse.ArgumentParser:
                                        "finished cells, so an interrupted sweep resumes.")
     study.add_argument("name", choices=tuple(STUDIES), help="which study")
     study.add_argument("--quick", action="store_true", help="a small grid (written to NAME-quick.*)")
-    study.add_argument("--out", type=Path, default=Path("results"), help="output folder (default ./results)")
-    study.add_argument("--json", action="store_true", help="print the summary as one JSON object")
-    study.set_defaults(run=_cmd_study)
+    takes = ", ".join(f"{name} (default {s.seeds})" for name, s in STUDIES.items() if s.seeds is not None)
+    study.add_argument("--seeds", type=positive_int, default=None, metavar="N",
+                       help=f"seeds per configuration, for the studies whose grid takes a number: {takes}; "
+                            "seed i is the same in every count, so a larger N resumes a smaller one's cells")
+    _finish(study, _cmd_study, out=(Path("results"), "output folder (default ./results)"),
+            json="print the summary as one JSON object")
     return parser
 
 
-def study_script(name: str, argv: list[str], out) -> int:
-    """``quantgraph study NAME`` for the scripts in experiments/, writing to ``out`` unless ``--out`` is given."""
-    argv = list(argv)
+def _finish(parser: argparse.ArgumentParser, run, out: tuple | None = None, json: str | None = None) -> None:
+    """A command's last options and its handler ``run``: ``--out`` with ``out = (default, help)``
+    and ``--json`` with help ``json``, each where given."""
+    if out is not None:
+        parser.add_argument("--out", type=Path, default=out[0], help=out[1])
+    if json is not None:
+        parser.add_argument("--json", action="store_true", help=json)
+    parser.set_defaults(run=run)
+
+
+def study_script(name: str, script: str, aliases: dict[str, str] | None = None, argv: list[str] | None = None):
+    """The body of a script in experiments/: ``quantgraph study NAME`` on ``argv`` (default
+    ``sys.argv[1:]``), writing to ``results/`` beside ``script`` (its ``__file__``) unless
+    ``--out`` is given, then ``sys.exit`` with its code; ``aliases`` maps the script's own option
+    names onto the command's (``{"--keys": "--seeds"}``)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    for old, new in (aliases or {}).items():
+        argv = [new + a[len(old):] if a == old or a.startswith(old + "=") else a for a in argv]
     if not any(a == "--out" or a.startswith("--out=") for a in argv):
-        argv += ["--out", str(out)]
-    return main(["study", name, *argv])
+        argv += ["--out", str(Path(script).resolve().parent / "results")]
+    sys.exit(main(["study", name, *argv]))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -52,6 +52,33 @@ def test_a_traced_window_start_out_of_range_costs_inf(t):
     assert np.isfinite(float(jax.jit(lambda t: qg.plan_cost(problem, jnp.zeros(2), t, jnp.zeros((2, 1))))(2)))
 
 
+@pytest.mark.parametrize("t", [-1, 3, 10])
+def test_a_traced_window_start_out_of_range_gives_a_qubo_of_inf_costs(t):
+    problem = _problem()
+    problem = qg.TrajectoryProblem(problem.system, problem.cost, problem.grid, 4, problem.x0)  # no box: a QUBO
+    costs = jax.jit(lambda t: qg.all_costs(qg.window_qubo(problem, jnp.zeros(2), t, 2)))
+    assert np.all(np.isinf(np.asarray(costs(t))))
+    np.testing.assert_allclose(costs(2), qg.window_costs(problem, jnp.zeros(2), 2, 2), rtol=1e-12)
+    with pytest.raises(ValueError, match=r"t must be in \[0, T - control_horizon\]"):
+        qg.window_qubo(problem, jnp.zeros(2), t, 2)
+
+
+def test_grover_min_reads_nothing_back_from_the_device_and_flags_nan_there():
+    """No host sync in the hot path: a JAX table is not read back to look for NaN; a NaN
+    string is never marked and the result says so (a numpy table is still refused)."""
+    costs = jnp.asarray(np.random.default_rng(0).normal(size=64))
+    jax.block_until_ready(qg.grover_min(costs, jax.random.key(0)))
+    with jax.transfer_guard_device_to_host("disallow"):
+        clean = qg.grover_min(costs, jax.random.key(1))
+        dirty = qg.grover_min(costs.at[int(np.argmin(np.asarray(costs)))].set(jnp.nan), jax.random.key(1))
+    assert int(clean.status) == qg.search.results.RESULTS.successful
+    assert int(dirty.status) == qg.search.results.RESULTS.nan_costs
+    measured = np.asarray(dirty.candidate_costs)[:int(dirty.rounds)]
+    assert np.isfinite(float(dirty.cost)) and not np.isnan(measured).any()  # the NaN string reads +inf
+    with pytest.raises(ValueError, match="must not contain NaN"):
+        qg.grover_min(np.asarray(costs.at[3].set(jnp.nan)), jax.random.key(1))
+
+
 def _python(code, **env):
     environment = {k: v for k, v in os.environ.items() if k != "JAX_ENABLE_X64"}
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,

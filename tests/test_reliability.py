@@ -119,7 +119,8 @@ def test_all_costs_refuses_types_that_cannot_hold_the_costs(dtype):
     qubo = qg.make_qubo(np.array([[0.0, 1e5], [1e5, 0.0]]), np.array([0.5, -0.25]), 1e9)
     with pytest.raises(TypeError, match="dtype must be float64 or float32"):
         qg.all_costs(qubo, dtype=dtype)
-    assert qg.all_costs(qubo, dtype=np.float32).dtype == jnp.float32
+    with pytest.warns(RuntimeWarning, match="float32 may tie them"):  # 1e9 ± 0.5 all round to 1e9
+        assert qg.all_costs(qubo, dtype=np.float32).dtype == jnp.float32
 
 
 CONCURRENT = textwrap.dedent("""

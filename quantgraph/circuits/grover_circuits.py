@@ -21,12 +21,14 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
 import numpy as np
 
 from quantgraph._extras import require
+from quantgraph.model.encoding import bits_from_index
 
 for _module in ("qiskit", "qiskit_aer"):
     require(_module, "circuits", "quantgraph.circuits (the Qiskit/Aer verification)")
@@ -50,14 +52,18 @@ class IntegerQubo(NamedTuple):
 
     def costs(self) -> np.ndarray:
         """Every string's integer cost (exact integer arithmetic)."""
-        n = self.n_bits
-        bits = (np.arange(2**n)[:, None] >> np.arange(n)) & 1
+        bits = _every_string(self.n_bits)
         return np.einsum("si,ij,sj->s", bits, self.U, bits) + bits @ self.v + self.w
 
     def bounds(self) -> tuple[int, int]:
         """Lower and upper bounds of ``L̃`` from the signs of its coefficients."""
         coeffs = np.concatenate([self.U[np.triu_indices(self.n_bits, 1)], self.v])
         return int(self.w + coeffs[coeffs < 0].sum()), int(self.w + coeffs[coeffs > 0].sum())
+
+
+def _every_string(n: int) -> np.ndarray:
+    """``(2**n, n)`` int64 bits of every string (``model.encoding``'s decoding)."""
+    return np.asarray(bits_from_index(np.arange(2**n), n), dtype=np.int64)
 
 
 def to_integer(qubo, scale: float | None = None, max_coefficient: int = 2**8) -> IntegerQubo:
@@ -82,7 +88,7 @@ def to_integer(qubo, scale: float | None = None, max_coefficient: int = 2**8) ->
     w = int(np.rint(scale * c))
     result = IntegerQubo(U, v, w, float(scale), math.nan, None)
     if n <= 24:
-        bits = (np.arange(2**n)[:, None] >> np.arange(n)) & 1
+        bits = _every_string(n)
         exact = np.einsum("si,ij,sj->s", bits, Q, bits) + bits @ q + c
         rounded = result.costs()
         error = float(np.max(np.abs(rounded / scale - exact)))
@@ -344,6 +350,18 @@ def tabulate(window, costs, start_threshold=np.inf, noise_model=None, optimizati
         for r in range(R):
             probs[k, r] = np.asarray(data[f"r{r}"])
     return Tabulated(jnp.asarray(costs), jnp.asarray(values), jnp.asarray(probs))
+
+
+def table_source(noise_model=None, optimization_level: int = 1):
+    """A ``source`` for ``search.engines.Tabulated``: each window's costs → ``tabulate``
+    on the lookup oracle of those costs under ``noise_model`` (Aer, density matrix), so
+    ``solve``'s closed loop samples gate-level outcomes.  Use ``Tabulated(source=...,
+    max_bits=n)`` with small windows: each table simulates every threshold and ``r``."""
+    return functools.partial(_tabulate_window, noise_model=noise_model, optimization_level=optimization_level)
+
+
+def _tabulate_window(costs, noise_model=None, optimization_level: int = 1):
+    return tabulate(np.asarray(costs), costs, np.inf, noise_model, optimization_level)
 
 
 def verify_instances(max_qubits: int = 16, seed: int = 0):

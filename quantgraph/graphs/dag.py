@@ -32,7 +32,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from quantgraph._checks import check_key, check_number, check_window_size
+from quantgraph.model.encoding import fields_from_index
 from quantgraph.search.gas import GasConfig, grover_min
+from quantgraph.search.results import RESULTS, SolveError
+from quantgraph.solver.results import failed_windows
 
 
 @dataclasses.dataclass(frozen=True)
@@ -197,17 +200,14 @@ def _walk(successor, weight, choices, source, target):
 
 @partial(jax.jit, static_argnums=(2, 3))
 def _path_costs(successor, weight, steps, bits, source, target):
-    index = jnp.arange(2 ** (steps * bits), dtype=jnp.int64)
-    shifts = bits * jnp.arange(steps, dtype=jnp.int64)
-    choices = (index[:, None] >> shifts) & (2**bits - 1)
+    choices = fields_from_index(jnp.arange(2 ** (steps * bits), dtype=jnp.int64), steps, bits)
     return jax.vmap(lambda ch: _walk(successor, weight, ch, source, target))(choices)
 
 
 def decode_path(encoding: PathEncoding, index: int) -> list[int] | None:
     """The node indices of string ``index``'s path, or ``None`` if it is invalid."""
     node, path = encoding.source, [encoding.source]
-    for k in range(encoding.steps):
-        c = (int(index) >> (k * encoding.bits_per_step)) & (2**encoding.bits_per_step - 1)
+    for c in np.asarray(fields_from_index(int(index), encoding.steps, encoding.bits_per_step)):
         node = int(encoding.successor[node, c])
         if node < 0:
             return None
@@ -221,7 +221,10 @@ class GraphSolution(NamedTuple):
 
     ``paths``: every ``source → target`` path as ``(names, cost)`` in string
     order; ``queries``/``rounds``: of the global search; ``local_queries``:
-    of all local searches; ``optimal``: ``cost`` equals the DP optimum.
+    of all local searches; ``optimal``: ``cost`` equals the DP optimum;
+    ``status``: the global search's ``RESULTS`` code (``infeasible`` when no
+    path reaches the target); ``local_status``: the first local search's code
+    that is not ``successful`` (``successful`` if none, or no local stage).
     """
 
     path: list
@@ -235,19 +238,28 @@ class GraphSolution(NamedTuple):
     improved: bool
     optimal: bool
     paths: list
+    status: int = int(RESULTS.successful)
+    local_status: int = int(RESULTS.successful)
 
 
 def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasConfig(),
-                local: bool = True) -> GraphSolution:
-    """Min-cost ``source → target`` path by QuantGraph (local greedy stage + global GAS)."""
+                local: bool = True, throw: bool = False) -> GraphSolution:
+    """Min-cost ``source → target`` path by QuantGraph (local greedy stage + global GAS);
+    ``throw=True`` raises ``SolveError`` when the global search did not succeed
+    (``GraphSolution.status``; a spent budget counts only without ``stop="budget"``)."""
     if not isinstance(graph, WeightedDAG):
         raise TypeError(f"graph must be a WeightedDAG, got {type(graph).__name__}")
+    for name, flag in (("local", local), ("throw", throw)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise TypeError(f"{name} must be True or False, got {flag!r}")
+    local, throw = bool(local), bool(throw)
     key = check_key(key)
     enc = path_encoding(graph, source, target)
     reach = _reaches(graph, enc.target)
     key_local, key_global = jax.random.split(key)
 
     local_nodes, local_cost, local_queries = [enc.source], math.inf, 0
+    local_status = int(RESULTS.successful)
     if local:
         node, total = enc.source, 0.0
         for k in range(enc.steps):
@@ -256,8 +268,11 @@ def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasCon
             options = np.where([s >= 0 and reach[s] for s in enc.successor[node]], enc.weight[node], np.inf)
             res = grover_min(jnp.asarray(options), jax.random.fold_in(key_local, k))
             local_queries += int(res.queries)
+            if local_status == RESULTS.successful:
+                local_status = int(res.status)
             if not math.isfinite(float(res.cost)):  # a dead end: no admissible edge
                 total = math.inf
+                local_status = int(RESULTS.infeasible)
                 break
             total += float(res.cost)
             node = int(enc.successor[node, int(res.index)])
@@ -276,12 +291,15 @@ def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasCon
     paths = [([graph.nodes[i] for i in decode_path(enc, s)], float(values[s])) for s in valid]
     pruned = float(np.mean(values[valid] > local_cost)) if local else 0.0
     _, optimum = dag_shortest_path(graph, source, target)
+    status = int(res.status) if math.isfinite(cost) else int(RESULTS.infeasible)
+    if throw and failed_windows(np.asarray([status]), gas.stop).any():
+        raise SolveError(RESULTS(status), f"the global search of the path {source!r} → {target!r}")
     return GraphSolution(
         path=[graph.nodes[i] for i in nodes] if nodes is not None else [], cost=cost,
         local_path=[graph.nodes[i] for i in local_nodes], local_cost=local_cost,
         pruned_fraction=pruned, queries=int(res.queries), rounds=int(res.rounds),
         local_queries=local_queries, improved=improved, optimal=math.isclose(cost, optimum),
-        paths=paths)
+        paths=paths, status=status, local_status=local_status)
 
 
 def paper_static_graph() -> WeightedDAG:

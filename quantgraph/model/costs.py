@@ -11,7 +11,8 @@
 * ``state_cost(x, k)``: the part of ``ℓ_k`` that depends on ``x`` only (the
   local stage's ``"next-stage"`` lookahead charges it on ``x_{k+1}``).
 
-A cost is a pytree with ``stage(x, u, k)`` and ``terminal(x)``; only a lone
+A cost is a pytree with ``stage(x, u, k)`` and ``terminal(x)``, written on
+``model.ops`` (an optional ``ops`` argument) so CasADi reuses it; only a lone
 ``QuadraticCost`` on an LTI system yields an exact window QUBO.
 """
 
@@ -23,6 +24,7 @@ import jax
 import jax.numpy as jnp
 
 from quantgraph._checks import as_float_array, check_int, pytree_dataclass, set_field
+from quantgraph.model.ops import JAX_OPS, MathOps
 
 
 class _Addable:
@@ -36,7 +38,7 @@ class _Addable:
     def check_dims(self, n_states: int, n_inputs: int, horizon: int) -> None:
         """Raise if the cost's shapes do not fit the problem (default: nothing to check)."""
 
-    def state_cost(self, x, k):
+    def state_cost(self, x, k, ops: MathOps = JAX_OPS):
         """The state part of ``ℓ_k`` (what ``ℓ_k`` charges on ``x`` alone)."""
         raise TypeError(f"{type(self).__name__} does not split its stage cost into a state part; "
                         "local_lookahead='next-stage' needs QuadraticCost, AngleCost or sums of them")
@@ -110,17 +112,14 @@ class QuadraticCost(_Addable):
     def terminal_ref(self):
         return self.x_ref[-1] if self.x_ref.ndim == 2 else self.x_ref
 
-    def stage(self, x, u, k):
-        du = u - self.input_ref(k)
-        return self.state_cost(x, k) + du @ self.input_weight(k) @ du
+    def stage(self, x, u, k, ops: MathOps = JAX_OPS):
+        return self.state_cost(x, k, ops) + ops.quad(u - self.input_ref(k), self.input_weight(k))
 
-    def state_cost(self, x, k):
-        dx = x - self.state_ref(k)
-        return dx @ self.state_weight(k) @ dx
+    def state_cost(self, x, k, ops: MathOps = JAX_OPS):
+        return ops.quad(x - self.state_ref(k), self.state_weight(k))
 
-    def terminal(self, x):
-        dx = x - self.terminal_ref()
-        return dx @ self.P @ dx
+    def terminal(self, x, ops: MathOps = JAX_OPS):
+        return ops.quad(x - self.terminal_ref(), self.P)
 
 
 def symmetric_part(W: jax.Array) -> jax.Array:
@@ -147,18 +146,18 @@ class AngleCost(_Addable):
         if self.index >= n_states:
             raise ValueError(f"AngleCost.index={self.index} but the system has {n_states} states")
 
-    def _penalty(self, x):
+    def _penalty(self, x, ops):
         theta, ref = x[self.index], self.reference
-        return (jnp.sin(ref) - jnp.sin(theta)) ** 2 + (jnp.cos(ref) - jnp.cos(theta)) ** 2
+        return (ops.sin(ref) - ops.sin(theta)) ** 2 + (ops.cos(ref) - ops.cos(theta)) ** 2
 
-    def stage(self, x, u, k):
-        return self.state_cost(x, k)
+    def stage(self, x, u, k, ops: MathOps = JAX_OPS):
+        return self.state_cost(x, k, ops)
 
-    def state_cost(self, x, k):
-        return self.weight * self._penalty(x)
+    def state_cost(self, x, k, ops: MathOps = JAX_OPS):
+        return self.weight * self._penalty(x, ops)
 
-    def terminal(self, x):
-        return self.terminal_weight * self._penalty(x)
+    def terminal(self, x, ops: MathOps = JAX_OPS):
+        return self.terminal_weight * self._penalty(x, ops)
 
 
 @pytree_dataclass(meta=("stage_fn", "terminal_fn"))
@@ -173,11 +172,19 @@ class FunctionCost(_Addable):
             if not callable(getattr(self, name)):
                 raise TypeError(f"{name} must be callable, got {getattr(self, name)!r}")
 
-    def stage(self, x, u, k):
+    def stage(self, x, u, k, ops: MathOps = JAX_OPS):
+        _jax_only(ops)
         return _scalar_cost("stage_fn", self.stage_fn(x, u, k))
 
-    def terminal(self, x):
+    def terminal(self, x, ops: MathOps = JAX_OPS):
+        _jax_only(ops)
         return _scalar_cost("terminal_fn", self.terminal_fn(x))
+
+
+def _jax_only(ops) -> None:
+    if ops is not JAX_OPS:
+        raise TypeError("a FunctionCost is a JAX function and has no CasADi twin; the reference optima need "
+                        "QuadraticCost, AngleCost or sums of them")
 
 
 def _scalar_cost(name: str, value) -> jax.Array:
@@ -208,11 +215,16 @@ class SumCost(_Addable):
         for t in self.terms:
             t.check_dims(n_states, n_inputs, horizon)
 
-    def stage(self, x, u, k):
-        return sum(t.stage(x, u, k) for t in self.terms)
+    def stage(self, x, u, k, ops: MathOps = JAX_OPS):
+        return sum(_on(t.stage, ops, x, u, k) for t in self.terms)
 
-    def state_cost(self, x, k):
-        return sum(t.state_cost(x, k) for t in self.terms)
+    def state_cost(self, x, k, ops: MathOps = JAX_OPS):
+        return sum(_on(t.state_cost, ops, x, k) for t in self.terms)
 
-    def terminal(self, x):
-        return sum(t.terminal(x) for t in self.terms)
+    def terminal(self, x, ops: MathOps = JAX_OPS):
+        return sum(_on(t.terminal, ops, x) for t in self.terms)
+
+
+def _on(method, ops, *args):
+    """``method(*args)`` on ``ops``: a user's JAX-only term is called without it."""
+    return method(*args) if ops is JAX_OPS else method(*args, ops)

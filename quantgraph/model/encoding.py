@@ -94,10 +94,9 @@ class ControlGrid:
         return jnp.asarray(self.u_min) + jnp.asarray(self.step_size) * levels
 
     def levels_from_index(self, index: jax.Array, steps: int) -> jax.Array:
-        """String index ``s`` -> integer levels, shape ``(steps, n_u)``."""
-        n_u = self.n_inputs
-        shifts = self.bits * jnp.arange(steps * n_u, dtype=jnp.int64).reshape(steps, n_u)
-        return (jnp.asarray(index, dtype=jnp.int64) >> shifts) & (self.levels - 1)
+        """String index ``s`` -> integer levels, shape ``(..., steps, n_u)``."""
+        levels = fields_from_index(index, steps * self.n_inputs, self.bits)
+        return levels.reshape(levels.shape[:-1] + (steps, self.n_inputs))
 
     def controls_from_index(self, index: jax.Array, steps: int) -> jax.Array:
         """String index -> controls of the window, shape ``(steps, n_u)``."""
@@ -133,10 +132,17 @@ class ControlGrid:
         return offset, E
 
 
+def fields_from_index(index: jax.Array, n_fields: int, width: int) -> jax.Array:
+    """String index -> its ``n_fields`` fields of ``width`` bits, least significant first:
+    field ``j`` is ``(s >> j·width) & (2^width − 1)``; shape ``(..., n_fields)``, int64.
+    The one decoding of a string: bits (``width = 1``), control levels, graph choices."""
+    shifts = width * jnp.arange(n_fields, dtype=jnp.int64)
+    return (jnp.asarray(index, dtype=jnp.int64)[..., None] >> shifts) & (2**width - 1)
+
+
 def bits_from_index(index: jax.Array, n_bits: int) -> jax.Array:
     """String index -> its ``n_bits`` bits, least significant first (int8)."""
-    j = jnp.arange(n_bits, dtype=jnp.int64)
-    return ((jnp.asarray(index, dtype=jnp.int64)[..., None] >> j) & 1).astype(jnp.int8)
+    return fields_from_index(index, n_bits, 1).astype(jnp.int8)
 
 
 def index_from_bits(bits: jax.Array) -> jax.Array:

@@ -85,18 +85,6 @@ class TrajectoryProblem:
         """``n = M · n_u · N_c``."""
         return self.grid.window_bits(control_horizon)
 
-    def check_window(self, t, control_horizon: int) -> int:
-        """Validate a window ``(t, N_c)``: ``1 ≤ N_c ≤ T`` and ``0 ≤ t ≤ T − N_c``."""
-        n_c = check_int("control_horizon", control_horizon, 1, self.horizon)
-        if is_concrete(t):
-            t_val = np.asarray(t)
-            if t_val.ndim != 0 or not np.issubdtype(t_val.dtype, np.integer):
-                raise TypeError(f"t must be an integer time step, got {t!r}")
-            if not 0 <= int(t_val) <= self.horizon - n_c:
-                raise ValueError(f"t must be in [0, T - control_horizon] = [0, {self.horizon - n_c}]"
-                                 f" for T={self.horizon}, control_horizon={n_c}; got {int(t_val)}")
-        return n_c
-
     def inside(self, x: jax.Array) -> jax.Array:
         """Whether ``x`` lies in the state box (always true without one)."""
         if self.state_bounds is None:

@@ -9,21 +9,20 @@
   ``"point-mass"``, its Lagrangian form (``θ̇²`` there); ``"rod"``, the
   Barto–Sutton–Anderson rod (``4/3``, ``l`` the half length).  Integrated as
   in the authors' script: ``v ← v + a·dt``, ``p ← p + v_old·dt + a·dt²``.
-  The equations are written once, on ``MathOps``, and CasADi reuses them.
+  The equations are written once, on ``model.ops.MathOps``, and CasADi reuses them.
 
 Every system has ``n_states``, ``n_inputs``, ``is_linear`` and a pure
-``step(x, u)``; systems are pytrees, so ``jax.grad`` reaches their parameters.
+``step(x, u, ops=JAX_OPS)``; systems are pytrees, so ``jax.grad`` reaches their parameters.
 """
 
 from __future__ import annotations
-
-from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import jax.scipy.linalg
 
 from quantgraph._checks import as_float_array, check_shape, is_concrete, pytree_dataclass, set_field
+from quantgraph.model.ops import JAX_OPS, MathOps
 
 
 @pytree_dataclass
@@ -56,8 +55,8 @@ class LinearSystem:
     def n_inputs(self) -> int:
         return self.B.shape[1]
 
-    def step(self, x: jax.Array, u: jax.Array) -> jax.Array:
-        return self.A @ x + self.B @ u
+    def step(self, x: jax.Array, u: jax.Array, ops: MathOps = JAX_OPS) -> jax.Array:
+        return ops.matvec(self.A, x) + ops.matvec(self.B, u)
 
     @classmethod
     def from_continuous(cls, Ac, Bc, dt) -> "LinearSystem":
@@ -82,18 +81,6 @@ def double_integrator(dt: float = 0.1) -> LinearSystem:
 
 
 CART_POLE_MODELS = ("paper", "point-mass", "rod")
-
-
-class MathOps(NamedTuple):
-    """The elementary functions an equation needs, so that one transcription serves
-    JAX arrays and CasADi symbols alike (``reference.py`` passes CasADi's)."""
-
-    sin: Callable
-    cos: Callable
-    stack: Callable  # a list of scalars -> a column / vector
-
-
-JAX_OPS = MathOps(jnp.sin, jnp.cos, jnp.stack)
 
 
 def cart_pole_accelerations(model: str, params, theta, theta_dot, force, ops: MathOps = JAX_OPS):
@@ -162,20 +149,19 @@ class CartPole:
         """``(m, M, l, g)``."""
         return self.pole_mass, self.cart_mass, self.length, self.gravity
 
-    def accelerations(self, x, force, ops: MathOps = JAX_OPS, params=None):
-        """``(q̈, θ̈)`` at state ``x`` under the cart force (``params`` overrides ``self.params``)."""
-        return cart_pole_accelerations(self.model, self.params if params is None else params,
-                                       x[1], x[3], force, ops)
+    def accelerations(self, x, force, ops: MathOps = JAX_OPS):
+        """``(q̈, θ̈)`` at state ``x`` under the cart force."""
+        return cart_pole_accelerations(self.model, self.params, x[1], x[3], force, ops)
 
-    def derivative(self, x, u, ops: MathOps = JAX_OPS, params=None):
+    def derivative(self, x, u, ops: MathOps = JAX_OPS):
         """``ẋ = (q̇, θ̇, q̈, θ̈)``: the ODE the step integrates."""
-        cart_acc, theta_acc = self.accelerations(x, u[0], ops, params)
+        cart_acc, theta_acc = self.accelerations(x, u[0], ops)
         return ops.stack([x[2], x[3], cart_acc, theta_acc])
 
-    def step(self, x, u, ops: MathOps = JAX_OPS, params=None, dt=None):
+    def step(self, x, u, ops: MathOps = JAX_OPS):
         """The script's integrator: ``v ← v + a·dt``, ``p ← p + v_old·dt + a·dt²``."""
-        dt = self.dt if dt is None else dt
-        cart_acc, theta_acc = self.accelerations(x, u[0], ops, params)
+        dt = self.dt
+        cart_acc, theta_acc = self.accelerations(x, u[0], ops)
         return ops.stack([x[0] + x[2] * dt + cart_acc * dt**2, x[1] + x[3] * dt + theta_acc * dt**2,
                           x[2] + cart_acc * dt, x[3] + theta_acc * dt])
 

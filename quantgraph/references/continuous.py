@@ -13,7 +13,9 @@
   collocation, the running cost integrated: ``(1/dt)∫ℓ ds + φ(x(T·dt))``.
 
 Systems: ``LinearSystem`` and ``CartPole``; costs: ``QuadraticCost``,
-``AngleCost`` and sums of them.  A solve that IPOPT does not report as
+``AngleCost`` and sums of them, evaluated by their own ``step``/``stage``/``terminal``
+code on CasADi's ``model.ops`` (no second transcription); the windows are
+``window.spec.Window``'s.  A solve that IPOPT does not report as
 successful raises ``SolveError`` (``RESULTS.reference_failed``, a ``RuntimeError``);
 nothing is returned as a number.
 """
@@ -27,8 +29,10 @@ import numpy as np
 from quantgraph._checks import check_int
 from quantgraph._extras import require
 from quantgraph.model.costs import AngleCost, QuadraticCost, SumCost
-from quantgraph.model.systems import CartPole, LinearSystem, MathOps
+from quantgraph.model.ops import MathOps, numeric_twin
+from quantgraph.model.systems import CartPole, LinearSystem
 from quantgraph.search.results import RESULTS, SolveError
+from quantgraph.window.spec import Window, as_window
 
 require("casadi", "reference", "quantgraph.references.continuous (the CasADi optima)")
 
@@ -42,84 +46,57 @@ class Reference(NamedTuple):
     status: str
 
 
-def _casadi_ops():
+def _casadi_ops() -> MathOps:
     import casadi as ca
 
-    return MathOps(ca.sin, ca.cos, lambda parts: ca.vertcat(*parts))
+    return MathOps(ca.sin, ca.cos, lambda parts: ca.vertcat(*parts), ca.mtimes,
+                   lambda d, W: ca.mtimes([d.T, W, d]))
 
 
-def _cart_pole_params(system):
-    """``(m, M, l, g)`` as floats (CasADi symbols do not mix with JAX arrays)."""
-    return tuple(float(np.asarray(v)) for v in system.params)
+class _Twin(NamedTuple):
+    """The problem's system and cost with numpy leaves, and the CasADi ops to evaluate them on:
+    the same ``step``/``stage``/``terminal`` code the JAX kernels run (``model.ops``)."""
+
+    system: object
+    cost: object
+    ops: MathOps
+
+    def step(self, x, u):
+        return self.system.step(x, u, self.ops)
+
+    def stage(self, x, u, k):
+        return self.cost.stage(x, u, k, self.ops)
+
+    def terminal(self, x):
+        return self.cost.terminal(x, self.ops)
 
 
-def _step(system, x, u):
-    """One step of ``system`` on CasADi symbols (the cart pole's own equations, via ``MathOps``)."""
-    import casadi as ca
-
-    if isinstance(system, LinearSystem):
-        return ca.mtimes(np.asarray(system.A), x) + ca.mtimes(np.asarray(system.B), u)
-    if isinstance(system, CartPole):
-        return system.step(x, u, _casadi_ops(), _cart_pole_params(system), float(np.asarray(system.dt)))
-    raise TypeError(f"reference optima support LinearSystem and CartPole, got {type(system).__name__}")
-
-
-def _terms(cost):
-    terms = cost.terms if isinstance(cost, SumCost) else (cost,)
-    for term in terms:
+def _twin(problem, with_system: bool = True) -> _Twin:
+    """The CasADi twin (``with_system=False``: the cost only, for user-given dynamics)."""
+    system, cost = problem.system, problem.cost
+    if with_system and not isinstance(system, (LinearSystem, CartPole)):
+        raise TypeError(f"reference optima support LinearSystem and CartPole, got {type(system).__name__}")
+    for term in (cost.terms if isinstance(cost, SumCost) else (cost,)):
         if not isinstance(term, (QuadraticCost, AngleCost)):
             raise TypeError(f"reference optima support QuadraticCost and AngleCost terms, got {type(term).__name__}")
-    return terms
+    return _Twin(numeric_twin(system) if with_system else None, numeric_twin(cost), _casadi_ops())
 
 
-def _stage(cost, x, u, k):
+def _solve_window(problem, x0, t, window: Window, initial=None):
+    """Optimise the ``N_c`` controls of ``window`` from ``x0`` at time ``t`` (``window.spec``)."""
     import casadi as ca
 
-    total = 0
-    for term in _terms(cost):
-        if isinstance(term, QuadraticCost):
-            dx, du = x - np.asarray(term.state_ref(k)), u - np.asarray(term.input_ref(k))
-            total += ca.mtimes([dx.T, np.asarray(term.state_weight(k)), dx]) + ca.mtimes(
-                [du.T, np.asarray(term.input_weight(k)), du])
-        else:
-            total += _angle(term, x, float(np.asarray(term.weight)))
-    return total
-
-
-def _terminal(cost, x):
-    import casadi as ca
-
-    total = 0
-    for term in _terms(cost):
-        if isinstance(term, QuadraticCost):
-            dx = x - np.asarray(term.terminal_ref())
-            total += ca.mtimes([dx.T, np.asarray(term.P), dx])
-        else:
-            total += _angle(term, x, float(np.asarray(term.terminal_weight)))
-    return total
-
-
-def _angle(term, x, weight):
-    import casadi as ca
-
-    ref, theta = float(np.asarray(term.reference)), x[term.index]
-    return weight * ((np.sin(ref) - ca.sin(theta)) ** 2 + (np.cos(ref) - ca.cos(theta)) ** 2)
-
-
-def _solve_window(problem, x0, t, n_free, end, initial=None):
-    """Optimise ``n_free`` controls from ``x0`` at time ``t`` to ``end`` (held tail)."""
-    import casadi as ca
-
-    n_x, n_u = problem.n_states, problem.n_inputs
+    twin = _twin(problem)
+    n_x, n_u, n_free = problem.n_states, problem.n_inputs, window.control_horizon
     opti = ca.Opti()
     U = opti.variable(n_u, n_free)
     lo, hi = np.asarray(problem.grid.u_min), np.asarray(problem.grid.u_max)
     x = ca.DM(np.asarray(x0, dtype=float))
     total = 0
-    for k in range(t, end):
-        u = U[:, min(k - t, n_free - 1)]
-        total += _stage(problem.cost, x, u, k)
-        x = _step(problem.system, x, u)
+    for k in range(t, window.end(t, problem.horizon)):
+        u = U[:, window.plan_row(k - t)]
+        total += twin.stage(x, u, k)
+        x = twin.step(x, u)
         if problem.state_bounds is not None:
             lower, upper = (np.asarray(b) for b in problem.state_bounds)
             for i in range(n_x):
@@ -127,7 +104,8 @@ def _solve_window(problem, x0, t, n_free, end, initial=None):
                     opti.subject_to(x[i] >= lower[i])
                 if np.isfinite(upper[i]):
                     opti.subject_to(x[i] <= upper[i])
-    total += _terminal(problem.cost, x)
+    if window.terminal:
+        total += twin.terminal(x)
     for i in range(n_u):
         opti.subject_to(opti.bounded(lo[i], U[i, :], hi[i]))
     opti.minimize(total)
@@ -153,18 +131,17 @@ def _ipopt(opti, what: str):
     return sol, status
 
 
-def window_optimum(problem, x, t: int, control_horizon: int, prediction_horizon: int | None = None,
-                   initial=None):
-    """The continuous-control optimum of one window (the objective ``solve`` searches),
-    IPOPT started from ``initial`` (a plan ``(N_c, n_u)``) or from zero input.
+def window_optimum(problem, x, t: int, control_horizon: int | Window, prediction_horizon: int | None = None,
+                   initial=None, terminal: bool = True):
+    """The continuous-control optimum of one window (the objective ``solve`` searches:
+    ``window.spec``; ``control_horizon`` an ``N_c`` or a ``Window``), IPOPT started from
+    ``initial`` (a plan ``(N_c, n_u)``) or from zero input.
 
     Returns ``(plan (N_c, n_u), window cost, status)``.
     """
-    T = problem.horizon
-    if not 0 <= t <= T - control_horizon:
-        raise ValueError(f"t must be in [0, {T - control_horizon}] for control_horizon={control_horizon}, got {t}")
-    end = T if prediction_horizon is None else min(t + prediction_horizon, T)
-    return _solve_window(problem, x, t, control_horizon, end, initial)
+    window = as_window(control_horizon, prediction_horizon, terminal)
+    window.check(problem, t)
+    return _solve_window(problem, x, int(t), window, initial)
 
 
 def _rollout(problem, us):
@@ -178,23 +155,24 @@ def _rollout(problem, us):
 def open_loop_optimum(problem, initial=None) -> Reference:
     """The full-horizon optimum with continuous controls on the discrete dynamics,
     IPOPT started from controls ``initial`` ``(T, n_u)`` or from zero input."""
-    us, _, status = _solve_window(problem, problem.x0, 0, problem.horizon, problem.horizon, initial)
+    us, _, status = _solve_window(problem, problem.x0, 0, Window(problem.horizon), initial)
     xs, cost = _rollout(problem, us)
     return Reference(xs, us, cost, status)
 
 
-def receding_horizon_optimum(problem, control_horizon: int, prediction_horizon: int | None = None) -> Reference:
-    """The continuous-control receding-horizon closed loop (same windows as ``solve``)."""
-    T, n_c = problem.horizon, control_horizon
-    if not 1 <= n_c <= T:
-        raise ValueError(f"control_horizon must be in [1, {T}], got {n_c}")
+def receding_horizon_optimum(problem, control_horizon: int | Window, prediction_horizon: int | None = None,
+                             terminal: bool = True) -> Reference:
+    """The continuous-control receding-horizon closed loop (the same windows as ``solve``)."""
+    window = as_window(control_horizon, prediction_horizon, terminal)
+    T = problem.horizon
+    window.check(problem, 0)
     x = np.asarray(problem.x0, dtype=float)
     applied, statuses = [], []
-    for t in range(T - n_c + 1):
-        end = T if prediction_horizon is None else min(t + prediction_horizon, T)
-        plan, _, status = _solve_window(problem, x, t, n_c, end)
+    starts = window.starts(T)
+    for t in starts:
+        plan, _, status = _solve_window(problem, x, t, window)
         statuses.append(status)
-        steps = plan if t == T - n_c else plan[:1]
+        steps = plan if t == starts[-1] else plan[:1]
         for u in steps:
             applied.append(u)
             x = np.asarray(problem.system.step(x, u))
@@ -211,8 +189,8 @@ def continuous_dynamics(system, dt: float | None = None):
     import casadi as ca
 
     if isinstance(system, CartPole):
-        ops, params = _casadi_ops(), _cart_pole_params(system)
-        return lambda x, u: system.derivative(x, u, ops, params)
+        twin, ops = numeric_twin(system), _casadi_ops()
+        return lambda x, u: twin.derivative(x, u, ops)
     if not isinstance(system, LinearSystem):
         raise TypeError(f"reference optima support LinearSystem and CartPole, got {type(system).__name__}")
     if dt is None or not float(dt) > 0:
@@ -260,6 +238,7 @@ def continuous_time_optimum(problem, dt: float | None = None, dynamics=None,
     if dt is None or not float(dt) > 0:
         raise ValueError(f"dt must be > 0 (the step of the discrete problem), got {dt!r}")
     check_int("intervals_per_step", intervals_per_step, 1)
+    twin = _twin(problem, with_system=dynamics is None)
     f = continuous_dynamics(problem.system, dt) if dynamics is None else dynamics
     T, K, n_x, n_u = problem.horizon, intervals_per_step, problem.n_states, problem.n_inputs
     N, h = T * K, float(dt) / intervals_per_step
@@ -274,9 +253,8 @@ def continuous_time_optimum(problem, dt: float | None = None, dynamics=None,
         f0, f1, fm = f(x0, u0), f(x1, u1), f(xm, um)
         opti.subject_to(xm == (x0 + x1) / 2 + h / 8 * (f0 - f1))
         opti.subject_to(x1 == x0 + h / 6 * (f0 + 4 * fm + f1))
-        total += h / 6 * (_stage(problem.cost, x0, u0, k) + 4 * _stage(problem.cost, xm, um, k)
-                          + _stage(problem.cost, x1, u1, k)) / float(dt)
-    total += _terminal(problem.cost, X[:, N])
+        total += h / 6 * (twin.stage(x0, u0, k) + 4 * twin.stage(xm, um, k) + twin.stage(x1, u1, k)) / float(dt)
+    total += twin.terminal(X[:, N])
     lo, hi = np.asarray(problem.grid.u_min), np.asarray(problem.grid.u_max)
     for i in range(n_u):
         opti.subject_to(opti.bounded(lo[i], U[i, :], hi[i]))

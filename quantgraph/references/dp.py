@@ -22,6 +22,7 @@ import numpy as np
 from quantgraph._checks import check_int
 from quantgraph.model.problem import TrajectoryProblem
 from quantgraph.search.results import RESULTS, SolveError
+from quantgraph.window.spec import masked
 
 
 class TooManyStates(SolveError, ValueError):
@@ -76,7 +77,7 @@ def dynamic_programming(problem: TrajectoryProblem, max_expansions: int = 2**24,
                              f"{n_strings} controls = {pairs} pairs, more than max_expansions={max_expansions}")
         nxt = np.asarray(step(states, controls)).reshape(pairs, -1)
         total = (value[:, None] + np.asarray(stage(states, controls, k))).reshape(pairs)
-        total = np.where(np.asarray(inside(nxt)) & ~np.isnan(total), total, np.inf)
+        total = masked(total, np.asarray(inside(nxt)))
         evaluations += pairs
         _, node = np.unique(np.round(nxt, decimals), axis=0, return_inverse=True)
         node = node.reshape(-1)

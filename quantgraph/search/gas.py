@@ -171,7 +171,7 @@ class GasResult(NamedTuple):
     significant first); ``queries``: Grover iterations ``Σ r``; ``rounds``:
     measurements; ``improved``: whether ``cost`` beat the start threshold;
     ``status``: a ``RESULTS`` code: 0 converged (stopping rule), 1 query budget spent, 2 round
-    limit; ``threshold_history``/``rotations``/``candidate_costs``: per round
+    limit, 6 NaN among the costs; ``threshold_history``/``rotations``/``candidate_costs``: per round
     (``τ`` after the round, ``r``, the measured cost), padded with NaN / -1
     beyond ``rounds``.
     """
@@ -244,7 +244,9 @@ def grover_min(costs, key, threshold=jnp.inf, config: GasConfig = GasConfig(),
     """Grover adaptive search for the minimum of ``costs``.
 
     Args:
-      costs: ``(2**n,)`` every string's cost (``+inf`` = never marked); no NaN.
+      costs: ``(2**n,)`` every string's cost (``+inf`` = never marked); NaN is refused in a
+        host table and, in a JAX array (not read back: no sync), never marked with the
+        status ``RESULTS.nan_costs``.
       key: a JAX PRNG key.
       threshold: start threshold ``τ₀`` (``+inf``: a cold start).
       config: ``GasConfig``.
@@ -255,11 +257,13 @@ def grover_min(costs, key, threshold=jnp.inf, config: GasConfig = GasConfig(),
     if not isinstance(config, GasConfig):
         raise TypeError(f"config must be a GasConfig, got {type(config).__name__}")
     key = check_key(key)
-    costs, threshold = grover.check_costs(costs, threshold, power_of_two=True)
+    costs, threshold = grover.check_costs(costs, threshold, power_of_two=True, scan_device=False)
     check_window_size(int(costs.shape[0]).bit_length() - 1, config.search_engine.bytes_per_string, "grover_min",
                       "Use a smaller table of costs")
-    if isinstance(config.base_engine, Tabulated) != (tabulated is not None):
-        raise ValueError("tabulated= goes with engine='tabulated' and only with it")
+    engine = config.base_engine
+    if (isinstance(engine, Tabulated) and engine.source is None) != (tabulated is not None):
+        raise ValueError("tabulated= goes with engine='tabulated' and only with it "
+                         "(Tabulated(source=...) makes its own tables)")
     return _grover_min(costs, key, threshold, config, tabulated)
 
 
@@ -269,15 +273,19 @@ def _grover_min(costs, key, threshold, config, tabulated=None):
 
 
 def grover_min_traced(costs, key, threshold, config: GasConfig, tabulated=None) -> GasResult:
-    """``grover_min`` without checks, for use inside ``jit``/``vmap``/``scan``."""
+    """``grover_min`` without checks, for use inside ``jit``/``vmap``/``scan``; NaN costs are
+    never marked, and the result's status is then ``RESULTS.nan_costs``."""
     n_total = costs.shape[0]
+    nan = jnp.isnan(costs)
+    costs = jnp.where(nan, jnp.inf, costs)
     data = config.search_engine.prepare(costs, tabulated)
     state = gas_init(key, threshold, data, n_total, config)
     state = jax.lax.while_loop(lambda s: ~s.done, lambda s: gas_step(s, costs, data, config), state)
     return GasResult(
         index=state.best_index, bits=bits_from_index(state.best_index, n_total.bit_length() - 1),
         cost=state.best_cost, queries=state.queries, rounds=state.rounds,
-        improved=state.best_cost < threshold, status=state.status,
+        improved=state.best_cost < threshold,
+        status=jnp.where(jnp.any(nan), int(RESULTS.nan_costs), state.status).astype(jnp.int32),
         threshold_history=state.history_threshold, rotations=state.history_rotations,
         candidate_costs=state.history_cost)
 

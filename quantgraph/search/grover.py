@@ -96,9 +96,12 @@ def outcome_probabilities(costs: jax.Array, threshold, rotations, engine: str = 
     return keep * ideal + (1.0 - keep) / costs.shape[0]
 
 
-def check_costs(costs, threshold, power_of_two: bool = False) -> tuple[jax.Array, jax.Array]:
+def check_costs(costs, threshold, power_of_two: bool = False, scan_device: bool = True) -> tuple[jax.Array, jax.Array]:
     """``(costs, τ)`` checked: a real 1-D table (``2**n`` entries, ``n ≥ 1``, if
-    ``power_of_two``) without NaN, as float64 unless float32; a real scalar ``τ``, not NaN."""
+    ``power_of_two``) without NaN, as float64 unless float32; a real scalar ``τ``, not NaN.
+    ``scan_device=False`` scans only host tables (numpy, lists) for NaN: reading a JAX
+    array back would block on it (``grover_min`` flags those in the search instead)."""
+    on_host = not isinstance(costs, jax.Array)
     if costs is None or isinstance(costs, str) or jnp.iscomplexobj(costs):
         raise TypeError(f"costs must be a real array, got {'None' if costs is None else jnp.asarray(costs).dtype}")
     costs = jnp.asarray(costs)
@@ -108,7 +111,7 @@ def check_costs(costs, threshold, power_of_two: bool = False) -> tuple[jax.Array
         raise ValueError(f"costs must be a 1-D array of {want}, got shape {tuple(costs.shape)}")
     if costs.dtype not in (jnp.float32, jnp.float64):
         costs = costs.astype(jnp.float64)
-    if is_concrete(costs) and np.any(np.isnan(np.asarray(costs))):  # numpy: no tracer under an outer jit
+    if (on_host or scan_device) and is_concrete(costs) and np.any(np.isnan(np.asarray(costs))):
         raise ValueError("costs must not contain NaN (use +inf for strings never to be marked)")
     if threshold is None or isinstance(threshold, str) or jnp.iscomplexobj(threshold):
         raise TypeError(f"threshold must be a real number, got {threshold!r}")

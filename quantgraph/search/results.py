@@ -18,6 +18,7 @@ class RESULTS(enum.IntEnum):
     infeasible = 3
     too_many_states = 4
     reference_failed = 5
+    nan_costs = 6
 
     @property
     def message(self) -> str:
@@ -33,6 +34,8 @@ _MESSAGES = {
                         "is NaN)",
     RESULTS.too_many_states: "dynamic programming would hold more states than its limit",
     RESULTS.reference_failed: "the CasADi/IPOPT reference solve did not succeed",
+    RESULTS.nan_costs: "the cost table holds NaN: those strings were never marked (give +inf to strings that "
+                       "must never be marked)",
 }
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Callable
 
 import jax.numpy as jnp
 
@@ -42,45 +43,49 @@ def is_schedule(obj) -> bool:
 
 
 @dataclasses.dataclass(frozen=True)
-class Stagnation:
-    """Stop once ``patience·√N`` queries have passed without improvement."""
+class StopRule:
+    """A stopping rule from its parts: ``test(since, failures_at_cap, √N, patience) -> bool`` and
+    ``rounds(patience)``, the rounds it may wait per improvement."""
 
-    name = "stagnation"
-
-    def converged(self, since, failures_at_cap, cap, patience):
-        return since >= patience * cap
-
-    def patience_rounds(self, patience: float) -> float:
-        return 4 * patience
-
-
-@dataclasses.dataclass(frozen=True)
-class CapFailures:
-    """Stop after ``patience`` consecutive failures with ``m`` at its cap (the paper's rule)."""
-
-    name = "cap_failures"
+    name: str
+    test: Callable
+    rounds: Callable
 
     def converged(self, since, failures_at_cap, cap, patience):
-        return failures_at_cap >= patience
+        return self.test(since, failures_at_cap, cap, patience)
 
     def patience_rounds(self, patience: float) -> float:
-        return 4 * patience
+        return self.rounds(patience)
 
 
-@dataclasses.dataclass(frozen=True)
-class Budget:
+def stagnated(since, failures_at_cap, cap, patience):
+    """``patience·√N`` queries since the last improvement."""
+    return since >= patience * cap
+
+
+def failed_at_cap(since, failures_at_cap, cap, patience):
+    """``patience`` consecutive failures with ``m`` at its cap ``√N`` (the paper's rule)."""
+    return failures_at_cap >= patience
+
+
+def never(since, failures_at_cap, cap, patience):
     """Never converge: run to the query budget."""
-
-    name = "budget"
-
-    def converged(self, since, failures_at_cap, cap, patience):
-        return jnp.bool_(False)
-
-    def patience_rounds(self, patience: float) -> float:
-        return 4 * 22.5
+    return jnp.bool_(False)
 
 
-STOP_OBJECTS = {rule.name: rule for rule in (Stagnation(), CapFailures(), Budget())}
+def four_times(patience):
+    return 4 * patience
+
+
+def default_budget_rounds(patience):
+    return 4 * 22.5
+
+
+STAGNATION = StopRule("stagnation", stagnated, four_times)
+CAP_FAILURES = StopRule("cap_failures", failed_at_cap, four_times)
+BUDGET = StopRule("budget", never, default_budget_rounds)
+
+STOP_OBJECTS = {rule.name: rule for rule in (STAGNATION, CAP_FAILURES, BUDGET)}
 
 
 def is_stop_rule(obj) -> bool:

@@ -17,7 +17,7 @@ from quantgraph.solver.results import Solution, raise_on_failure
 
 def _widths(problem: TrajectoryProblem, config: QuantGraphConfig) -> list[int]:
     """Bits of every window searched: the global stage's, then the local stage's."""
-    n_windows = problem.horizon - config.control_horizon + 1
+    n_windows = len(config.window.starts(problem.horizon))
     widths = [b * problem.n_inputs * config.control_horizon for b in config.bits_per_window(n_windows)]
     if config.local_bits is not None:
         widths.append(config.local_bits * problem.n_inputs)
@@ -34,7 +34,7 @@ def one_key_at_a_time(problem: TrajectoryProblem, config: QuantGraphConfig) -> b
 def batch_bytes(problem: TrajectoryProblem, config: QuantGraphConfig, n_keys: int) -> int:
     """Bytes ``solve_batch`` over ``n_keys`` keys holds at once (an upper estimate,
     checked against XLA's memory analysis in the tests)."""
-    n_windows = problem.horizon - config.control_horizon + 1
+    n_windows = len(config.window.starts(problem.horizon))
     n_x, n_u, T = problem.n_states, problem.n_inputs, problem.horizon
     rolled = not (problem.is_lti_quadratic and problem.state_bounds is None)
     per_string = config.gas.search_engine.bytes_per_string

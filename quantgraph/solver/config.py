@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import dataclasses
 
-from quantgraph._checks import check_int, check_window_options, check_window_size
+from quantgraph._checks import check_int, check_window_size
 from quantgraph.model.problem import TrajectoryProblem
+from quantgraph.search.engines import Tabulated
 from quantgraph.search.gas import GasConfig
 from quantgraph.solver.policies import POLICY_OBJECTS, is_policy
+from quantgraph.window.spec import Window
 
 POLICIES = tuple(POLICY_OBJECTS)
 LOOKAHEADS = ("terminal", "next-stage")
@@ -63,21 +65,25 @@ class QuantGraphConfig:
                 raise ValueError("global_bits must not be empty")
         else:
             check_int("global_bits", self.global_bits, 1, 31)
-        check_int("control_horizon", self.control_horizon, 1)
         if not (is_policy(self.policy) or (isinstance(self.policy, str) and self.policy in POLICIES)):
             raise ValueError(f"policy must be one of {POLICIES} or a policy object (solver.policies), "
                              f"got {self.policy!r}")
         if not isinstance(self.gas, GasConfig):
             raise TypeError(f"gas must be a GasConfig, got {type(self.gas).__name__}")
-        horizon, terminal = check_window_options(self.prediction_horizon, self.window_terminal,
-                                                 self.control_horizon)
-        object.__setattr__(self, "prediction_horizon", horizon)
-        object.__setattr__(self, "window_terminal", terminal)
+        window = Window(self.control_horizon, self.prediction_horizon, self.window_terminal)
+        object.__setattr__(self, "control_horizon", window.control_horizon)
+        object.__setattr__(self, "prediction_horizon", window.prediction_horizon)
+        object.__setattr__(self, "window_terminal", window.terminal)
         if self.local_lookahead not in LOOKAHEADS:
             raise ValueError(f"local_lookahead must be one of {LOOKAHEADS}, got {self.local_lookahead!r}")
         if self.local_lookahead != "terminal" and self.local_bits is None:
             raise ValueError(f"local_lookahead={self.local_lookahead!r} needs a local stage, but local_bits is None "
                              "(set local_bits, or leave local_lookahead at 'terminal')")
+
+    @property
+    def window(self) -> Window:
+        """The global stage's window (``window.spec``): ``N_c``, ``N_p``, whether ``φ`` is charged."""
+        return Window(self.control_horizon, self.prediction_horizon, self.window_terminal)
 
     @property
     def threshold_policy(self):
@@ -101,7 +107,12 @@ def check_config(problem: TrajectoryProblem, config: QuantGraphConfig) -> None:
     n_c = config.control_horizon
     if n_c > problem.horizon:
         raise ValueError(f"control_horizon must be <= the horizon T={problem.horizon}, got {n_c}")
-    n_windows = problem.horizon - n_c + 1
+    n_windows = len(config.window.starts(problem.horizon))
+    engine = config.gas.base_engine
+    if isinstance(engine, Tabulated) and engine.source is None:
+        raise ValueError("engine='tabulated' samples one given table, but every window of the closed loop has "
+                         "its own costs: use search.engines.Tabulated(source=...), which tabulates each window "
+                         "(e.g. circuits.table_source(noise_model))")
     per_string = config.gas.search_engine.bytes_per_string
     for bits in sorted(set(config.bits_per_window(n_windows))):
         check_window_size(bits * problem.n_inputs * n_c, per_string, f"global stage (M={bits}, N_c={n_c})")

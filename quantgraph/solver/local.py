@@ -23,6 +23,7 @@ from quantgraph.model.systems import rollout
 from quantgraph.search.gas import grover_min_traced
 from quantgraph.solver.config import LOOKAHEADS, QuantGraphConfig, check_config
 from quantgraph.solver.results import LocalResult
+from quantgraph.window.spec import masked
 
 
 def local_stage(problem: TrajectoryProblem, key, config: QuantGraphConfig) -> LocalResult:
@@ -58,7 +59,7 @@ def local_costs_traced(problem: TrajectoryProblem, x, k, lookahead: str = "termi
         u = grid.controls_from_index(index, 1)[0]
         nxt = problem.system.step(x, u)
         value = cost.stage(x, u, k) + ahead(nxt)
-        return jnp.where(problem.inside(nxt) & ~jnp.isnan(value), value, jnp.inf)
+        return masked(value, problem.inside(nxt))
 
     return jax.vmap(one)(jnp.arange(2**n, dtype=jnp.int64))
 

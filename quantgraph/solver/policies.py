@@ -6,46 +6,49 @@ plan's shifted cost in this window, ``+inf`` without one) and
 ``keeps_incumbent`` (static: a window where nothing beats ``τ_start`` keeps
 the incumbent instead of the best string measured).
 
-* ``Paper``: Alg. 1 as written, ``τ`` carried across windows (``τ ← min(τ, ℓ_min)``).
-* ``Shifted`` (default): the previous plan shifted by one step is the incumbent.
-* ``Cold``: ``τ = +∞`` every window.
+* ``"paper"``: Alg. 1 as written, ``τ`` carried across windows (``τ ← min(τ, ℓ_min)``).
+* ``"shifted"`` (default): the previous plan shifted by one step is the incumbent.
+* ``"cold"``: ``τ = +∞`` every window.
+
+``Policy`` builds one from its two parts; any object with the protocol will do.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from typing import Callable
 
 import jax.numpy as jnp
 
 
 @dataclasses.dataclass(frozen=True)
-class Paper:
-    name = "paper"
-    keeps_incumbent = False
+class Policy:
+    """A threshold policy from its parts: ``choose(τ, incumbent_cost) -> τ_start`` and ``keeps_incumbent``."""
+
+    name: str
+    choose: Callable
+    keeps_incumbent: bool
 
     def start(self, tau, incumbent_cost):
-        return tau
+        return self.choose(tau, incumbent_cost)
 
 
-@dataclasses.dataclass(frozen=True)
-class Shifted:
-    name = "shifted"
-    keeps_incumbent = True
-
-    def start(self, tau, incumbent_cost):
-        return incumbent_cost
+def carried(tau, incumbent_cost):
+    return tau
 
 
-@dataclasses.dataclass(frozen=True)
-class Cold:
-    name = "cold"
-    keeps_incumbent = False
-
-    def start(self, tau, incumbent_cost):
-        return jnp.float64(jnp.inf)
+def incumbent(tau, incumbent_cost):
+    return incumbent_cost
 
 
-POLICY_OBJECTS = {policy.name: policy for policy in (Paper(), Shifted(), Cold())}
+def infinite(tau, incumbent_cost):
+    return jnp.float64(jnp.inf)
+
+
+POLICY_OBJECTS = {policy.name: policy for policy in (
+    Policy("paper", carried, keeps_incumbent=False),
+    Policy("shifted", incumbent, keeps_incumbent=True),
+    Policy("cold", infinite, keeps_incumbent=False))}
 
 
 def is_policy(obj) -> bool:

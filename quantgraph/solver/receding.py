@@ -39,16 +39,15 @@ from quantgraph.solver.local import local_stage_traced
 from quantgraph.solver.results import Solution, raise_on_failure
 from quantgraph.window.qubo import all_costs_traced, window_qubo_traced
 from quantgraph.window.rollout import window_costs_traced
+from quantgraph.window.spec import Window
 
 
-def global_window_costs(problem: TrajectoryProblem, x, t, n_c: int, steps: int | None = None,
-                        prediction_horizon: int | None = None, terminal: bool = True) -> jax.Array:
+def global_window_costs(problem: TrajectoryProblem, x, t, window: Window, steps: int | None = None) -> jax.Array:
     """Window costs by the exact QUBO where one exists, by rollouts otherwise
     (``steps``: the static rollout length, at least the steps predicted)."""
     if problem.is_lti_quadratic and problem.state_bounds is None:
-        return all_costs_traced(window_qubo_traced(problem, x, t, n_c, prediction_horizon, terminal))
-    return window_costs_traced(problem, x, t, n_c, ROLLOUT_BATCH, steps, prediction_horizon, terminal,
-                               forward_only=True)
+        return all_costs_traced(window_qubo_traced(problem, x, t, window))
+    return window_costs_traced(problem, x, t, window, ROLLOUT_BATCH, steps, forward_only=True)
 
 
 def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraphConfig(),
@@ -84,9 +83,10 @@ def _solve(problem, key, config, search, check):
 def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas",
                  check: bool = True) -> Solution:
     """``solve`` without checks, for ``jit``/``vmap``."""
-    n_c = config.control_horizon
+    window = config.window
+    n_c = window.control_horizon
     horizon = problem.horizon
-    n_windows = horizon - n_c + 1
+    n_windows = len(window.starts(horizon))
     key_local, key_global = jax.random.split(key)
     local = local_stage_traced(problem, key_local, config) if config.local_bits is not None else None
 
@@ -105,10 +105,7 @@ def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas",
     outputs = []
     for bits, start, stop in _segments(config.bits_per_window(n_windows)):
         segment = problem.with_bits(bits)
-        steps = horizon - start
-        if config.prediction_horizon is not None:
-            steps = min(steps, config.prediction_horizon)
-        body = partial(_window_step, segment, n_c, config, search, check, steps)
+        body = partial(_window_step, segment, config, search, check, window.longest(horizon, start))
         ts = jnp.arange(start, stop)
         carry, out = jax.lax.scan(body, carry, (ts, keys[start:stop]))
         outputs.append(out)
@@ -134,11 +131,12 @@ def _segments(bits: tuple[int, ...]):
             start = i
 
 
-def _window_step(problem, n_c, config, search, check, steps, carry, inputs):
+def _window_step(problem, config, search, check, steps, carry, inputs):
     x, tau, incumbent, has_incumbent = carry
     t, key = inputs
     grid = problem.grid
-    costs = global_window_costs(problem, x, t, n_c, steps, config.prediction_horizon, config.window_terminal)
+    n_c = config.control_horizon
+    costs = global_window_costs(problem, x, t, config.window, steps)
     if check or search == "exhaustive":
         best = jnp.argmin(costs)
     window_min = costs[best] if check else jnp.float64(jnp.nan)

@@ -6,8 +6,12 @@ resumable sweep (``sweeps.run_sweep``); ``run_study`` writes ``<name>.jsonl``
 one-line conclusion) and ``<name>.png``; ``quick=True`` runs a small grid into
 ``<name>-quick.*``.  The studies: ``fidelity`` (the paper's experiments under
 every reading), ``precision`` and ``precision-cart-pole``, ``queries``,
-``warm-start`` and ``noise``.  ``paper`` runs the paper's experiments,
-``plotting`` draws every figure.
+``warm-start``, ``noise``, ``cart-pole`` (Fig. 4 over seeds and the
+exhaustive variants), ``gas-schedules`` (GroverMin's growth schedules) and
+``resources`` (gate counts of one Grover iteration; needs Qiskit),
+``static-graph`` (Table I with the exact DP path) and ``double-integrator``
+(Fig. 3 with the exhaustive loop and the CasADi references; needs CasADi).
+``paper`` runs the paper's experiments, ``plotting`` draws every figure.
 """
 
 from __future__ import annotations
@@ -15,24 +19,30 @@ from __future__ import annotations
 from pathlib import Path
 
 from quantgraph._io import json_text, write_text_atomic
-from quantgraph.studies import fidelity, noise, precision, queries, warm_start
+from quantgraph.studies import (cart_pole, double_integrator, fidelity, noise, precision, queries, resources,
+                               schedules, static_graph, warm_start)
 from quantgraph.studies.common import Study
 from quantgraph.studies.sweeps import run_sweep
 
 STUDIES: dict[str, Study] = {study.name: study for study in (
     fidelity.STUDY, precision.PRECISION, precision.PRECISION_CART_POLE, queries.STUDY, warm_start.STUDY,
-    noise.STUDY)}
+    noise.STUDY, cart_pole.STUDY, schedules.STUDY, resources.STUDY, static_graph.STUDY, double_integrator.STUDY)}
 
 
-def run_study(name: str, out_dir, quick: bool = False, progress: bool | None = None) -> dict:
-    """Run (or resume) study ``name`` into ``out_dir``; returns its summary."""
+def run_study(name: str, out_dir, quick: bool = False, progress: bool | None = None,
+              seeds: int | None = None) -> dict:
+    """Run (or resume) study ``name`` into ``out_dir``; returns its summary.  ``seeds``: the
+    number of seeds per configuration, for a study that takes one (``Study.seeds``)."""
     if name not in STUDIES:
         raise ValueError(f"unknown study {name!r}; the studies are {', '.join(STUDIES)}")
     study = STUDIES[name]
+    if seeds is not None and study.seeds is None:
+        takes = ", ".join(n for n, s in STUDIES.items() if s.seeds is not None)
+        raise ValueError(f"study {name!r} runs a fixed grid and takes no number of seeds (those that do: {takes})")
     stem = f"{name}-quick" if quick else name
     out_dir = Path(out_dir)
-    rows = run_sweep(stem, study.grid(quick), study.evaluate, out_dir, study.batch, study.memory, progress,
-                     study.fields)
+    cells = study.grid(quick) if seeds is None else study.grid(quick, seeds)
+    rows = run_sweep(stem, cells, study.evaluate, out_dir, study.batch, study.memory, progress, study.fields)
     summary = {"study": name, "quick": quick, "cells": len(rows), **study.summarize(rows)}
     write_text_atomic(out_dir / f"{stem}.json", json_text(summary, indent=2))
     write_text_atomic(out_dir / f"{stem}.md", f"{summary['conclusion']}\n\n{study.table(summary)}\n")

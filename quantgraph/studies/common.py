@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Callable
 
 import jax
@@ -24,7 +25,9 @@ class Study:
     """A sweep and its summary: ``grid(quick) -> cells``, ``evaluate(config, seeds) -> results``,
     ``summarize(rows) -> dict`` (``rows`` ``[(cell, result)]``), ``memory(config, n) -> bytes``,
     ``table(summary) -> markdown``, ``figure(summary, path)``, ``fields(cell) -> {name: kind}``
-    (what every result holds, ``sweeps.check_result``: a results file is checked line by line)."""
+    (what every result holds, ``sweeps.check_result``: a results file is checked line by line).
+    ``seeds``: for a grid that takes a number of seeds per configuration, ``grid(quick, seeds)``
+    (``quantgraph study NAME --seeds N``), the full grid's; ``None``: the grid is fixed."""
 
     name: str
     grid: Callable[[bool], list[dict]]
@@ -35,6 +38,7 @@ class Study:
     figure: Callable[[dict, Path], Path]
     fields: Callable[[dict], dict]
     batch: int = 10
+    seeds: int | None = None
 
 
 def seed_keys(seeds) -> jax.Array:
@@ -70,6 +74,46 @@ def closed_loop_records(sol, seeds, check: bool) -> list[dict]:
                     "final_state": np.asarray(sol.xs[i, -1]).tolist(),
                     "local_queries": int(np.sum(sol.local.queries[i])) if sol.local is not None else 0})
     return out
+
+
+# what ``solution_records`` keeps of each seed of a batched ``Solution`` (and ``LOCAL_FIELDS`` of its local stage)
+SOLUTION_FIELDS = {"xs": "numbers", "us": "numbers", "cost": "number", "feasible": "bool",
+                   "window_queries": "numbers", "window_optimal": "numbers", "window_fallback": "numbers",
+                   "window_status": "numbers"}
+LOCAL_FIELDS = {"local_xs": "numbers", "local_us": "numbers", "local_cost": "number", "local_queries": "numbers"}
+
+
+def solution_records(sol, n: int) -> list[dict]:
+    """The first ``n`` seeds of a batched ``Solution`` (numpy arrays) as JSON records, whole
+    trajectories and per-window arrays (``SOLUTION_FIELDS``, with its local stage ``LOCAL_FIELDS``):
+    what ``stacked`` turns back into arrays."""
+    out = []
+    for i in range(n):
+        rec = {"xs": sol.xs[i].tolist(), "us": sol.us[i].tolist(), "cost": float(sol.cost[i]),
+               "feasible": bool(sol.feasible[i]), "window_queries": sol.queries[i].tolist(),
+               "window_optimal": sol.window_optimal[i].astype(int).tolist(),
+               "window_fallback": sol.fallback[i].astype(int).tolist(), "window_status": sol.status[i].tolist()}
+        if sol.local is not None:
+            rec.update(local_xs=sol.local.xs[i].tolist(), local_us=sol.local.us[i].tolist(),
+                       local_cost=float(sol.local.cost[i]), local_queries=sol.local.queries[i].tolist())
+        out.append(rec)
+    return out
+
+
+def stacked(results: list) -> SimpleNamespace:
+    """``solution_records`` of some seeds as a batched ``Solution``'s arrays (what the summaries of
+    ``paper`` read); ``local`` is ``None`` unless the records hold a local stage."""
+    def arr(name, dtype):
+        return np.asarray([r[name] for r in results], dtype=dtype)
+
+    local = None
+    if results and "local_xs" in results[0]:
+        local = SimpleNamespace(xs=arr("local_xs", float), us=arr("local_us", float), cost=arr("local_cost", float),
+                                queries=arr("local_queries", np.int64))
+    return SimpleNamespace(xs=arr("xs", float), us=arr("us", float), cost=arr("cost", float),
+                           feasible=arr("feasible", bool), queries=arr("window_queries", np.int64),
+                           window_optimal=arr("window_optimal", bool), fallback=arr("window_fallback", bool),
+                           status=arr("window_status", np.int32), local=local)
 
 
 def fit_line(x, y) -> dict:

@@ -17,7 +17,10 @@ double-integrator script's 12th stage model carries ``P``), the cart pole's
 
 Each ``run_*`` returns ``(summary, arrays)``: ``summary`` a dict of plain
 numbers (what ``quantgraph run --json`` prints: means and one record per seed),
-``arrays`` the trajectories for figures.
+``arrays`` the trajectories for figures.  The summaries are
+``double_integrator_summary``, ``cart_pole_summary`` and
+``static_graph_summary`` (of ``graph_record``s), which the studies of the
+same names build from their recorded cells.
 """
 
 from __future__ import annotations
@@ -51,10 +54,17 @@ def swung_up(final_state) -> np.ndarray:
     return (np.abs(wrap_angle(x[..., 1])) < SWING_UP_ANGLE) & (np.abs(x[..., 3]) < SWING_UP_RATE)
 
 
+def paper_keys(indices) -> jax.Array:
+    """The paper runs' keys ``indices`` of ``jax.random.split(jax.random.key(2025), n)``
+    (key ``i`` is the same for every ``n > i``: JAX's partitionable threefry)."""
+    indices = np.asarray(indices, dtype=np.int64)
+    return jax.random.split(jax.random.key(2025), int(indices.max(initial=-1)) + 1)[indices]
+
+
 def solve_seeds(problem, config, seeds: int, progress: Callable | None = None, search: str = "gas",
                 keys=None):
     """``solve_batch`` over ``seeds`` keys (one compiled program), as numpy arrays."""
-    keys = jax.random.split(jax.random.key(2025), seeds) if keys is None else keys
+    keys = paper_keys(range(seeds)) if keys is None else keys
     sol = jax.device_get(solve_batch(problem, keys, config, search))
     if progress:
         for _ in range(seeds):
@@ -128,8 +138,19 @@ def run_double_integrator(seeds: int = 10, policy: str = "shifted", progress=Non
     problem, config = double_integrator_setup(dt, horizon, policy, gas, prediction_horizon, local_lookahead,
                                               window_terminal, last_stage_terminal_weight)
     sol = solve_seeds(problem, config, seeds, progress)
+    summary = double_integrator_summary(sol, config, dt=dt, horizon=horizon, local_lookahead=local_lookahead,
+                                        last_stage_terminal_weight=last_stage_terminal_weight)
+    arrays = {"LS": (sol.local.xs, sol.local.us), "GS": (sol.xs, sol.us)}
+    return summary, arrays
+
+
+def double_integrator_summary(sol, config, dt: float = 0.1, horizon: int = 12, local_lookahead: str = "terminal",
+                              last_stage_terminal_weight: bool = False) -> dict:
+    """``run_double_integrator``'s summary of a batched ``Solution`` solved under ``config`` (or any
+    record with the fields ``cart_pole_summary`` reads, as numpy arrays, and ``local`` one with
+    ``xs``, ``cost`` and ``queries``: ``common.stacked``)."""
     final = np.asarray(sol.xs[:, -1, 0])
-    summary = _closed_loop_summary("double-integrator", sol, seeds, config, {
+    return _closed_loop_summary("double-integrator", sol, int(np.shape(sol.cost)[0]), config, {
         "dt": dt, "horizon": horizon, "local_lookahead": local_lookahead,
         "last_stage_terminal_weight": last_stage_terminal_weight,
         "local_cost_mean": float(np.mean(sol.local.cost)), "local_cost_std": float(np.std(sol.local.cost)),
@@ -139,11 +160,10 @@ def run_double_integrator(seeds: int = 10, policy: str = "shifted", progress=Non
         "final_position_error_std": float(np.std(np.abs(final - 1.0))),
         "global_le_local_all_seeds": bool(np.all(sol.cost <= sol.local.cost)),
     })
-    arrays = {"LS": (sol.local.xs, sol.local.us), "GS": (sol.xs, sol.us)}
-    return summary, arrays
 
 
 CART_POLE_PAPER = dict(horizon=60, dt=0.05, control_horizon=2, coarse=5, fine=7)
+CART_POLE_STATE_NAMES = ("q [m]", "θ [rad]", "q̇ [m/s]", "θ̇ [rad/s]")
 # The figure's time axis: ≈ 6 s with control steps of 0.1 s (DESIGN.md §3).
 CART_POLE_FIGURE_DT = 0.1
 
@@ -171,8 +191,18 @@ def run_cart_pole(seeds: int = 10, policy: str = "shifted", progress=None, gas=G
     problem, config = cart_pole_setup(horizon, dt, control_horizon, coarse, fine, policy, gas, prediction_horizon,
                                       window_terminal, model, local_lookahead)
     sol = solve_seeds(problem, config, seeds, progress)
+    summary = cart_pole_summary(sol, config, model=model, horizon=horizon, dt=dt, control_horizon=control_horizon,
+                                coarse=coarse, fine=fine)
+    return summary, {"GS": (sol.xs, sol.us)}
+
+
+def cart_pole_summary(sol, config, model: str, horizon: int, dt: float, control_horizon: int, coarse: int,
+                      fine: int) -> dict:
+    """``run_cart_pole``'s summary of a batched ``Solution`` (or any record with its fields as
+    numpy arrays: ``xs``, ``us``, ``cost``, ``feasible`` and per window ``queries``,
+    ``window_optimal``, ``fallback``, ``status``; ``local`` ``None``) solved under ``config``."""
     final = np.asarray(sol.xs[:, -1])
-    summary = _closed_loop_summary("cart-pole", sol, seeds, config, {
+    return _closed_loop_summary("cart-pole", sol, int(np.shape(sol.cost)[0]), config, {
         "model": model, "horizon": horizon, "dt": dt, "control_horizon": control_horizon, "bits": [coarse, fine],
         "local_stage": False,
         "final_angle_wrapped_mean": float(np.mean(wrap_angle(final[:, 1]))),
@@ -180,29 +210,39 @@ def run_cart_pole(seeds: int = 10, policy: str = "shifted", progress=None, gas=G
         "final_rate_abs_max": float(np.max(np.abs(final[:, 3]))),
         "swung_up_fraction": float(np.mean(swung_up(final))),
     }, cart_pole=True)
-    return summary, {"GS": (sol.xs, sol.us)}
 
 
 def run_static_graph(seeds: int = 10, progress=None, gas=GasConfig()):
     """Table I over ``seeds`` keys: paths, local stage, pruned share, best path."""
     graph = paper_static_graph()
-    keys = jax.random.split(jax.random.key(2025), seeds)
-    sols = []
-    for k in keys:
-        sols.append(solve_graph(graph, "a", "h", k, gas=gas))
+    records = []
+    for k in paper_keys(range(seeds)):
+        records.append(graph_record(solve_graph(graph, "a", "h", k, gas=gas)))
         if progress:
             progress()
-    first = sols[0]
-    summary = {
-        "problem": "static-graph", "seeds": seeds,
-        "paths": [{"path": "-".join(p), "cost": c} for p, c in first.paths],
-        "local_path": "-".join(first.local_path), "local_cost": first.local_cost,
-        "pruned_fraction": first.pruned_fraction,
-        "best_path": "-".join(min(sols, key=lambda s: s.cost).path),
-        "best_cost": float(min(s.cost for s in sols)),
-        "cost_mean": float(np.mean([s.cost for s in sols])), "cost_std": float(np.std([s.cost for s in sols])),
-        "optimal_fraction": float(np.mean([s.optimal for s in sols])),
-        "queries_mean": float(np.mean([s.queries for s in sols])),
-        "local_queries_mean": float(np.mean([s.local_queries for s in sols])),
+    return static_graph_summary(records), {}
+
+
+def graph_record(sol) -> dict:
+    """A ``GraphSolution`` as plain values: paths joined by ``-`` (``paths``: ``[{"path", "cost"}]``)."""
+    return {"path": "-".join(sol.path), "cost": float(sol.cost), "local_path": "-".join(sol.local_path),
+            "local_cost": float(sol.local_cost), "pruned_fraction": float(sol.pruned_fraction),
+            "queries": int(sol.queries), "local_queries": int(sol.local_queries), "optimal": bool(sol.optimal),
+            "paths": [{"path": "-".join(p), "cost": float(c)} for p, c in sol.paths]}
+
+
+def static_graph_summary(records: list[dict]) -> dict:
+    """``run_static_graph``'s summary of one ``graph_record`` per seed: the paths, local stage and
+    pruned share of the first seed's, the best path and the means over all."""
+    first = records[0]
+    costs = [r["cost"] for r in records]
+    return {
+        "problem": "static-graph", "seeds": len(records), "paths": first["paths"],
+        "local_path": first["local_path"], "local_cost": first["local_cost"],
+        "pruned_fraction": first["pruned_fraction"],
+        "best_path": min(records, key=lambda r: r["cost"])["path"], "best_cost": float(min(costs)),
+        "cost_mean": float(np.mean(costs)), "cost_std": float(np.std(costs)),
+        "optimal_fraction": float(np.mean([r["optimal"] for r in records])),
+        "queries_mean": float(np.mean([r["queries"] for r in records])),
+        "local_queries_mean": float(np.mean([r["local_queries"] for r in records])),
     }
-    return summary, {}

@@ -3,8 +3,9 @@
 ``plot_closed_loops`` draws, for each labelled batch of trajectories
 (e.g. ``{"LS": local, "GS": global}``), the mean over seeds of every state
 component and of the input, with a ±σ band (paper Figs. 3 and 4).
-``plot_precision``, ``plot_query_scaling``, ``plot_warm_start`` and
-``plot_noise`` draw the summaries of ``studies.py``.
+``plot_precision``, ``plot_query_scaling``, ``plot_warm_start``,
+``plot_noise``, ``plot_schedules``, ``plot_resources`` and ``plot_static_graph``
+draw the summaries of the studies.
 """
 
 from __future__ import annotations
@@ -152,5 +153,47 @@ def plot_noise(summary: dict, path) -> Path:
     ax.semilogx(p2, [r["jax_success"] for r in rows], "s--", label="JAX global depolarizing")
     ax.set_xlabel("p₂ (p = 0 drawn at 1e-4)")
     ax.set_ylabel("P(GroverMin finds the minimum)")
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_schedules(summary: dict, path) -> Path:
+    """GroverMin's success and queries/√N against n, one line per growth schedule."""
+    fig, (left, right) = _subplots(1, 2, figsize=(10, 3.5))
+    for label in dict.fromkeys(r["label"] for r in summary["rows"]):
+        rows = [r for r in summary["rows"] if r["label"] == label]
+        left.plot([r["n"] for r in rows], [r["success"] for r in rows], "o-", label=label)
+        right.plot([r["n"] for r in rows], [r["queries_per_sqrt_N"] for r in rows], "o-", label=label)
+    left.set_ylabel("P(true minimum returned)")
+    right.set_ylabel("mean queries / √N")
+    for ax in (left, right):
+        ax.set_xlabel("n (bits)")
+        ax.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def plot_resources(summary: dict, path) -> Path:
+    """Two-qubit gates of one Grover iteration against the key qubits, per problem and ``M``."""
+    fig, ax = _subplots(1, 1, figsize=(6, 3.5))
+    for problem, M in dict.fromkeys((r["problem"], r["M"]) for r in summary["rows"]):
+        rows = [r for r in summary["rows"] if (r["problem"], r["M"]) == (problem, M)]
+        ax.semilogy(*_positive([r["key_qubits"] for r in rows], [r["two_qubit_gates"] for r in rows]), "o-",
+                    label=f"{problem} ({rows[0]['oracle']} oracle), M={M}")
+    ax.set_xlabel("key qubits n = M·N_c")
+    ax.set_ylabel("two-qubit gates per iteration")
+    ax.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def plot_static_graph(summary: dict, path) -> Path:
+    """Table I: every path's cost, the local stage's threshold ``τ₀`` and the optimum."""
+    paths, tau = summary["paths"], summary["local_cost"]
+    colors = ["tab:green" if p["cost"] == summary["exact_cost"] else "tab:gray" if p["cost"] > tau else "tab:blue"
+              for p in paths]
+    fig, ax = _subplots(figsize=(7, 3.5))
+    ax.barh(range(len(paths)), [p["cost"] for p in paths], color=colors)
+    ax.set_yticks(range(len(paths)), [p["path"] for p in paths], fontsize=8)
+    ax.axvline(tau, color="k", linestyle="--", label=f"τ₀ = {tau:g} (local stage)")
+    ax.set_xlabel("path cost (grey: pruned by τ₀, green: optimum)")
     ax.legend(fontsize=8)
     return _save(fig, path)

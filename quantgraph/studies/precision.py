@@ -26,6 +26,7 @@ from quantgraph.model.examples import double_integrator_problem
 from quantgraph.solver.batch import solve_batch
 from quantgraph.solver.config import QuantGraphConfig
 from quantgraph.solver.receding import global_window_costs
+from quantgraph.window.spec import Window
 from quantgraph.studies.common import (CLOSED_LOOP_FIELDS, Study, closed_loop_records, fit_line, markdown_table,
                                        mean_std, seed_keys, window_bytes)
 
@@ -74,8 +75,8 @@ def precision_references(system: str = "double-integrator") -> dict:
     problem = _precision_problem(system, 6)
     n_c, H = PRECISION_CONTROL_HORIZON, spec["prediction_horizon"]
     receding = reference.receding_horizon_optimum(problem, n_c, H)
-    windows = [reference.window_optimum(problem, receding.xs[t], t, n_c, H)[1]
-               for t in range(problem.horizon - n_c + 1)]
+    windows = [reference.window_optimum(problem, receding.xs[t], t, Window(n_c, H))[1]
+               for t in Window(n_c, H).starts(problem.horizon)]
     out, failures = {"receding": receding, "window_optima": windows}, {}
     # each from zero input and from the receding loop's controls (a feasible point): the best success
     for name, solve_ref in (("open_loop", lambda start: reference.open_loop_optimum(problem, initial=start)),
@@ -115,7 +116,7 @@ def _window_references(system: str, plans) -> tuple[np.ndarray, int]:
     return np.asarray(out), failed
 
 
-_window_costs_jit = jax.jit(global_window_costs, static_argnums=(3, 4, 5))
+_window_costs_jit = jax.jit(global_window_costs, static_argnums=(3, 4))
 
 
 def _precision_evaluate(config: dict, seeds: list) -> list[dict]:
@@ -124,10 +125,10 @@ def _precision_evaluate(config: dict, seeds: list) -> list[dict]:
     n_c, H = PRECISION_CONTROL_HORIZON, PRECISION_SYSTEMS[system]["prediction_horizon"]
     if search == "window":
         xs = precision_references(system)["receding"].xs
-        steps = None if H is None else min(H, problem.horizon)
+        window = Window(n_c, H)
         mins, plans = [], []
-        for t in range(problem.horizon - n_c + 1):
-            costs = _window_costs_jit(problem, jnp.asarray(xs[t]), t, n_c, steps, H)
+        for t in window.starts(problem.horizon):
+            costs = _window_costs_jit(problem, jnp.asarray(xs[t]), t, window, window.longest(problem.horizon))
             best = int(jnp.argmin(costs))
             mins.append(float(costs[best]))
             plans.append(np.asarray(problem.grid.controls_from_index(best, n_c)).tolist())

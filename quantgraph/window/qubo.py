@@ -18,6 +18,7 @@ is folded into ``q`` (``b_j² = b_j``), so ``Q`` is symmetric with zero diagonal
 
 from __future__ import annotations
 
+import warnings
 from functools import partial
 from typing import NamedTuple
 
@@ -25,9 +26,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from quantgraph._checks import as_float_array, check_shape, check_window_size, is_concrete, real_numpy
 from quantgraph.model.costs import symmetric_part
-from quantgraph._checks import (as_float_array, check_shape, check_window_options, check_window_size, is_concrete,
-                      real_numpy)
+from quantgraph.model.encoding import bits_from_index
+from quantgraph.window.spec import Window, as_window, check_state
 
 
 COST_DTYPES = ("float64", "float32")
@@ -74,7 +76,9 @@ def all_costs(qubo: Qubo, dtype=jnp.float64) -> jax.Array:
       qubo: a ``Qubo`` of ``n`` bits (checked with ``make_qubo``).
       dtype: float64 (default) or float32 where the costs' dynamic range allows;
         other types are refused (integers round or saturate the costs, float16's
-        11-bit significand ties and reorders them, so the argmin moves).
+        11-bit significand ties and reorders them, so the argmin moves).  A float32
+        call warns (``RuntimeWarning``) when the two cheapest strings lie within
+        twice ``float32_error_bound`` of each other.
     """
     if not isinstance(qubo, (tuple, list)) or len(qubo) != 3:
         raise TypeError(f"qubo must be a Qubo (Q, q, c), got {type(qubo).__name__}")
@@ -87,7 +91,29 @@ def all_costs(qubo: Qubo, dtype=jnp.float64) -> jax.Array:
         raise TypeError(f"dtype must be float64 or float32, got {name}: integer and bool types round or "
                         "saturate the costs, and float16 has too few digits to keep their order")
     check_window_size(qubo.n_bits, np.dtype(name).itemsize, "all_costs")
-    return _all_costs(qubo, name)
+    costs = _all_costs(qubo, name)
+    if name == "float32" and is_concrete(costs) and qubo.n_bits >= 1:
+        _warn_if_float32_may_reorder(qubo, costs)
+    return costs
+
+
+def float32_error_bound(qubo: Qubo) -> float:
+    """A bound on ``|L₃₂(s) − L(s)|`` for the float32 kernel: every cost is a sum of at
+    most ``n + 3`` rounded terms bounded by ``S = |c| + Σ|q| + Σ|Q|``, so the error is at
+    most ``(n + 3)·u·S`` with the unit roundoff ``u = 2⁻²⁴`` (to first order)."""
+    Q, q, c = (np.asarray(part, dtype=np.float64) for part in qubo)
+    return (q.shape[0] + 3) * 2.0**-24 * float(np.abs(c) + np.abs(q).sum() + np.abs(Q).sum())
+
+
+def _warn_if_float32_may_reorder(qubo: Qubo, costs: jax.Array) -> None:
+    """Warn when float32 cannot tell the cheapest string from the next: their gap is within
+    twice ``float32_error_bound`` (a tie, or an order float64 may reverse)."""
+    lowest = np.asarray(jax.lax.top_k(-costs, 2)[0], dtype=np.float64)
+    gap, bound = float(lowest[0] - lowest[1]), float32_error_bound(qubo)
+    if not gap > 2 * bound:
+        warnings.warn(f"all_costs in float32: the two cheapest strings are {gap:.3g} apart, within twice the "
+                      f"rounding bound {bound:.3g}, so float32 may tie them or order them differently from "
+                      "float64; use dtype=float64 (the default) for the argmin", RuntimeWarning, stacklevel=3)
 
 
 @partial(jax.jit, static_argnums=(1,))
@@ -107,20 +133,22 @@ def all_costs_traced(qubo: Qubo, dtype: str = "float64") -> jax.Array:
     B_hi = _bit_table(n_hi, dtype)
     Q_ll, Q_hh = Q[:n_lo, :n_lo], Q[n_lo:, n_lo:]
     W = Q[n_lo:, :n_lo] + Q[:n_lo, n_lo:].T
-    a_lo = jnp.einsum("si,ij,sj->s", B_lo, Q_ll, B_lo) + B_lo @ q[:n_lo]
-    a_hi = jnp.einsum("si,ij,sj->s", B_hi, Q_hh, B_hi) + B_hi @ q[n_lo:] + c
-    left = jnp.concatenate([B_hi @ W, a_hi[:, None], jnp.ones((2**n_hi, 1), dtype)], axis=1)
+    # full-precision dots: on GPUs the default float32 matmul rounds its operands to TF32
+    dot = partial(jnp.matmul, precision=jax.lax.Precision.HIGHEST)
+    quad = partial(jnp.einsum, "si,ij,sj->s", precision=jax.lax.Precision.HIGHEST)
+    a_lo = quad(B_lo, Q_ll, B_lo) + dot(B_lo, q[:n_lo])
+    a_hi = quad(B_hi, Q_hh, B_hi) + dot(B_hi, q[n_lo:]) + c
+    left = jnp.concatenate([dot(B_hi, W), a_hi[:, None], jnp.ones((2**n_hi, 1), dtype)], axis=1)
     right = jnp.concatenate([B_lo.T, jnp.ones((1, 2**n_lo), dtype), a_lo[None, :]], axis=0)
-    return (left @ right).reshape(-1)
+    return dot(left, right).reshape(-1)
 
 
 def _bit_table(n_bits: int, dtype) -> jax.Array:
     """``(2**n_bits, n_bits)`` table of every string's bits (a ``(1, 0)`` table for 0 bits)."""
-    s = jnp.arange(2**n_bits, dtype=jnp.int64)[:, None]
-    return ((s >> jnp.arange(n_bits, dtype=jnp.int64)) & 1).astype(dtype)
+    return bits_from_index(jnp.arange(2**n_bits, dtype=jnp.int64), n_bits).astype(dtype)
 
 
-def window_qubo(problem, x, t, control_horizon: int, prediction_horizon: int | None = None,
+def window_qubo(problem, x, t, control_horizon: int | Window, prediction_horizon: int | None = None,
                 terminal: bool = True) -> Qubo:
     """The exact QUBO of the receding-horizon window at ``(x, t)``.
 
@@ -129,7 +157,7 @@ def window_qubo(problem, x, t, control_horizon: int, prediction_horizon: int | N
         and no state box (a QUBO cannot hold one: use ``window_costs``).
       x: ``(n_x,)`` the state at time ``t``.
       t: window start, ``0 ≤ t ≤ T − N_c`` (may be traced).
-      control_horizon: ``N_c``.
+      control_horizon: ``N_c``, or a ``Window`` (then no ``prediction_horizon``/``terminal``).
       prediction_horizon: ``N_p ≥ N_c``: the window ends at ``min(t + N_p, T)``;
         ``None`` (default) predicts to ``T``.
       terminal: charge ``φ`` at the window's end (default); ``False`` is the
@@ -145,34 +173,33 @@ def window_qubo(problem, x, t, control_horizon: int, prediction_horizon: int | N
     if problem.state_bounds is not None:
         raise ValueError("window_qubo cannot encode state_bounds (a QUBO has no constraints); "
                          "use window_costs, which gives +inf to strings that leave the box")
-    n_c = problem.check_window(t, control_horizon)
-    x = as_float_array("x", x, ndim=1)
-    check_shape("x", x, ((problem.n_states,),))
-    prediction_horizon, terminal = check_window_options(prediction_horizon, terminal, n_c)
-    return _window_qubo(problem, x, jnp.asarray(t), n_c, prediction_horizon, terminal)
+    window = as_window(control_horizon, prediction_horizon, terminal)
+    window.check(problem, t)
+    return _window_qubo(problem, check_state(problem, x), jnp.asarray(t), window)
 
 
-@partial(jax.jit, static_argnums=(3, 4, 5))
-def _window_qubo(problem, x, t, n_c, prediction_horizon, terminal):
-    return window_qubo_traced(problem, x, t, n_c, prediction_horizon, terminal)
+@partial(jax.jit, static_argnums=(3,))
+def _window_qubo(problem, x, t, window):
+    return window_qubo_traced(problem, x, t, window)
 
 
-def window_qubo_traced(problem, x, t, n_c: int, prediction_horizon: int | None = None,
-                       terminal: bool = True) -> Qubo:
-    """``window_qubo`` without checks, for use inside ``jit``/``scan`` (``prediction_horizon``
-    and ``terminal`` as in ``window.rollout.plan_cost``)."""
+def window_qubo_traced(problem, x, t, window: Window | int) -> Qubo:
+    """``window_qubo`` without checks, for use inside ``jit``/``scan`` (``window`` a ``Window``
+    or ``N_c``); a traced ``t`` that starts no window gets ``c = +inf``, so that
+    ``all_costs_traced`` gives every string ``+inf`` (the checked ``all_costs`` refuses it)."""
+    window = as_window(window)
+    n_c = window.control_horizon
     A, B = problem.system.A, problem.system.B
     cost = problem.cost
     horizon = problem.horizon
-    end = horizon if prediction_horizon is None else jnp.minimum(t + prediction_horizon, horizon)
+    end = window.end(t, horizon)
     n_x, n_u = A.shape[0], B.shape[1]
     n_v = n_c * n_u
 
     def select(j):
         """``S_j``: ``(n_u, n_v)`` picks the control applied at window step ``j``."""
-        block = jnp.minimum(j, n_c - 1)
         cols = jnp.arange(n_v)
-        return (cols[None, :] == block * n_u + jnp.arange(n_u)[:, None]).astype(A.dtype)
+        return (cols[None, :] == window.plan_row(j) * n_u + jnp.arange(n_u)[:, None]).astype(A.dtype)
 
     def advance(carry, j):
         s, G, H, g, c0 = carry
@@ -194,7 +221,7 @@ def window_qubo_traced(problem, x, t, n_c: int, prediction_horizon: int | None =
 
     init = (x, jnp.zeros((n_x, n_v)), jnp.zeros((n_v, n_v)), jnp.zeros(n_v), jnp.zeros(()))
     (s, G, H, g, c0), _ = jax.lax.scan(advance, init, jnp.arange(horizon))
-    if terminal:
+    if window.terminal:
         d = s - cost.terminal_ref()
         P = symmetric_part(cost.P)
         H = H + G.T @ P @ G
@@ -207,5 +234,6 @@ def window_qubo_traced(problem, x, t, n_c: int, prediction_horizon: int | None =
     full = E.T @ H @ E
     linear = 2.0 * (offset @ H @ E) + g @ E
     constant = offset @ H @ offset + g @ offset + c0
+    constant = jnp.where(window.valid_start(t, horizon), constant, jnp.inf)
     diag = jnp.diagonal(full)
     return Qubo(full - jnp.diag(diag), linear + diag, constant)

@@ -45,7 +45,8 @@ def _check_agreement(window, costs, thresholds):
 
 
 def test_arithmetic_oracle_on_random_integer_qubos(rng):
-    for qubo in _random_integer_qubos(rng):
+    # every size 2 … 7, the small ones twice (8 variables, a 17-qubit register, is test_shot_sampling's)
+    for qubo in (q for q in _random_integer_qubos(rng, count=15) if q.n_bits <= 7):
         iq = C.to_integer(qubo, scale=1.0)
         assert iq.max_error == 0.0 and iq.argmin_preserved
         costs = iq.costs().astype(float)
@@ -182,3 +183,34 @@ def test_aer_gate_noise_beside_the_depolarizing_model():
 def test_to_integer_beyond_enumeration_says_unchecked():
     big = C.to_integer(qg.make_qubo(np.zeros((26, 26)), np.ones(26)), scale=1.0)
     assert math.isnan(big.max_error) and big.argmin_preserved is None
+
+
+def test_aer_drives_the_closed_loop_through_a_table_source():
+    """``solve`` with ``Tabulated(source=circuits.table_source(noise))``: every window is
+    tabulated on Aer.  Noiseless, the loop is the statevector engine's (same draws on the
+    same keys); under gate noise it still returns a feasible loop with a code per window,
+    and the same key gives the same loop."""
+    import dataclasses
+
+    from quantgraph.search.engines import Engine, Tabulated
+
+    @dataclasses.dataclass(frozen=True)
+    class StatevectorOnItsKey(Engine):
+        def measure(self, data, key, threshold, rotations, marked_count, n_total):
+            return grover.statevector_sample(data, key, threshold, rotations)
+
+    problem = qg.double_integrator_problem(horizon=4)
+    key = jax.random.key(5)
+
+    def run(engine):
+        config = qg.QuantGraphConfig(global_bits=2, control_horizon=2, gas=qg.GasConfig(engine=engine))
+        return qg.solve(problem, key, config)
+
+    exact, ideal = run(StatevectorOnItsKey()), run(Tabulated(source=C.table_source(), max_bits=4))
+    np.testing.assert_array_equal(ideal.plans, exact.plans)
+    np.testing.assert_array_equal(ideal.queries, exact.queries)
+    noisy_engine = Tabulated(source=C.table_source(C.depolarizing_noise(1e-3, 1e-2)), max_bits=4)
+    noisy = run(noisy_engine)
+    assert bool(noisy.feasible) and np.isfinite(float(noisy.cost)) and noisy.status.shape == (3,)
+    assert set(np.asarray(noisy.status).tolist()) <= {int(c) for c in qg.search.results.RESULTS}
+    np.testing.assert_array_equal(run(noisy_engine).plans, noisy.plans)

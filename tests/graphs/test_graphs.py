@@ -112,3 +112,20 @@ def test_bad_endpoints():
         qg.solve_graph(g, "a", "z", jax.random.key(0))
     with pytest.raises(ValueError, match="no path"):
         qg.solve_graph(g, "h", "a", jax.random.key(0))
+
+
+def test_graph_solutions_carry_result_codes_and_throw_raises():
+    from quantgraph.search.results import RESULTS, SolveError
+
+    graph = qg.paper_static_graph()
+    sol = qg.solve_graph(graph, "a", "h", jax.random.key(0))
+    assert (sol.status, sol.local_status) == (RESULTS.successful, RESULTS.successful) and sol.optimal
+    tight = qg.GasConfig(max_queries=1)
+    short = qg.solve_graph(graph, "a", "h", jax.random.key(0), gas=tight)
+    assert short.status == RESULTS.budget_spent and short.cost <= sol.local_cost  # still a path
+    with pytest.raises(SolveError, match="budget_spent"):
+        qg.solve_graph(graph, "a", "h", jax.random.key(0), gas=tight, throw=True)
+    budget = qg.GasConfig(max_queries=1, stop="budget")
+    assert qg.solve_graph(graph, "a", "h", jax.random.key(0), gas=budget, throw=True).status == RESULTS.budget_spent
+    with pytest.raises(TypeError, match="throw must be True or False"):
+        qg.solve_graph(graph, "a", "h", jax.random.key(0), throw="yes")

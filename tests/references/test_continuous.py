@@ -97,6 +97,16 @@ def test_collocation_respects_bounds_and_the_window_optimum_bounds_the_grid():
     plan, cost, status = window_optimum(problem, problem.x0, 0, 2)
     discrete = qg.window_costs(problem, problem.x0, 0, 2)
     assert np.all(np.abs(plan) <= 5.0) and cost <= float(np.min(discrete))
+    # the scripts' window (N_p = 2, no φ) is the same Window for both: the continuous optimum
+    # bounds the grid's, a 12-bit grid comes within 1e-3, and its plan costs what IPOPT says
+    x = np.array([0.3, -0.2])
+    script = qg.window.Window(2, 2, terminal=False)
+    plan, cost, _ = window_optimum(problem, x, 5, script)
+    fine = qg.window_costs(problem.with_bits(6), x, 5, script)
+    assert cost <= float(np.min(fine)) <= cost + 1e-3
+    np.testing.assert_allclose(float(qg.plan_cost(problem, x, 5, plan, prediction_horizon=2, terminal=False)),
+                               cost, rtol=1e-9, atol=1e-12)
+    assert window_optimum(problem, x, 5, 2, 2)[1] > cost  # with φ charged the window costs more
     with pytest.raises(ValueError, match="dt must be > 0"):
         continuous_time_optimum(problem)
     with pytest.raises(ValueError, match="not the zero-order hold"):
@@ -111,8 +121,10 @@ def test_casadi_uses_the_solver_s_cart_pole_equations(model, rng):
     import casadi as ca
 
     system = qg.cart_pole(dt=0.1, model=model)
+    twin = reference._twin(qg.TrajectoryProblem(system, qg.QuadraticCost(np.eye(4), 1.0),
+                                                qg.ControlGrid(-10.0, 10.0, 3), 5, np.zeros(4)))
     X, U = ca.MX.sym("x", 4), ca.MX.sym("u", 1)
-    step = ca.Function("step", [X, U], [reference._step(system, X, U)])
+    step = ca.Function("step", [X, U], [twin.step(X, U)])
     ode = ca.Function("ode", [X, U], [reference.continuous_dynamics(system)(X, U)])
     for _ in range(5):
         x, u = rng.normal(size=4) * [1, 3, 2, 4], rng.uniform(-10, 10, size=1)
@@ -121,3 +133,57 @@ def test_casadi_uses_the_solver_s_cart_pole_equations(model, rng):
         np.testing.assert_allclose(system.step(jnp.asarray(x), jnp.asarray(u)), by_hand, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(np.asarray(ode(x, u)).ravel(), system.derivative(jnp.asarray(x), jnp.asarray(u)),
                                    rtol=1e-13, atol=1e-13)
+
+
+def test_casadi_twin_evaluates_the_jax_costs_and_dynamics(rng):
+    """One source for both: the CasADi twin's step, stage and terminal equal the JAX ones
+    on a per-stage quadratic cost plus an angle cost, on an LTI and a cart-pole system."""
+    import casadi as ca
+
+    T = 4
+    quadratic = qg.QuadraticCost(rng.normal(size=(T, 4, 4)), rng.normal(size=(T, 1, 1)) ** 2,
+                                 P=rng.normal(size=(4, 4)), x_ref=rng.normal(size=(T + 1, 4)),
+                                 u_ref=rng.normal(size=(T, 1)))
+    cost = quadratic + qg.AngleCost(2.5, 7.0, index=1, reference=0.3)
+    for system in (qg.cart_pole(dt=0.05), qg.LinearSystem(rng.normal(size=(4, 4)), rng.normal(size=(4, 1)))):
+        problem = qg.TrajectoryProblem(system, cost, qg.ControlGrid(-5.0, 5.0, 3), T, np.zeros(4))
+        twin = reference._twin(problem)
+        X, U = ca.MX.sym("x", 4), ca.MX.sym("u", 1)
+        for k in range(T):
+            x, u = rng.normal(size=4), rng.normal(size=1)
+            stage = ca.Function("stage", [X, U], [twin.stage(X, U, k)])
+            np.testing.assert_allclose(float(stage(x, u)), float(cost.stage(jnp.asarray(x), jnp.asarray(u), k)),
+                                       rtol=1e-12)
+            step = ca.Function("step", [X, U], [twin.step(X, U)])
+            np.testing.assert_allclose(np.asarray(step(x, u)).ravel(), system.step(jnp.asarray(x), jnp.asarray(u)),
+                                       rtol=1e-12, atol=1e-12)
+        terminal = ca.Function("terminal", [X], [twin.terminal(X)])
+        x = rng.normal(size=4)
+        np.testing.assert_allclose(float(terminal(x)), float(cost.terminal(jnp.asarray(x))), rtol=1e-12)
+    with pytest.raises(TypeError, match="FunctionCost"):
+        qg.FunctionCost(lambda x, u, k: 0.0, lambda x: 0.0).stage(X, U, 0, twin.ops)
+
+
+def test_user_dynamics_need_no_supported_system():
+    """``continuous_time_optimum(dynamics=...)`` twins only the cost: a user system with a
+    plain ``step(x, u)`` works there (its discrete references still refuse it, clearly)."""
+    import dataclasses
+
+    import casadi as ca
+
+    from quantgraph.references.continuous import continuous_time_optimum
+
+    @dataclasses.dataclass(frozen=True)
+    class Integrator:
+        n_states, n_inputs, is_linear = 2, 1, True
+
+        def step(self, x, u):
+            return jnp.array([x[0] + 0.1 * x[1] + 0.005 * u[0], x[1] + 0.1 * u[0]])
+
+    base = qg.double_integrator_problem(horizon=4)
+    problem = qg.TrajectoryProblem(Integrator(), base.cost, base.grid, 4, base.x0)
+    ref = continuous_time_optimum(problem, dt=0.1, dynamics=lambda x, u: ca.vertcat(x[1], u[0]))
+    same = continuous_time_optimum(base, dt=0.1)
+    assert ref.cost == pytest.approx(same.cost, rel=1e-8)
+    with pytest.raises(TypeError, match="support LinearSystem and CartPole"):
+        open_loop_optimum(problem)

@@ -5,6 +5,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 import quantgraph as qg
 from quantgraph.search.engines import ENGINES, Engine
@@ -96,3 +97,81 @@ def test_policies_and_stopping_rules_are_objects_too():
                                                              gas=qg.GasConfig(stop=MyStagnation())))
     for a, b in zip(jax.tree.leaves(named), jax.tree.leaves(mine)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def _numpy_tables(costs):
+    """Every threshold's and r's outcome distribution, by a numpy statevector written here."""
+    costs = np.asarray(costs)
+    n_total = costs.shape[0]
+    values = np.unique(np.concatenate([costs[np.isfinite(costs)], [np.inf]]))
+    probs = np.empty((values.size, int(np.ceil(np.sqrt(n_total))), n_total))
+    for k, tau in enumerate(values):
+        sign, psi = np.where(costs < tau, -1.0, 1.0), np.full(n_total, n_total**-0.5)
+        for r in range(probs.shape[1]):
+            probs[k, r] = psi**2
+            psi = sign * psi
+            psi = 2.0 * psi.mean() - psi
+    return qg.search.grover.Tabulated(costs, values, probs)
+
+
+@dataclasses.dataclass(frozen=True)
+class StatevectorOnItsKey(Engine):
+    """The statevector draw on the measurement key itself (as the tabulated engine draws)."""
+
+    def measure(self, data, key, threshold, rotations, marked_count, n_total):
+        return qg.search.grover.statevector_sample(data, key, threshold, rotations)
+
+
+def test_a_tabulated_source_drives_the_closed_loop_like_the_statevector_engine():
+    """``Tabulated(source=...)`` tabulates every window on the host (a callback): with the
+    exact distributions it is the statevector inverse-CDF draw, so the closed loop (plans,
+    thresholds, queries, codes) matches it, for one key and for a batch."""
+    from quantgraph.search.engines import Tabulated
+
+    problem = qg.double_integrator_problem(horizon=5)
+    keys = jax.random.split(jax.random.key(3), 2)
+    runs = {}
+    for name, engine in (("statevector", StatevectorOnItsKey()),
+                         ("tabulated", Tabulated(source=_numpy_tables, max_bits=4))):
+        config = qg.QuantGraphConfig(global_bits=2, control_horizon=2, gas=qg.GasConfig(engine=engine))
+        runs[name] = (qg.solve(problem, keys[0], config), qg.solve_batch(problem, keys, config))
+    for one, other in zip(runs["statevector"], runs["tabulated"]):
+        for field in ("plans", "thresholds", "queries", "rounds", "status", "cost"):
+            np.testing.assert_array_equal(getattr(one, field), getattr(other, field), err_msg=field)
+    with pytest.raises(ValueError, match="every window of the closed loop has its own costs"):
+        qg.solve(problem, keys[0], qg.QuantGraphConfig(global_bits=2, gas=qg.GasConfig(engine="tabulated")))
+    wide = qg.QuantGraphConfig(global_bits=3, gas=qg.GasConfig(engine=Tabulated(source=_numpy_tables, max_bits=4)))
+    with pytest.raises(ValueError, match="at most max_bits=4 bits, got 6"):
+        qg.solve(problem, keys[0], wide)
+    with pytest.raises(ValueError, match="max_bits must be >= 1 and <= 10"):
+        Tabulated(source=_numpy_tables, max_bits=11)
+    with pytest.raises(TypeError, match="source must be a function"):
+        Tabulated(source="aer")
+    with pytest.raises(ValueError, match="only with it"):
+        qg.grover_min(np.zeros(4), keys[0], config=qg.GasConfig(engine=Tabulated(source=_numpy_tables)),
+                      tabulated=_numpy_tables(np.zeros(4)))
+    costs = np.arange(16.0)
+    padded = qg.search.engines.tabulated.padded_table(_numpy_tables, costs)
+    assert padded.thresholds.shape == (18,) and np.all(np.isinf(padded.thresholds[16:]))
+    with pytest.raises(ValueError, match="holding every finite cost"):
+        qg.search.engines.tabulated.padded_table(lambda c: _numpy_tables(c[:8].repeat(2)), costs)
+    for spoil in (lambda p: -p, lambda p: p * np.nan, lambda p: 0 * p, lambda p: 5 * p):
+        bad = lambda c, spoil=spoil: _numpy_tables(c)._replace(probs=spoil(_numpy_tables(c).probs))
+        with pytest.raises(ValueError, match="finite, >= 0 .round-off to -1e-12. and sum to 1"):
+            qg.search.engines.tabulated.padded_table(bad, costs)
+    # the padded table's size per string at 2**max_bits strings: an upper bound for the memory checks
+    assert Tabulated(source=_numpy_tables, max_bits=4).bytes_per_string == 16 + 8 * 18 * 4
+    assert Tabulated(max_bits=np.int64(4)).max_bits == 4 and Tabulated().bytes_per_string == 16
+
+
+def test_configs_with_built_in_rules_and_policies_pickle():
+    """Named module-level functions (no lambdas): configs travel to worker processes."""
+    import pickle
+
+    from quantgraph.search.schedules import STOP_OBJECTS
+    from quantgraph.solver.policies import POLICY_OBJECTS
+
+    for stop in STOP_OBJECTS.values():
+        for policy in POLICY_OBJECTS.values():
+            config = qg.QuantGraphConfig(policy=policy, gas=qg.GasConfig(stop=stop))
+            assert pickle.loads(pickle.dumps(config)) == config

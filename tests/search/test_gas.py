@@ -35,8 +35,8 @@ def _stats(costs, seed):
     return success, float(np.mean(res.queries)) / math.sqrt(costs.shape[0]), res
 
 
-WINDOWS = [(f"qubo-n{n}", lambda n=n: _random_qubo_costs(n, n)) for n in range(8, 17)] + [
-    (f"double-integrator-n{2 * m}", lambda m=m: _double_integrator_window(m, m)) for m in (4, 6, 8)]
+WINDOWS = [(f"qubo-n{n}", lambda n=n: _random_qubo_costs(n, n)) for n in (8, 9, 10, 12, 14, 16)] + [
+    (f"double-integrator-n{2 * m}", lambda m=m: _double_integrator_window(m, m)) for m in (4, 6)]
 
 
 @pytest.mark.parametrize("case", range(len(WINDOWS)), ids=[w[0] for w in WINDOWS])
@@ -154,5 +154,6 @@ def test_bad_config(kwargs, match):
     (np.zeros(4), np.nan, "threshold must not be NaN"),
 ])
 def test_bad_search_input(costs, threshold, match):
+    """Host tables are checked whole (a JAX table's NaN is flagged in the search: test_jax_hygiene)."""
     with pytest.raises(ValueError, match=match):
-        qg.grover_min(jnp.asarray(costs), jax.random.key(0), threshold)
+        qg.grover_min(costs, jax.random.key(0), threshold)

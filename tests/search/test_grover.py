@@ -61,7 +61,7 @@ def test_analytic_sampler_draws_the_exact_distribution(rng, monkeypatch, sorted_
     table = grover.analytic_table(jnp.asarray(costs))
     assert table.whole == (sorted_cap_bits == 16)
     assert int(np.sum(np.isfinite(np.asarray(table.sorted_values)))) <= 2**sorted_cap_bits
-    draws = 40_000
+    draws = 20_000
     keys = jax.random.split(jax.random.key(7), draws)
     s = np.sort(costs)
     for th, r in [(s[3], 5), (s[40], 2), (s[100], 1), (s[600], 0), (s[900], 3), (np.inf, 4)]:

@@ -5,7 +5,9 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 from quantgraph.studies import run_study
@@ -118,3 +120,254 @@ def test_fidelity_study(tmp_path):
         assert row["window_optimal_fraction"] == 1.0
         assert row["final_state_mean"] == pytest.approx(row["exhaustive_final_state"], abs=1e-9)
     assert "dt=0.1: 2/2 seeds swing up, exhaustive yes" in s["conclusion"]
+
+
+def _numpy_cart_pole_loop(dt, T=60, n_c=2, coarse=5, fine=7, terminal=(3000.0, 0.01, 1.0, 0.01)):
+    """The paper configuration's exhaustive receding-horizon loop on eq. cart_pole by hand: every
+    window enumerates its plans (``coarse`` bits for the first three quarters, ``fine`` after), holds
+    the last input to ``T``, charges ``φ`` there and drops plans that leave the state box."""
+    from conftest import numpy_paper_step
+
+    box = np.array([2.0, 2 * np.pi, 10.0, 4 * np.pi])
+    Q, P = np.diag([10.0, 0.001, 1.0, 0.001]), np.diag(terminal)
+    angle = lambda th: np.sin(th) ** 2 + (1 - np.cos(th)) ** 2
+
+    def stage(X, u, k):
+        return np.einsum("si,ij,sj->s", X, Q, X) + (1e-4 if k == T - 1 else 1e-3) * u**2 + 100 * angle(X[:, 1])
+
+    def phi(X):
+        return np.einsum("si,ij,sj->s", X, P, X) + 10000 * angle(X[:, 1])
+
+    def step(X, u):
+        return numpy_paper_step(X.T, u, dt=dt).T
+
+    x, xs, us = np.array([0.0, np.pi, 0.0, 0.0]), [], []
+    for t in range(T - n_c + 1):
+        bits = coarse if t < 0.75 * T else fine
+        levels = -10.0 + 20.0 / (2**bits - 1) * np.arange(2**bits)
+        s = np.arange(2 ** (bits * n_c))
+        plans = np.stack([levels[(s >> (bits * j)) & (2**bits - 1)] for j in range(n_c)], axis=1)
+        X, J, inside = np.tile(x, (s.size, 1)), np.zeros(s.size), np.ones(s.size, bool)
+        for k in range(t, T):
+            u = plans[:, min(k - t, n_c - 1)]
+            J += stage(X, u, k)
+            X = step(X, u)
+            inside &= np.all(np.abs(X) <= box, axis=1)
+        best = plans[np.argmin(np.where(inside, J + phi(X), np.inf))]
+        for u in (best if t == T - n_c else best[:1]):
+            xs.append(x)
+            us.append(u)
+            x = step(x[None], np.array([u]))[0]
+    xs = np.array(xs)
+    cost = sum(stage(xs[k:k + 1], np.array([us[k]]), k)[0] for k in range(T)) + phi(x[None])[0]
+    return x, cost
+
+
+def test_cart_pole_study(tmp_path):
+    """The paper configuration at both steps: the exhaustive variants are the numpy loop, every GroverMin
+    seed that found each window's optimum is that loop, and it swings up at dt = 0.1 only (README)."""
+    s = _study("cart-pole", tmp_path)
+    for dt in (0.05, 0.1):
+        assert (tmp_path / f"cart-pole-quick-dt{dt}.png").stat().st_size > 10_000
+    by_hand = {dt: _numpy_cart_pole_loop(dt) for dt in (0.05, 0.1)}
+    variants = {r["variant"]: r for r in s["variants_exhaustive"]}
+    assert list(variants) == ["paper (T=60, dt=0.05, N_c=2, M=5/7)", "paper at dt=0.1 (the figure's 6 s)"]
+    for row, dt in zip(variants.values(), (0.05, 0.1)):
+        x, cost = by_hand[dt]
+        wrapped = (x[1] + np.pi) % (2 * np.pi) - np.pi
+        assert [row["final_q"], row["final_theta_wrapped"], row["final_q_dot"], row["final_theta_dot"]] == \
+            pytest.approx([x[0], wrapped, x[2], x[3]], abs=1e-9)
+        assert row["cost"] == pytest.approx(cost, rel=1e-10) and row["feasible"]
+        assert row["swung_up"] == (abs(wrapped) < 0.05 and abs(x[3]) < 0.5) == (dt == 0.1)
+    for run in s["paper_config"]:
+        x, cost = by_hand[run["dt"]]
+        assert run["seeds"] == 2 and run["bits"] == [5, 7] and run["horizon"] == 60
+        for rec in run["per_seed"]:
+            if rec["window_optimal_fraction"] == 1.0:
+                assert rec["final_state"] == pytest.approx(list(x), abs=1e-9)
+                assert rec["cost"] == pytest.approx(cost, rel=1e-10)
+        assert run["swung_up_fraction"] == sum(r["swung_up"] for r in run["per_seed"]) / 2
+        assert run["queries_mean"] == np.mean([r["queries"] for r in run["per_seed"]])
+    md = (tmp_path / "cart-pole-quick.md").read_text()
+    assert md.count("QuantGraph, paper config on eq. cart_pole, dt=") == 2
+    assert "| paper at dt=0.1 (the figure's 6 s) | -0.019 | +0.002 | +1.496 | +0.386 | 13921 | yes | yes |" in md
+
+
+def test_gas_schedules_study_and_its_script(tmp_path):
+    """Through experiments/gas_schedules.py (--keys is the study's --seeds): success is the share of
+    keys whose cost is the brute-force minimum (numpy); fewer keys rerun nothing and read a prefix."""
+    proc = subprocess.run([sys.executable, "experiments/gas_schedules.py", "--quick", "--keys", "30", "--out",
+                           str(tmp_path), "--json"], capture_output=True, text=True, timeout=900,
+                          cwd=Path(__file__).resolve().parents[2])
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout)
+    assert s["conclusion"] == "Stagnation stop, patience 4·√N; 30 keys per window."
+    records = [json.loads(line) for line in (tmp_path / "gas-schedules-quick.jsonl").read_text().splitlines()]
+    assert len(records) == s["cells"] == 3 * len(s["sizes"]) * 30
+    fewer = run_study("gas-schedules", tmp_path, quick=True, progress=False, seeds=12)  # key i is the same
+    assert len((tmp_path / "gas-schedules-quick.jsonl").read_text().splitlines()) == len(records)  # nothing new
+    for summary, keys in ((s, 30), (fewer, 12)):
+        for row in summary["rows"]:
+            n = row["n"]
+            rng = np.random.default_rng(n)
+            Q = rng.normal(size=(n, n))
+            Q, q = (Q + Q.T) / 2, rng.normal(size=n)
+            bits = (np.arange(2**n)[:, None] >> np.arange(n)) & 1
+            best = np.min(np.einsum("si,ij,sj->s", bits, Q, bits) + bits @ q)
+            mine = [r["result"] for r in records if r["cell"]["growth"] == row["growth"] and r["cell"]["n"] == n
+                    and r["cell"]["seed"] < keys]
+            assert row["keys"] == len(mine) == keys
+            assert row["success"] == np.mean([abs(r["cost"] - best) <= 1e-9 * abs(best) for r in mine])
+            assert row["queries_per_sqrt_N"] == pytest.approx(np.mean([r["queries"] for r in mine]) / 2 ** (n / 2))
+    md = (tmp_path / "gas-schedules-quick.md").read_text().splitlines()
+    assert md[0] == "Stagnation stop, patience 4·√N; 12 keys per window."
+    assert md[2] == "| schedule | " + " | ".join(f"n={n}: success, queries/√N" for n in s["sizes"]) + " |"
+    assert [line.split(" | ")[0] for line in md[4:]] == ["| λ = 2 (paper)", "| λ = 6/5 (BBHT, default)",
+                                                          "| λ = 8/7 (Dürr–Høyer)"]
+    with pytest.raises(ValueError, match="runs a fixed grid and takes no number of seeds"):
+        run_study("precision", tmp_path, quick=True, seeds=3)
+
+
+def _twos_complement_bits(value: int) -> int:
+    return (value if value >= 0 else -value - 1).bit_length() + 1
+
+
+def test_resources_study(tmp_path):
+    """Qubits = the key register (M·N_c) + the value register, whose width holds L̃ − τ over the
+    bounds of the integer QUBO's coefficients in two's complement; the lookup oracle needs none."""
+    pytest.importorskip("qiskit")
+    pytest.importorskip("qiskit_aer")
+    from quantgraph.studies.resources import window_circuit
+
+    s = _study("resources", tmp_path)
+    assert [(r["oracle"], r["M"], r["N_c"]) for r in s["rows"]] == \
+        [("arithmetic", M, n_c) for M in (1, 2) for n_c in (1, 2)] + [("lookup", 1, n_c) for n_c in (1, 2, 3)]
+    for row in s["rows"]:
+        assert row["key_qubits"] == row["M"] * row["N_c"]
+        assert row["qubits"] == row["key_qubits"] + row["value_qubits"]
+        if row["oracle"] == "lookup":
+            assert row["value_qubits"] == 0
+        else:
+            _, iq, tau = window_circuit(row)
+            coeffs = np.concatenate([iq.U[np.triu_indices(iq.n_bits, 1)], iq.v])
+            low, high = iq.w + coeffs[coeffs < 0].sum() - tau, iq.w + coeffs[coeffs > 0].sum() - tau
+            assert row["value_qubits"] == max(_twos_complement_bits(int(low)), _twos_complement_bits(int(high)))
+            assert low <= iq.costs().min() - tau and iq.costs().max() - tau <= high
+    # one key qubit, a diagonal gate and H·Z·H: no two-qubit gate; the README's rows are reproduced
+    assert s["rows"][4]["two_qubit_gates"] == 0
+    md = (tmp_path / "resources-quick.md").read_text()
+    assert md.startswith("One Grover iteration (oracle + diffusion), transpiled to cx, rz, sx, x")
+    assert "| double integrator | arithmetic | 2 | 2 | 4 | 9 | 1365 | 1126 |" in md
+    assert len(s["fits"]) == 3 and md.endswith(f"- {s['fits'][-1]}\n")
+
+
+def test_resources_study_without_qiskit_is_one_line_naming_its_install(tmp_path):
+    code = ("import sys; sys.modules['qiskit'] = None\nfrom quantgraph.cli import main\n"
+            f"sys.exit(main(['study', 'resources', '--quick', '--out', {str(tmp_path)!r}]))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and len(proc.stderr.splitlines()) == 1
+    assert "the resources study needs qiskit" in proc.stderr and "pip install 'quantgraph[circuits]'" in proc.stderr
+
+
+# Table I's graph as printed in the paper (DESIGN.md §3): edge → weight
+PAPER_EDGES = {("a", "b"): 2, ("a", "d"): 8, ("b", "c"): 9, ("c", "f"): 7, ("c", "d"): 8, ("d", "e"): 5,
+               ("e", "h"): 10, ("e", "f"): 1, ("f", "g"): 2, ("g", "h"): 2}
+
+
+def _paths_by_hand(node="a", target="h"):
+    """Every ``node → target`` path of ``PAPER_EDGES`` with its cost, by depth-first search."""
+    if node == target:
+        return {target: 0}
+    return {f"{node}-{rest}": w + cost for (a, b), w in PAPER_EDGES.items() if a == node
+            for rest, cost in _paths_by_hand(b, target).items()}
+
+
+def test_static_graph_study(tmp_path):
+    """Table I: the five paths and costs are the paper graph's edges summed by hand, the local stage's τ₀
+    prunes the paths above it, and the exact DP path is the cheapest of them (and dag_shortest_path's)."""
+    import quantgraph as qg
+
+    s = _study("static-graph", tmp_path)
+    graph = qg.paper_static_graph()
+    assert {(graph.nodes[a], graph.nodes[b]): w for a, b, w in graph.edges} == PAPER_EDGES
+    by_hand = _paths_by_hand()
+    assert sorted(by_hand.values()) == [18, 22, 23, 29, 34]                          # the paper's Table I
+    assert {p["path"]: p["cost"] for p in s["paths"]} == by_hand and len(s["paths"]) == 5
+    best = min(by_hand, key=by_hand.get)
+    assert (s["exact_path"], s["exact_cost"]) == (best, 18) == ("-".join(qg.dag_shortest_path(graph, "a", "h")[0]),
+                                                                 qg.dag_shortest_path(graph, "a", "h")[1])
+    assert (s["local_path"], s["local_cost"]) == ("a-b-c-f-g-h", by_hand["a-b-c-f-g-h"])   # greedy: b (2), c, f, g, h
+    assert s["pruned_fraction"] == sum(c > s["local_cost"] for c in by_hand.values()) / 5 == 0.6
+    records = [json.loads(line)["result"] for line in (tmp_path / "static-graph-quick.jsonl").read_text().splitlines()]
+    assert s["seeds"] == s["cells"] == len(records) == 2
+    assert s["optimal_fraction"] == np.mean([r["cost"] == 18 for r in records])
+    assert s["best_cost"] == min(r["cost"] for r in records)
+    assert s["queries_mean"] == np.mean([r["queries"] for r in records])
+    md = (tmp_path / "static-graph-quick.md").read_text()
+    assert md.startswith("Local stage: a-b-c-f-g-h (τ₀ = 22), pruning 60% of paths. QuantGraph over 2 seeds")
+    assert "Exact (DP): a-d-e-f-g-h = 18." in md
+    for path, cost in by_hand.items():
+        assert f"| {path} | {cost:g} | {'yes' if cost > 22 else 'no'} |" in md
+
+
+def _numpy_double_integrator_loop(T=12, dt=0.1, bits=6, n_c=2):
+    """The exhaustive receding-horizon loop on the paper's double integrator by hand: every window
+    enumerates its ``(2**bits)**n_c`` plans, holds the last input to ``T`` and charges ``φ`` there."""
+    A, B = np.array([[1.0, dt], [0.0, 1.0]]), np.array([dt**2 / 2, dt])
+    Q, R, P, ref = np.diag([2000.0, 50.0]), 0.1, 1e8 * np.eye(2), np.array([1.0, 0.0])
+    levels = np.linspace(-5.0, 5.0, 2**bits)
+    plans = np.stack(np.meshgrid(*[levels] * n_c, indexing="ij"), axis=-1).reshape(-1, n_c)
+
+    def stage(X, u):
+        return np.einsum("si,ij,sj->s", X - ref, Q, X - ref) + R * u**2
+
+    x, cost = np.zeros(2), 0.0
+    for t in range(T - n_c + 1):
+        X, J = np.tile(x, (len(plans), 1)), np.zeros(len(plans))
+        for k in range(t, T):
+            u = plans[:, min(k - t, n_c - 1)]
+            J += stage(X, u)
+            X = X @ A.T + u[:, None] * B
+        best = plans[np.argmin(J + np.einsum("si,ij,sj->s", X - ref, P, X - ref))]
+        for u in (best if t == T - n_c else best[:1]):
+            cost += stage(x[None], np.array([u]))[0]
+            x = A @ x + u * B
+    return x, cost + (x - ref) @ P @ (x - ref)
+
+
+def test_double_integrator_study(tmp_path):
+    """Fig. 3: the exhaustive receding cost is the numpy loop's, every seed that found each window's
+    optimum reaches it, the means are those of the seeds, and CasADi's open loop is below both loops."""
+    pytest.importorskip("casadi")
+    s = _study("double-integrator", tmp_path)
+    x, cost = _numpy_double_integrator_loop()
+    assert s["exhaustive_receding_cost"] == pytest.approx(cost, rel=1e-10)
+    assert s["seeds"] == len(s["per_seed"]) == 2 and s["cells"] == 2 + 1 + 3
+    for rec in s["per_seed"]:
+        if rec["window_optimal_fraction"] == 1.0:
+            assert rec["cost"] == pytest.approx(cost, rel=1e-10)
+            assert rec["final_state"] == pytest.approx(list(x), abs=1e-9)
+    per_seed = {k: [r[k] for r in s["per_seed"]] for k in ("cost", "local_cost", "queries", "local_queries")}
+    assert s["cost_mean"] == pytest.approx(np.mean(per_seed["cost"]))
+    assert s["local_cost_mean"] == pytest.approx(np.mean(per_seed["local_cost"]))
+    assert s["queries_mean"] == np.mean(per_seed["queries"])
+    assert s["local_queries_mean"] == np.mean(per_seed["local_queries"])
+    assert s["global_le_local_all_seeds"] == all(g <= l for g, l in zip(per_seed["cost"], per_seed["local_cost"]))
+    assert set(s["casadi"]) == {"receding_horizon", "open_loop", "continuous_time"}
+    # the open-loop optimum over continuous controls in the same box bounds every closed loop on the same dynamics
+    assert s["casadi"]["open_loop"] <= min(s["casadi"]["receding_horizon"], cost) * (1 + 1e-9)
+    md = (tmp_path / "double-integrator-quick.md").read_text()
+    assert f"| receding horizon, exhaustive window search (M = 6) | {cost:.6g} | – |" in md
+    assert np.shape(s["trajectories"]["GS"][0]) == (2, 13, 2) and np.shape(s["trajectories"]["LS"][1]) == (2, 12, 1)
+
+
+def test_double_integrator_script_without_casadi_is_one_line_naming_its_install(tmp_path):
+    """Through study_script as experiments/ calls it (the script's argv, results/ beside the script, sys.exit):
+    the references run first, so the sweep stops before any closed loop."""
+    code = ("import sys; sys.modules['casadi'] = None; sys.argv = ['double_integrator.py', '--quick']\n"
+            f"from quantgraph.cli import study_script\nstudy_script('double-integrator', {str(tmp_path / 'x.py')!r})")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and len(proc.stderr.splitlines()) == 1
+    assert "the double-integrator study (its CasADi references) needs casadi" in proc.stderr
+    assert "pip install 'quantgraph[reference]'" in proc.stderr
+    assert (tmp_path / "results" / "double-integrator-quick.jsonl").read_text() == ""

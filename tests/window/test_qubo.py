@@ -10,6 +10,7 @@ import pytest
 import quantgraph as qg
 from quantgraph.window.qubo import window_qubo_traced, all_costs_traced
 from quantgraph.window.rollout import window_costs_traced
+from quantgraph.window.spec import Window
 from conftest import numpy_window_costs, random_spd
 
 PER_SHAPE = 8          # problems stacked and vmapped per shape
@@ -187,7 +188,41 @@ def test_prediction_horizon_truncates_the_window_in_both_paths(rng, H):
         refs[end] = xrefs[T]  # stages k < end use x_ref[k]; the terminal cost uses x_ref[T]
         truth = numpy_window_costs(A, B, Qs, Rs, P, refs, urefs, x, t, end, 2, 3,
                                    np.array([-1.0]), np.array([1.0]))
-        from_qubo = all_costs_traced(window_qubo_traced(problem, jnp.asarray(x), t, 2, H))
-        from_rollout = window_costs_traced(problem, jnp.asarray(x), t, 2, prediction_horizon=H)
+        from_qubo = all_costs_traced(window_qubo_traced(problem, jnp.asarray(x), t, Window(2, H)))
+        from_rollout = window_costs_traced(problem, jnp.asarray(x), t, Window(2, H))
         np.testing.assert_allclose(from_qubo, truth, rtol=1e-9)
         np.testing.assert_allclose(from_rollout, truth, rtol=1e-9)
+
+
+def test_float32_costs_stay_within_their_error_bound_and_warn_when_it_can_reorder(rng):
+    """``float32_error_bound`` bounds the float32 kernel's error (checked on random QUBOs and
+    double-integrator windows with the paper's 1e8 terminal weight); the warning fires exactly
+    when the two cheapest strings lie within twice the bound, and never for float64."""
+    import warnings
+
+    from quantgraph.window.qubo import float32_error_bound
+
+    problem = qg.double_integrator_problem()
+    windows = [qg.window_qubo(problem, x, t, 2) for t, x in ((0, problem.x0), (9, np.array([0.98, 0.05])))]
+    for n in (3, 8, 12):
+        Q = rng.normal(size=(n, n)) * 10.0 ** rng.uniform(-3, 3)
+        windows.append(qg.make_qubo((Q + Q.T) / 2, rng.normal(size=n) * 100, rng.normal() * 1e4))
+    for qubo in windows:
+        exact = np.asarray(qg.all_costs(qubo))
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            single = np.asarray(qg.all_costs(qubo, dtype="float32"), dtype=np.float64)
+            qg.all_costs(qubo)
+        bound = float32_error_bound(qubo)
+        assert np.max(np.abs(single - exact)) <= bound
+        lowest = np.sort(single)[:2]
+        assert len(caught) == int(not lowest[1] - lowest[0] > 2 * bound)
+        if caught:
+            assert issubclass(caught[0].category, RuntimeWarning) and "float32" in str(caught[0].message)
+    assert any(np.sort(np.asarray(qg.all_costs(w)))[1] - np.min(qg.all_costs(w)) < 2 * float32_error_bound(w)
+               for w in windows[:2])  # the paper's last window is a case that warns
+    with pytest.warns(RuntimeWarning, match="float32"):  # strings 00 and 10 tie at the minimum 0
+        qg.all_costs(qg.make_qubo(np.zeros((2, 2)), np.array([1.0, 0.0]), 0.0), dtype="float32")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # 01 and 10 tie at 1, but the minimum 00 stands alone
+        qg.all_costs(qg.make_qubo(np.zeros((2, 2)), np.array([1.0, 1.0]), 0.0), dtype="float32")

@@ -1,7 +1,8 @@
 """Search engines behind one protocol (``base.Engine``): one file per engine.
 
 ``analytic`` (exact, ``O(log N)`` per measurement), ``statevector`` (``O(N·r)``),
-``tabulated`` (given distributions) and ``noise.Depolarized`` (global
+``tabulated`` (given distributions, or a host ``source`` that tabulates each
+window, e.g. Aer under gate noise) and ``noise.Depolarized`` (global
 depolarizing noise around any engine).  ``GasConfig(engine=...)`` takes a
 name from ``ENGINES`` or any ``Engine`` instance.
 """

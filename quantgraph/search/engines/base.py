@@ -13,7 +13,8 @@ solver reads only ``bytes_per_string`` and ``vmap_bits``:
 * ``bytes_per_string``: live bytes per string while a window is searched
   (costs included), for the memory checks;
 * ``vmap_bits``: the widest window whose searches a batch runs under ``vmap``;
-  wider ones run one key after another (``lax.map``); ``None``: no limit.
+  wider ones run one key after another (``lax.map``); ``None``: no limit
+  (``0``: always one key after another, e.g. an engine that calls the host).
 
 A new engine subclasses ``Engine`` and overrides ``sample`` (and ``prepare``
 / ``count`` if it needs them); ``measure`` by default derives the sampling

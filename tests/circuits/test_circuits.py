@@ -45,8 +45,8 @@ def _check_agreement(window, costs, thresholds):
 
 
 def test_arithmetic_oracle_on_random_integer_qubos(rng):
-    # every size 2 … 7, the small ones twice (8 variables, a 17-qubit register, is test_shot_sampling's)
-    for qubo in (q for q in _random_integer_qubos(rng, count=15) if q.n_bits <= 7):
+    # every size 2 … 6, 2 and 3 twice (7 and 8 variables are test_shot_sampling's)
+    for qubo in (q for q in _random_integer_qubos(rng, count=9) if q.n_bits <= 6):
         iq = C.to_integer(qubo, scale=1.0)
         assert iq.max_error == 0.0 and iq.argmin_preserved
         costs = iq.costs().astype(float)

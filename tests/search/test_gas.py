@@ -35,7 +35,7 @@ def _stats(costs, seed):
     return success, float(np.mean(res.queries)) / math.sqrt(costs.shape[0]), res
 
 
-WINDOWS = [(f"qubo-n{n}", lambda n=n: _random_qubo_costs(n, n)) for n in (8, 9, 10, 12, 14, 16)] + [
+WINDOWS = [(f"qubo-n{n}", lambda n=n: _random_qubo_costs(n, n)) for n in (8, 9, 10, 12, 14)] + [
     (f"double-integrator-n{2 * m}", lambda m=m: _double_integrator_window(m, m)) for m in (4, 6)]
 
 

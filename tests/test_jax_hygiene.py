@@ -103,3 +103,13 @@ def test_the_core_imports_without_the_extras_and_a_missing_extra_names_its_pip_i
                           f"try:\n    importlib.import_module({room!r})\n"
                           "except ImportError as err:\n    print(type(err).__name__, err)")
         assert f"pip install 'quantgraph[{extra}]'" in missing.stdout and "MissingExtra" in missing.stdout, missing
+
+
+def test_plan_cost_refuses_a_rollout_shorter_than_its_window():
+    problem = _problem()
+    plan = jnp.zeros((2, 1))
+    with pytest.raises(ValueError, match="steps=2 is shorter than the 4 steps"):
+        qg.plan_cost(problem, jnp.zeros(2), 0, plan, steps=2)
+    with pytest.raises(TypeError, match="steps must be an integer"):
+        qg.plan_cost(problem, jnp.zeros(2), 0, plan, steps=2.0)
+    assert float(qg.plan_cost(problem, jnp.zeros(2), 2, plan, steps=2)) == float(qg.plan_cost(problem, jnp.zeros(2), 2, plan))

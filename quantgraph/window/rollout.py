@@ -43,6 +43,11 @@ def plan_cost(problem: TrajectoryProblem, x: jax.Array, t, plan: jax.Array,
     if is_concrete(plan) or is_concrete(x):
         plan, x = _check_plan(problem, x, t, plan)
     window = Window(jnp.shape(plan)[0], prediction_horizon, terminal)
+    if steps is not None:
+        steps = check_int("steps", steps, 1)
+        if is_concrete(t) and steps < window.end(int(t), problem.horizon) - int(t):
+            raise ValueError(f"steps={steps} is shorter than the {window.end(int(t), problem.horizon) - int(t)} "
+                             f"steps the window at t={int(t)} predicts (leave steps at None for T)")
     return _plan_cost(problem, x, jnp.asarray(t), plan, window, steps, bool(forward_only))
 
 

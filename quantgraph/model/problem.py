@@ -122,11 +122,10 @@ def _bounds(bounds, n_x: int, x0: jax.Array):
         arr = np.broadcast_to(arr, (n_x,)) if arr.ndim == 0 else arr
         if arr.shape != (n_x,) or np.any(np.isnan(arr)):
             raise ValueError(f"state_bounds {name} must be {n_x} numbers (inf allowed, not NaN), got {b!r}")
-        out.append(jnp.asarray(arr))
-    lower, upper = out
-    if np.any(np.asarray(lower) > np.asarray(upper)):
+        out.append(arr)
+    lower, upper = out  # numpy: inside jit, a jnp constant would be a tracer
+    if np.any(lower > upper):
         raise ValueError(f"state_bounds must have lower <= upper, got {lower} and {upper}")
     if is_concrete(x0) and not np.all((np.asarray(x0) >= lower) & (np.asarray(x0) <= upper)):
-        raise ValueError(f"x0={np.asarray(x0)} lies outside state_bounds [{np.asarray(lower)}, "
-                         f"{np.asarray(upper)}]")
-    return (lower, upper)
+        raise ValueError(f"x0={np.asarray(x0)} lies outside state_bounds [{lower}, {upper}]")
+    return (jnp.asarray(lower), jnp.asarray(upper))

@@ -121,9 +121,23 @@ def check_config(problem: TrajectoryProblem, config: QuantGraphConfig) -> None:
                           f"local stage (M={config.local_bits})", "Use fewer local bits")
 
 
-def check_search(search, check, throw=False) -> None:
-    if search not in ("gas", "exhaustive"):
-        raise ValueError(f"search must be 'gas' or 'exhaustive', got {search!r}")
+SEARCHES = ("gas", "exhaustive", "soft", "straight-through")
+
+
+def check_search(search, check, throw=False, config: QuantGraphConfig | None = None) -> None:
+    """``search`` one of ``SEARCHES`` and the flags bools; a soft search refuses the settings
+    that belong to GroverMin (``config.local_bits``, ``policy``, ``gas``), which it cannot honour."""
+    if search not in SEARCHES:
+        raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
+    if config is not None and search in SEARCHES[2:]:
+        default = QuantGraphConfig()
+        for name, why in (("local_bits", "the local stage is a GroverMin search that sets the threshold"),
+                          ("policy", "a threshold policy steers GroverMin"),
+                          ("gas", "GasConfig configures GroverMin")):
+            if getattr(config, name) != getattr(default, name):
+                raise ValueError(f"search={search!r} replaces the window search by a tempered expectation, so "
+                                 f"config.{name}={getattr(config, name)!r} cannot be honoured ({why}); leave it "
+                                 f"at its default {getattr(default, name)!r}")
     for name, flag in (("check", check), ("throw", throw)):
         if not isinstance(flag, bool):
             raise TypeError(f"{name} must be True or False, got {flag!r}")

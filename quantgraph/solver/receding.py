@@ -36,53 +36,67 @@ from quantgraph.search.gas import grover_min_traced
 from quantgraph.search.results import RESULTS
 from quantgraph.solver.config import ROLLOUT_BATCH, QuantGraphConfig, check_config, check_search
 from quantgraph.solver.local import local_stage_traced
+from quantgraph.solver.soft import SOFT_SEARCHES, check_temperature, soft_decision
 from quantgraph.solver.results import Solution, raise_on_failure
 from quantgraph.window.qubo import all_costs_traced, window_qubo_traced
 from quantgraph.window.rollout import window_costs_traced
 from quantgraph.window.spec import Window
 
 
-def global_window_costs(problem: TrajectoryProblem, x, t, window: Window, steps: int | None = None) -> jax.Array:
+def global_window_costs(problem: TrajectoryProblem, x, t, window: Window, steps: int | None = None,
+                        differentiable: bool = False) -> jax.Array:
     """Window costs by the exact QUBO where one exists, by rollouts otherwise
-    (``steps``: the static rollout length, at least the steps predicted)."""
+    (``steps``: the static rollout length, at least the steps predicted).
+    ``differentiable``: rollouts by the masked scan, each string rematerialised in the
+    backward pass (memory ``O(2^n)``, not ``O(steps·2^n)``), instead of the exact-length loop."""
     if problem.is_lti_quadratic and problem.state_bounds is None:
         return all_costs_traced(window_qubo_traced(problem, x, t, window))
-    return window_costs_traced(problem, x, t, window, ROLLOUT_BATCH, steps, forward_only=True)
+    return window_costs_traced(problem, x, t, window, ROLLOUT_BATCH, steps, forward_only=not differentiable,
+                               remat=differentiable)
 
 
 def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraphConfig(),
-          search: str = "gas", check: bool = True, throw: bool = False) -> Solution:
+          search: str = "gas", check: bool = True, throw: bool = False, temperature=None) -> Solution:
     """QuantGraph on ``problem``: optional local stage, then the receding-horizon global stage.
 
     Args:
       problem: a ``TrajectoryProblem`` (its grid's bounds are used; bits come from ``config``).
       key: a JAX PRNG key.
       config: ``QuantGraphConfig``.
-      search: ``"gas"`` (GroverMin) or ``"exhaustive"`` (the exact optimum of every
-        window: the classical receding-horizon baseline, ``2**n`` evaluations each).
+      search: ``"gas"`` (GroverMin), ``"exhaustive"`` (the exact optimum of every
+        window: the classical receding-horizon baseline, ``2**n`` evaluations each),
+        ``"soft"`` (every window's decision the softmin expectation at ``temperature``:
+        ``xs``, ``us`` and ``cost`` are differentiable, see ``solver.soft``) or
+        ``"straight-through"`` (the exhaustive choice, with the soft derivative).
+        The soft searches take no local stage, policy or ``GasConfig`` (they replace
+        GroverMin); ``key`` is then unused.
       check: compare every window's choice with that window's exhaustive optimum
         (``window_min``, ``window_optimal``); ``False`` skips it (``window_min`` NaN,
         ``window_optimal`` False: unchecked).
       throw: raise ``SolveError`` if a window's search did not succeed
         (``Solution.status``; a spent budget counts only without ``stop="budget"``).
         ``False`` (default) returns the solution with its codes.
+      temperature: ``T > 0`` of the soft searches, in cost units (strings within
+        about ``T`` of a window's optimum share its decision); ``None`` otherwise.
     """
     check_config(problem, config)
-    check_search(search, check, throw)
-    solution = _solve(problem, check_key(key), config, search, check)
+    check_search(search, check, throw, config)
+    temperature = check_temperature(search, temperature)
+    solution = _solve(problem, check_key(key), config, search, check, temperature)
     if throw:
         raise_on_failure(solution, config.gas.stop)
     return solution
 
 
 @partial(jax.jit, static_argnums=(2, 3, 4))
-def _solve(problem, key, config, search, check):
-    return solve_traced(problem, key, config, search, check)
+def _solve(problem, key, config, search, check, temperature):
+    return solve_traced(problem, key, config, search, check, temperature)
 
 
 def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas",
-                 check: bool = True) -> Solution:
-    """``solve`` without checks, for ``jit``/``vmap``."""
+                 check: bool = True, temperature=None) -> Solution:
+    """``solve`` without checks, for ``jit``/``vmap``/``grad`` (a soft search's windows are
+    rematerialised in the backward pass: memory grows with the windows' states, not ``W·2^n``)."""
     window = config.window
     n_c = window.control_horizon
     horizon = problem.horizon
@@ -105,7 +119,9 @@ def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas",
     outputs = []
     for bits, start, stop in _segments(config.bits_per_window(n_windows)):
         segment = problem.with_bits(bits)
-        body = partial(_window_step, segment, config, search, check, window.longest(horizon, start))
+        body = partial(_window_step, segment, config, search, check, window.longest(horizon, start), temperature)
+        if search in SOFT_SEARCHES:
+            body = jax.checkpoint(body)
         ts = jnp.arange(start, stop)
         carry, out = jax.lax.scan(body, carry, (ts, keys[start:stop]))
         outputs.append(out)
@@ -131,15 +147,18 @@ def _segments(bits: tuple[int, ...]):
             start = i
 
 
-def _window_step(problem, config, search, check, steps, carry, inputs):
+def _window_step(problem, config, search, check, steps, temperature, carry, inputs):
     x, tau, incumbent, has_incumbent = carry
     t, key = inputs
     grid = problem.grid
     n_c = config.control_horizon
-    costs = global_window_costs(problem, x, t, config.window, steps)
+    soft = search in SOFT_SEARCHES
+    costs = global_window_costs(problem, x, t, config.window, steps, differentiable=soft)
     if check or search == "exhaustive":
         best = jnp.argmin(costs)
     window_min = costs[best] if check else jnp.float64(jnp.nan)
+    if soft:
+        return _soft_window_step(problem, n_c, search, temperature, costs, window_min, carry)
 
     incumbent_index = grid.index_from_levels(grid.nearest_levels(incumbent))
     incumbent_cost = jnp.where(has_incumbent, costs[incumbent_index], jnp.inf)
@@ -167,3 +186,16 @@ def _window_step(problem, config, search, check, steps, carry, inputs):
                threshold=start, improved=improved, fallback=fallback, status=status)
     return (x_next, tau_next, next_incumbent, jnp.bool_(True)), out
 
+
+
+def _soft_window_step(problem, n_c, search, temperature, costs, window_min, carry):
+    """One window of a soft search (``solver.soft``): the tempered plan's first input drives the
+    true dynamics; no queries, no threshold, never ``improved``."""
+    x, tau, _, _ = carry
+    plans = problem.grid.controls_from_index(jnp.arange(costs.shape[0], dtype=jnp.int64), n_c)
+    plan, cost = soft_decision(costs, plans, temperature, search == "straight-through")
+    status = jnp.where(jnp.isfinite(cost), int(RESULTS.successful), int(RESULTS.infeasible)).astype(jnp.int32)
+    zero = jnp.int64(0)
+    out = dict(plan=plan, cost=cost, min=window_min, queries=zero, rounds=zero, threshold=jnp.float64(jnp.nan),
+               improved=jnp.bool_(False), fallback=jnp.bool_(False), status=status)
+    return (problem.system.step(x, plan[0]), tau, plan, jnp.bool_(True)), out

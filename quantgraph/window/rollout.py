@@ -136,16 +136,21 @@ def _window_costs(problem, x, t, window, batch_size):
 
 
 def window_costs_traced(problem, x, t, window: Window | int, batch_size: int = 4096,
-                        steps: int | None = None, forward_only: bool = False) -> jax.Array:
+                        steps: int | None = None, forward_only: bool = False, remat: bool = False) -> jax.Array:
     """``window_costs`` without checks, for use inside ``jit``/``scan`` (``t`` may be traced;
     ``window`` a ``Window`` or ``N_c``; ``steps`` and ``forward_only`` as in ``plan_cost``;
-    the solver passes ``forward_only=True``, which cannot be reverse-differentiated)."""
+    the solver passes ``forward_only=True``, which cannot be reverse-differentiated).
+    ``remat``: recompute each string's rollout in the backward pass (``jax.checkpoint``),
+    so reverse mode holds ``O(2^n)`` residuals, not ``O(steps·2^n)``."""
     window = as_window(window)
     n_c = window.control_horizon
     grid = problem.grid
 
     def one(index):
         return plan_cost_traced(problem, x, t, grid.controls_from_index(index, n_c), window, steps, forward_only)
+
+    if remat:
+        one = jax.checkpoint(one)
 
     n_strings = 2 ** window.bits(grid)
     indices = jnp.arange(n_strings, dtype=jnp.int64)

@@ -1,0 +1,76 @@
+"""The soft window decision: a differentiable stand-in for the window search.
+
+Window ``t`` at state ``x`` has the costs ``c(s)`` of its ``2^n`` strings (the
+same numbers the hard loop searches) and plans ``U(s)`` ``(N_c, n_u)``.  The
+soft decision tempers them at temperature ``T > 0``::
+
+    w_T(s) = exp(−(c(s) − c*)/T) / Σ_σ exp(−(c(σ) − c*)/T),   c* = min_s c(s)   (softmin)
+    ū = Σ_s w_T(s) U(s),   J̄ = Σ_s w_T(s) c(s),
+
+so a string that costs ``+inf`` (leaves the state box) has weight 0.  The loop
+applies ``ū₀`` to the true dynamics and, in the last window, the whole ``ū``;
+everything is smooth in the problem's arrays, ``x0`` and ``T``.  As ``T → 0``
+the weights tend to the argmin's indicator (for a unique argmin, with an error
+``O(e^{−Δ/T})``, ``Δ`` the gap to the next string), so the loop tends to the
+exhaustive receding-horizon loop.
+
+``"straight-through"`` takes the hard argmin in the forward pass and the
+softmin's derivative in the backward pass: ``sg(U(s*)) + ū − sg(ū)`` (``sg``
+stops the gradient), so its values are the exhaustive loop's, bit for bit.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from quantgraph._checks import check_number, is_concrete
+
+SOFT_SEARCHES = ("soft", "straight-through")
+
+
+def softmin_weights(costs: jax.Array, temperature) -> jax.Array:
+    """``w_T(s)`` over a cost table ``(N,)``; ``+inf`` costs weigh 0, and a table without a
+    finite cost gives uniform weights (its window is infeasible either way)."""
+    finite = jnp.isfinite(costs)
+    lowest = jax.lax.stop_gradient(jnp.min(jnp.where(finite, costs, jnp.inf)))
+    lowest = jnp.where(jnp.isfinite(lowest), lowest, 0.0)
+    logits = jnp.where(finite, -(jnp.where(finite, costs, lowest) - lowest) / temperature, -jnp.inf)
+    logits = jnp.where(jnp.any(finite), logits, 0.0)
+    return jax.nn.softmax(logits)
+
+
+def soft_decision(costs: jax.Array, plans: jax.Array, temperature, straight_through: bool):
+    """``(plan, window cost)`` of one window: the expectation ``(ū, J̄)`` under ``w_T``, or with
+    ``straight_through`` the argmin's ``(U(s*), c(s*))`` carrying the expectation's derivative."""
+    weights = softmin_weights(costs, temperature)
+    finite_costs = jnp.where(jnp.isfinite(costs), costs, 0.0)
+    plan = jnp.tensordot(weights, plans, axes=1)
+    cost = jnp.where(jnp.any(jnp.isfinite(costs)), weights @ finite_costs, jnp.inf)
+    if not straight_through:
+        return plan, cost
+    best = jnp.argmin(costs)
+    return _straight_through(plans[best], plan), _straight_through(costs[best], cost)
+
+
+def _straight_through(hard, soft):
+    """The value of ``hard`` with the derivative of ``soft``."""
+    return jax.lax.stop_gradient(hard) + (soft - jax.lax.stop_gradient(soft))  # exactly hard
+
+
+def check_temperature(search: str, temperature):
+    """The temperature of a soft search: a finite ``T > 0`` (a tracer passes), and none elsewhere."""
+    if search not in SOFT_SEARCHES:
+        if temperature is not None:
+            raise ValueError(f"temperature is the soft searches' setting {SOFT_SEARCHES}; search={search!r} "
+                             "takes none (leave temperature=None)")
+        return None
+    if temperature is None:
+        raise ValueError(f"search={search!r} needs a temperature > 0 (in cost units: strings within about T "
+                         "of the window's optimum share the decision), e.g. temperature=1.0")
+    if is_concrete(temperature):
+        if np.ndim(temperature) != 0:
+            raise ValueError(f"temperature must be a scalar, got shape {np.shape(temperature)}")
+        check_number("temperature", temperature, 0, low_open=True)
+    return jnp.asarray(temperature, dtype=jnp.float64)

@@ -1,0 +1,183 @@
+"""The soft receding-horizon loop: its T → 0 limit, straight-through values and
+gradients against central finite differences."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import quantgraph as qg
+
+CONFIG = qg.QuantGraphConfig()  # M = 6, N_c = 2: 12-bit windows
+KEY = jax.random.key(0)
+SMALL_POLE = qg.QuantGraphConfig(global_bits=3)  # 6-bit windows
+
+
+def pole_problem(pole_mass=0.1, cart_mass=1.0, length=0.5, x0=(0.0, 3.0, 0.0, 0.0)):
+    """A short cart-pole swing-up (T = 8) with the paper's costs and state box."""
+    base = qg.cart_pole_problem(horizon=8, bits=3)
+    system = qg.cart_pole(pole_mass=pole_mass, cart_mass=cart_mass, length=length)
+    return qg.TrajectoryProblem(system, base.cost, base.grid, base.horizon, jnp.asarray(x0),
+                                state_bounds=base.state_bounds)
+
+
+def di_problem(q=(2000.0, 50.0), x_ref=(1.0, 0.0), dt=0.1, x0=(0.0, 0.0)):
+    base = qg.double_integrator_problem()
+    cost = qg.QuadraticCost(Q=jnp.diag(jnp.asarray(q)), R=jnp.array([[0.1]]), P=1e8 * jnp.eye(2),
+                            x_ref=jnp.asarray(x_ref))
+    return qg.TrajectoryProblem(qg.double_integrator(dt), cost, base.grid, base.horizon, jnp.asarray(x0))
+
+
+@pytest.mark.parametrize("make, config", [(qg.double_integrator_problem, CONFIG), (pole_problem, SMALL_POLE)])
+def test_soft_loop_tends_to_the_exhaustive_loop_as_T_goes_to_0(make, config):
+    problem = make()
+    exhaustive = qg.solve(problem, KEY, config, search="exhaustive")
+    scale = float(exhaustive.cost)
+    gaps = []
+    for relative in (1e-1, 1e-3, 1e-5, 1e-9):
+        soft = qg.solve(problem, KEY, config, search="soft", temperature=relative * scale)
+        gaps.append(float(np.abs(np.asarray(soft.us) - np.asarray(exhaustive.us)).max()))
+    assert gaps[0] > 1e-3, gaps  # a warm loop differs
+    assert all(b <= a + 1e-12 for a, b in zip(gaps, gaps[1:])), gaps
+    assert gaps[-1] < 1e-9, gaps
+    np.testing.assert_allclose(soft.cost, exhaustive.cost, rtol=1e-9)
+
+
+@pytest.mark.parametrize("make, config", [(qg.double_integrator_problem, CONFIG), (pole_problem, SMALL_POLE)])
+def test_straight_through_values_are_the_exhaustive_loop(make, config):
+    problem = make()
+    exhaustive = qg.solve(problem, KEY, config, search="exhaustive")
+    straight = qg.solve(problem, KEY, config, search="straight-through", temperature=10.0)
+    np.testing.assert_array_equal(straight.us, exhaustive.us)
+    np.testing.assert_array_equal(straight.xs, exhaustive.xs)
+    np.testing.assert_array_equal(straight.window_cost, exhaustive.window_cost)
+    assert float(straight.cost) == float(exhaustive.cost)
+
+
+def test_soft_solution_records():
+    problem = qg.double_integrator_problem()
+    soft = qg.solve(problem, KEY, CONFIG, search="soft", temperature=1e3)
+    W = problem.horizon - CONFIG.control_horizon + 1
+    assert soft.plans.shape == (W, 2, 1) and soft.us.shape == (12, 1)
+    np.testing.assert_array_equal(soft.queries, 0)
+    np.testing.assert_array_equal(soft.status, int(qg.search.results.RESULTS.successful))
+    # the expected window cost is at least the window's optimum
+    assert np.all(np.asarray(soft.window_cost) >= np.asarray(soft.window_min) * (1 - 1e-12))
+    # the closed loop is the true rollout of the soft inputs, and the last window's whole plan is applied
+    np.testing.assert_allclose(soft.xs, qg.rollout(problem.system, problem.x0, soft.us), atol=1e-12)
+    np.testing.assert_array_equal(soft.us[-2:], soft.plans[-1])
+
+
+def central_difference(f, x, relative=1e-5):
+    x = np.asarray(x, dtype=np.float64)
+    out = np.zeros_like(x)
+    for i in np.ndindex(x.shape):
+        h = relative * max(abs(x[i]), 1.0)
+        up, down = x.copy(), x.copy()
+        up[i] += h
+        down[i] -= h
+        out[i] = (float(f(jnp.asarray(up))) - float(f(jnp.asarray(down)))) / (2 * h)
+    return out
+
+
+def di_loss(build, temperature=1e5):
+    """A user loss on the soft loop: tracking error of the states plus the closed-loop cost."""
+    def loss(theta):
+        sol = qg.solve(build(theta), KEY, CONFIG, search="soft", temperature=temperature)
+        return jnp.sum((sol.xs - jnp.array([1.0, 0.0])) ** 2) + 1e-4 * sol.cost
+    return loss
+
+
+DI_FAMILIES = {
+    "cost weights": (lambda th: di_problem(q=th), [2000.0, 50.0]),
+    "references": (lambda th: di_problem(x_ref=th), [1.0, 0.0]),
+    "dt": (lambda th: di_problem(dt=th), 0.1),
+    "A, B": (lambda th: qg.TrajectoryProblem(qg.LinearSystem(th[:4].reshape(2, 2), th[4:].reshape(2, 1)),
+                                             di_problem().cost, di_problem().grid, 12, jnp.zeros(2)),
+             [1.0, 0.1, 0.0, 1.0, 0.005, 0.1]),
+    "x0": (lambda th: di_problem(x0=th), [0.1, -0.2]),
+}
+
+
+@pytest.mark.parametrize("family", list(DI_FAMILIES))
+def test_double_integrator_gradients_match_finite_differences(family):
+    build, theta = DI_FAMILIES[family]
+    loss = di_loss(build)
+    theta = jnp.asarray(theta, dtype=jnp.float64)
+    grad = np.asarray(jax.grad(loss)(theta))
+    fd = central_difference(loss, theta, relative=1e-6)
+    assert np.any(grad != 0)
+    np.testing.assert_allclose(grad, fd, rtol=1e-4, atol=1e-6 * np.abs(fd).max())
+
+
+POLE_FAMILIES = {
+    "pole mass": (lambda th: pole_problem(pole_mass=th), 0.1),
+    "cart mass and length": (lambda th: pole_problem(cart_mass=th[0], length=th[1]), [1.0, 0.5]),
+    "x0": (lambda th: pole_problem(x0=th), [0.0, 3.0, 0.0, 0.0]),
+}
+
+
+@pytest.mark.parametrize("family", list(POLE_FAMILIES))
+def test_cart_pole_gradients_match_finite_differences(family):
+    build, theta = POLE_FAMILIES[family]
+
+    def loss(th):
+        sol = qg.solve(build(th), KEY, SMALL_POLE, search="soft", temperature=50.0)
+        return sol.cost
+
+    theta = jnp.asarray(theta, dtype=jnp.float64)
+    grad = np.asarray(jax.grad(loss)(theta))
+    fd = central_difference(loss, theta)
+    assert np.any(grad != 0)
+    np.testing.assert_allclose(grad, fd, rtol=1e-4, atol=1e-6 * np.abs(fd).max())
+
+
+def test_temperature_gradient_and_vmap_over_initial_states():
+    def cost(x0, temperature):
+        return qg.solve(di_problem(x0=x0), KEY, CONFIG, search="soft", temperature=temperature).cost
+
+    x0s = jnp.array([[0.0, 0.0], [0.2, 0.1], [-0.3, 0.5]])
+    batched = jax.jit(jax.vmap(cost, in_axes=(0, None)))(x0s, 1e3)
+    np.testing.assert_allclose(batched, [cost(x, 1e3) for x in x0s], rtol=1e-10)  # vmapped sums reorder
+    g = float(jax.grad(cost, argnums=1)(x0s[1], 1e3))
+    fd = float(central_difference(lambda T: cost(x0s[1], T), 1e3))
+    np.testing.assert_allclose(g, fd, rtol=1e-4)
+
+
+def test_reverse_mode_memory_does_not_grow_with_windows_times_strings():
+    """Every window and every string's rollout is rematerialised in the backward pass, so at a
+    fixed prediction horizon 4× the windows add only their carried states (a few bytes each),
+    not a table of 2^n costs (let alone 2^n rollouts) per window."""
+    def temp_bytes(horizon):
+        base = qg.cart_pole_problem(horizon=horizon, bits=4)
+        config = qg.QuantGraphConfig(global_bits=4, prediction_horizon=6)
+
+        def loss(m):
+            problem = qg.TrajectoryProblem(qg.cart_pole(pole_mass=m), base.cost, base.grid, horizon, base.x0,
+                                           state_bounds=base.state_bounds)
+            return qg.solve(problem, KEY, config, search="soft", temperature=10.0).cost
+
+        compiled = jax.jit(jax.grad(loss)).lower(0.1).compile()
+        return compiled.memory_analysis().temp_size_in_bytes
+
+    small, large = temp_bytes(12), temp_bytes(48)
+    assert large - small < 2**8 * 8, (small, large)  # less than one 8-bit window's cost table
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(search="soft"), "needs a temperature"),
+    (dict(search="soft", temperature=0.0), "temperature must be a finite number > 0"),
+    (dict(search="soft", temperature=-1.0), "temperature must be a finite number > 0"),
+    (dict(search="soft", temperature=float("nan")), "temperature must be a finite number > 0"),
+    (dict(search="straight-through", temperature=[1.0, 2.0]), "temperature must be a scalar"),
+    (dict(search="gas", temperature=1.0), "takes none"),
+    (dict(search="soft", temperature=1.0, config=qg.QuantGraphConfig(local_bits=6)), "config.local_bits"),
+    (dict(search="soft", temperature=1.0, config=qg.QuantGraphConfig(policy="cold")), "config.policy"),
+    (dict(search="soft", temperature=1.0, config=qg.QuantGraphConfig(gas=qg.GasConfig(fidelity=0.9))),
+     "config.gas"),
+    (dict(search="annealed"), "search must be one of"),
+])
+def test_bad_soft_input(kwargs, match):
+    kwargs.setdefault("config", CONFIG)
+    with pytest.raises((ValueError, TypeError), match=match):
+        qg.solve(qg.double_integrator_problem(), KEY, **kwargs)

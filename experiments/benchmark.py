@@ -12,6 +12,7 @@ is the median of several repetitions after compilation.  Sections:
 5. GroverMin success and queries/√N per n (default config, 2000 keys);
 6. the paper's closed loops, 10 seeds, with and without compilation;
 6b. a cart-pole rollout window with the masked scan against the exact-length loop;
+6c. the soft closed loop's forward + backward pass against its forward pass (target ≤ 5×);
 7. the Aer time per instance of the gate-level verification suite;
 8. each full study (``quantgraph study NAME``) from an empty folder (target < 30 min each
    for ``precision`` and ``queries``); ``--skip-studies`` leaves this section out.
@@ -241,6 +242,29 @@ def bench_rollout_loop() -> list[str]:
     return rows
 
 
+def bench_soft_gradient() -> list[str]:
+    """The soft closed loop of the paper's double integrator (T = 12, M = 6, N_c = 2: 12-bit
+    windows): ``jax.value_and_grad`` with respect to the state weights against the forward pass."""
+    base = qg.double_integrator_problem()
+    config = qg.QuantGraphConfig()
+
+    def cost(weights):
+        quadratic = qg.QuadraticCost(Q=jnp.diag(weights), R=jnp.array([[0.1]]), P=1e8 * jnp.eye(2),
+                                     x_ref=jnp.array([1.0, 0.0]))
+        problem = qg.TrajectoryProblem(base.system, quadratic, base.grid, base.horizon, base.x0)
+        return qg.solve(problem, jax.random.key(0), config, search="soft", temperature=1e4).cost
+
+    weights = jnp.array([2000.0, 50.0])
+    forward, both = jax.jit(cost), jax.jit(jax.value_and_grad(cost))
+    t_forward = median_time(lambda: jax.block_until_ready(forward(weights)), reps=15)
+    t_both = median_time(lambda: jax.block_until_ready(both(weights)), reps=15)
+    ratio = t_both / t_forward
+    return ["| pass | time (ms) |", "|---|---|", f"| forward (soft closed loop) | {1e3 * t_forward:.2f} |",
+            f"| forward + backward (`value_and_grad`) | {1e3 * t_both:.2f} |", "",
+            f"Forward + backward is **{ratio:.1f}×** the forward pass (target ≤ 5×: "
+            f"{'met' if ratio <= 5 else 'missed'})."]
+
+
 def bench_verify() -> list[str]:
     """Aer time per instance of the `quantgraph verify` suite."""
     from quantgraph.circuits import verify_instances
@@ -302,6 +326,7 @@ def main(argv=None) -> int:
                       ("GroverMin default config: 2000 keys per n, random QUBOs", gas_statistics),
                       ("Closed loops of the paper's experiments (solve_batch)", bench_closed_loops),
                       ("Rollout windows: masked scan vs exact-length loop", bench_rollout_loop),
+                      ("Soft closed loop: forward + backward vs forward (target ≤ 5×)", bench_soft_gradient),
                       ("Gate-level verification on Aer (`quantgraph verify`)", bench_verify),
                       ("Full studies from an empty folder (target < 30 min each)", bench_studies)):
         if fn is bench_studies and args.skip_studies:

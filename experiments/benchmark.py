@@ -12,6 +12,7 @@ is the median of several repetitions after compilation.  Sections:
 5. GroverMin success and queries/√N per n (default config, 2000 keys);
 6. the paper's closed loops, 10 seeds, with and without compilation;
 6b. a cart-pole rollout window with the masked scan against the exact-length loop;
+6c. ``solve_batch`` over 64 initial states against a loop of 64 single ``solve`` calls (target ≥ 3×);
 7. the Aer time per instance of the gate-level verification suite;
 8. each full study (``quantgraph study NAME``) from an empty folder (target < 30 min each
    for ``precision`` and ``queries``); ``--skip-studies`` leaves this section out.
@@ -217,6 +218,30 @@ def bench_closed_loops(seeds: int = 10) -> list[str]:
     return rows
 
 
+def bench_batch_x0(lines: list[str] | None = None, n_states: int = 64) -> list[str]:
+    """The paper's double integrator (default config) from ``n_states`` initial states: one
+    ``solve_batch(..., x0=...)`` against a Python loop of jitted single ``solve`` calls, both
+    compiled first, medians; and whether every field agrees bit for bit."""
+    lines = [] if lines is None else lines
+    problem, config = qg.double_integrator_problem(), qg.QuantGraphConfig()
+    x0 = np.random.default_rng(0).uniform([-1.0, -2.0], [1.0, 2.0], (n_states, 2))
+    keys = jax.random.split(jax.random.key(0), n_states)
+    singles = [qg.double_integrator_problem(x0=x) for x in x0]
+    batch = lambda: jax.block_until_ready(qg.solve_batch(problem, keys, config, x0=x0))
+    loop = lambda: jax.block_until_ready([qg.solve(p, k, config) for p, k in zip(singles, keys)])
+    t_batch, t_loop = median_time(batch, reps=5), median_time(loop, reps=5)
+    batched = jax.tree.leaves(batch())
+    same = all(np.array_equal(np.asarray(a)[i], np.asarray(b), equal_nan=True)
+               for i, (p, k) in enumerate(zip(singles, keys))
+               for a, b in zip(batched, jax.tree.leaves(qg.solve(p, k, config))))
+    ratio = t_loop / t_batch
+    lines += ["| initial states | solve_batch(x0=…) (s) | loop of jitted solve (s) | speed-up | bit for bit | target |",
+              "|---|---|---|---|---|---|",
+              f"| {n_states} | {t_batch:.3f} | {t_loop:.3f} | {ratio:.1f}× | {same} | ≥ 3× |",
+              "", f"Target ≥ 3× {'met' if ratio >= 3 else 'missed'} on {os.cpu_count()} cores."]
+    return lines
+
+
 def bench_rollout_loop() -> list[str]:
     """Cart-pole rollout windows (eq. cart_pole, 14 bits): the masked ``lax.scan`` over the
     segment's static length against the exact-length loop (``forward_only``), side by side."""
@@ -301,6 +326,7 @@ def main(argv=None) -> int:
                       ("Whole analytic GroverMin vs all_costs alone (target ≤ 3×)", bench_gas_vs_all_costs),
                       ("GroverMin default config: 2000 keys per n, random QUBOs", gas_statistics),
                       ("Closed loops of the paper's experiments (solve_batch)", bench_closed_loops),
+                      ("64 initial states: solve_batch(x0=…) vs a loop of solve (target ≥ 3×)", bench_batch_x0),
                       ("Rollout windows: masked scan vs exact-length loop", bench_rollout_loop),
                       ("Gate-level verification on Aer (`quantgraph verify`)", bench_verify),
                       ("Full studies from an empty folder (target < 30 min each)", bench_studies)):

@@ -1,18 +1,22 @@
-"""``solve_batch``: the solver over a batch of keys, in chunks that fit memory, sharded over devices."""
+"""``solve_batch``: the solver over a batch of keys, initial states or problems, in chunks that
+fit memory, each chunk split over the devices (``jax.shard_map``)."""
 
 from __future__ import annotations
 
+import dataclasses
 from functools import partial
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph._checks import check_key, format_bytes, memory_limit_bytes
+from quantgraph._checks import as_float_array, check_key, format_bytes, memory_limit_bytes
 from quantgraph.model.problem import TrajectoryProblem
 from quantgraph.solver.config import MAX_CHUNK, ROLLOUT_BATCH, QuantGraphConfig, check_config, check_search
 from quantgraph.solver.receding import solve_traced
 from quantgraph.solver.results import Solution, raise_on_failure
+
+BATCH_AXIS = "batch"  # the name of the 1-D device mesh's axis
 
 
 def _widths(problem: TrajectoryProblem, config: QuantGraphConfig) -> list[int]:
@@ -31,9 +35,9 @@ def one_key_at_a_time(problem: TrajectoryProblem, config: QuantGraphConfig) -> b
     return limit is not None and max(_widths(problem, config)) > limit
 
 
-def batch_bytes(problem: TrajectoryProblem, config: QuantGraphConfig, n_keys: int) -> int:
-    """Bytes ``solve_batch`` over ``n_keys`` keys holds at once (an upper estimate,
-    checked against XLA's memory analysis in the tests)."""
+def batch_bytes(problem: TrajectoryProblem, config: QuantGraphConfig, n_keys: int, devices: int = 1) -> int:
+    """Bytes ``solve_batch`` over ``n_keys`` keys holds at once on ``devices`` devices (an upper
+    estimate, checked against XLA's memory analysis in the tests); ``problem`` is one element."""
     n_windows = len(config.window.starts(problem.horizon))
     n_x, n_u, T = problem.n_states, problem.n_inputs, problem.horizon
     rolled = not (problem.is_lti_quadratic and problem.state_bounds is None)
@@ -42,65 +46,208 @@ def batch_bytes(problem: TrajectoryProblem, config: QuantGraphConfig, n_keys: in
                  + (min(ROLLOUT_BATCH, 2**n) * 16 * (n_x + n_u + 2) if rolled else 0)
                  for n in _widths(problem, config))
     outputs = 8 * (2 * (T + 1) * n_x + 2 * T * (n_u + 2) + n_windows * (10 + config.control_horizon * n_u))
-    if one_key_at_a_time(problem, config):
-        return search + n_keys * outputs
+    if one_key_at_a_time(problem, config):  # one search at a time per device
+        return min(devices, n_keys) * search + n_keys * outputs
     return n_keys * (search + outputs)
 
 
 def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = QuantGraphConfig(),
-                search: str = "gas", check: bool = True, throw: bool = False) -> Solution:
-    """``vmap`` of ``solve`` over ``keys`` ``(B,)``; fields gain a leading axis ``B``
-    (``throw`` as in ``solve``, over every key).
+                search: str = "gas", check: bool = True, throw: bool = False, x0=None) -> Solution:
+    """``solve`` over a batch of ``B`` elements; every field of the ``Solution`` gains a
+    leading axis ``B``, and element ``i`` is bit for bit ``solve(problem_i, keys[i], ...)``.
 
-    The keys run in chunks of at most ``MAX_CHUNK`` that fit the memory limit
-    (``batch_bytes``; half the RAM or ``QUANTGRAPH_MAX_BYTES``), all of one
-    compiled shape (the last chunk is padded); results do not depend on the chunking.
-    With several devices a chunk's keys are sharded over them (``jax.sharding``).
-    Windows wider than the engine's ``vmap_bits`` (the analytic engine's 16) are
-    searched one key after another (``lax.map``) inside the compiled program:
-    under ``vmap`` their pivot tables' branches would both run every round.
+    The batch is one or more of:
+
+    * ``keys`` ``(B,)`` (typed, or legacy ``uint32`` ``(B, 2)``): one PRNG key per element;
+    * ``x0`` ``(B, n_x)``: element ``i`` starts from ``x0[i]`` instead of ``problem.x0``
+      (finite, and inside the state box if there is one);
+    * a batched ``problem``: every array leaf carries a leading axis ``B`` (``problem.x0``
+      is ``(B, n_x)``), e.g. ``jax.vmap(lambda m: TrajectoryProblem(cart_pole(pole_mass=m),
+      ...))(masses)``; element ``i`` is the problem of every leaf's ``[i]``.
+
+    With ``x0`` or a batched problem, ``keys`` is ``B`` keys or a single key ``k``, which
+    stands for ``jax.random.split(k, B)``; ``B`` must agree wherever it appears.
+
+    The batch runs in chunks of at most ``MAX_CHUNK`` elements that fit the memory limit
+    (``batch_bytes``; half the RAM or ``QUANTGRAPH_MAX_BYTES``), all of one compiled shape
+    (the last chunk is padded with copies of its first element); results do not depend on the
+    chunking.  With ``D > 1`` devices each chunk is padded to a multiple of ``D`` and split
+    over a 1-D mesh of them (``jax.shard_map``): every device solves its own slice.
+    Windows wider than the engine's ``vmap_bits`` (the analytic engine's 16) are searched
+    one element after another (``lax.map``, on each device) inside the compiled program:
+    under ``vmap`` their pivot tables' branches would both run every round.  ``throw``
+    as in ``solve``, over every element.
     """
-    check_config(problem, config)
     check_search(search, check, throw)
-    keys = check_key(keys, batch=True)
-    n_keys = keys.shape[0]
-    limit = memory_limit_bytes()
-    if batch_bytes(problem, config, 1) > limit:
-        raise ValueError(f"solve_batch: one key needs {format_bytes(batch_bytes(problem, config, 1))}, more than "
-                         f"the limit of {format_bytes(limit)} (half the RAM, or QUANTGRAPH_MAX_BYTES)")
-    chunk = min(n_keys, MAX_CHUNK)
-    while chunk > 1 and batch_bytes(problem, config, chunk) > limit:
-        chunk //= 2
+    n_problems = problem_batch_size(problem)
+    element = first_element(problem) if n_problems is not None else problem
+    check_config(element, config)
+    x0 = _check_initial_states(x0, element.n_states, n_problems)
+    if x0 is not None:
+        _check_inside(problem, x0, "x0")
+    elif n_problems is not None:  # built under vmap, its x0 went unchecked
+        _check_inside(problem, problem.x0, "the batched problem's x0")
+    n = n_problems if x0 is None else x0.shape[0]
+    keys = _check_keys(keys, n)
+    n = keys.shape[0]
+
+    devices = jax.devices()
+    mesh = jax.sharding.Mesh(np.array(devices), (BATCH_AXIS,)) if len(devices) > 1 else None
+    size = _chunk_size(element, config, n, len(devices))
+    batched = (keys, x0, problem if n_problems is not None else None)
     parts = []
-    for start in range(0, n_keys, chunk):
-        part = keys[start:start + chunk]
-        filled = part.shape[0]
-        if filled < chunk:  # pad with copies of the first key: one compiled shape
-            part = jnp.concatenate([part, jnp.repeat(part[:1], chunk - filled, axis=0)])
-        sol = _solve_batch(problem, _shard(part), config, search, check)
-        parts.append(sol if filled == chunk else jax.tree.map(lambda a: a[:filled], sol))
+    for start in range(0, n, size):
+        part = jax.tree.map(lambda a: a[start:start + size], batched)
+        filled = part[0].shape[0]
+        if filled < size:  # pad with copies of the first element: one compiled shape
+            part = jax.tree.map(lambda a: jnp.concatenate([a, jnp.repeat(a[:1], size - filled, axis=0)]), part)
+        part_keys, part_x0, part_problem = part
+        sol = _solve_batch(problem if part_problem is None else part_problem, part_keys, config, search, check,
+                           x0=part_x0, mesh=mesh)
+        parts.append(sol if filled == size else jax.tree.map(lambda a: a[:filled], sol))
     solution = parts[0] if len(parts) == 1 else jax.tree.map(lambda *a: jnp.concatenate(a), *parts)
     if throw:
         raise_on_failure(solution, config.gas.stop)
     return solution
 
 
-def _shard(keys):
-    """``keys`` sharded over the devices when there are several and they divide the batch."""
-    devices = jax.devices()
-    if len(devices) > 1 and keys.shape[0] % len(devices) == 0:
-        from jax.sharding import Mesh, NamedSharding, PartitionSpec
+def problem_batch_size(problem: TrajectoryProblem) -> int | None:
+    """``B`` of a batched problem (``x0`` ``(B, n_x)``, every array leaf leading with ``B``),
+    ``None`` for a single problem (``x0`` ``(n_x,)``)."""
+    if not isinstance(problem, TrajectoryProblem):
+        raise TypeError(f"problem must be a TrajectoryProblem, got {type(problem).__name__}")
+    ndim = np.ndim(problem.x0)
+    if ndim == 1:
+        return None
+    if ndim != 2:
+        raise ValueError(f"problem.x0 must be (n_x,), or (B, n_x) for a batched problem, "
+                         f"got shape {np.shape(problem.x0)}")
+    n = np.shape(problem.x0)[0]
+    names = _leaf_names(problem, "problem")
+    for path, leaf in jax.tree_util.tree_flatten_with_path(problem)[0]:
+        shape = np.shape(leaf)
+        if not shape or shape[0] != n:
+            name = names.get(id(leaf), "problem" + jax.tree_util.keystr(path))
+            raise ValueError(f"a batched problem needs every array leaf to lead with the batch axis B={n} "
+                             f"(that of x0, shape {np.shape(problem.x0)}); {name} has shape {shape}")
+    if n == 0:
+        raise ValueError("a batched problem needs at least one element, got B=0")
+    return n
 
-        mesh = Mesh(np.array(devices), ("seeds",))
-        return jax.device_put(keys, NamedSharding(mesh, PartitionSpec("seeds")))
+
+def first_element(problem: TrajectoryProblem) -> TrajectoryProblem:
+    """Element ``0`` of a batched problem (every leaf's ``[0]``): the static facts of all."""
+    return jax.tree.map(lambda a: a[0], problem)
+
+
+def with_initial_state(problem: TrajectoryProblem, x0: jax.Array) -> TrajectoryProblem:
+    """``problem`` starting from ``x0`` (a clone, as ``with_bits``: no checks, works on tracers)."""
+    clone = object.__new__(TrajectoryProblem)
+    for field in dataclasses.fields(problem):
+        object.__setattr__(clone, field.name, getattr(problem, field.name))
+    object.__setattr__(clone, "x0", x0)
+    return clone
+
+
+def _leaf_names(obj, name: str) -> dict[int, str]:
+    """Readable names (``problem.system.pole_mass``) of the arrays under ``obj``, by identity."""
+    if isinstance(obj, (jax.Array, np.ndarray)):
+        return {id(obj): name}
+    names = {}
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        for field in dataclasses.fields(obj):
+            names.update(_leaf_names(getattr(obj, field.name), f"{name}.{field.name}"))
+    elif isinstance(obj, (tuple, list)):
+        for i, item in enumerate(obj):
+            names.update(_leaf_names(item, f"{name}[{i}]"))
+    return names
+
+
+def _check_initial_states(x0, n_x: int, n_problems: int | None):
+    """``x0`` as a ``(B, n_x)`` float64 array (``None`` stays ``None``)."""
+    if x0 is None:
+        return None
+    x0 = as_float_array("x0", x0, ndim=2)
+    if x0.shape[1] != n_x or x0.shape[0] == 0:
+        raise ValueError(f"x0 must have shape (B, {n_x}) with B >= 1 (one initial state per row), "
+                         f"got {tuple(x0.shape)}")
+    if n_problems is not None and x0.shape[0] != n_problems:
+        raise ValueError(f"x0 has {x0.shape[0]} rows but the batched problem has B={n_problems} elements")
+    return x0
+
+
+def _check_inside(problem: TrajectoryProblem, x0: jax.Array, what: str) -> None:
+    """Every row of ``x0`` finite and inside the state box (``problem``'s, batched or not)."""
+    states = np.asarray(x0)
+    if not np.all(np.isfinite(states)):
+        row = int(np.argwhere(~np.all(np.isfinite(states), axis=1))[0, 0])
+        raise ValueError(f"{what} must be finite (no NaN or inf); row {row} is {states[row]}")
+    if problem.state_bounds is None:
+        return
+    lower, upper = (np.asarray(b) for b in problem.state_bounds)
+    outside = ~np.all((states >= lower) & (states <= upper), axis=1)
+    if outside.any():
+        row = int(np.argwhere(outside)[0, 0])
+        lo, hi = (np.broadcast_to(b, states.shape)[row] for b in (lower, upper))
+        raise ValueError(f"{what}: row {row} ({states[row]}) lies outside state_bounds [{lo}, {hi}] "
+                         f"({int(outside.sum())} rows in all)")
+
+
+def _check_keys(keys, n: int | None) -> jax.Array:
+    """A batch of keys; with a batch size ``n`` from ``x0`` or the problem, ``n`` keys or one
+    key split into ``n``."""
+    if n is not None and _is_single_key(keys):
+        return jax.random.split(check_key(keys), n)
+    keys = check_key(keys, batch=True)
+    if n is not None and keys.shape[0] != n:
+        raise ValueError(f"keys must be one per batch element: the batch (x0 or the problem) has B={n} elements, "
+                         f"got {keys.shape[0]} keys (or pass a single key, split into B)")
     return keys
 
 
-@partial(jax.jit, static_argnums=(2, 3, 4))
-def _solve_batch(problem, keys, config, search, check):
-    def one(key):
-        return solve_traced(problem, key, config, search, check)
+def _is_single_key(key) -> bool:
+    if not isinstance(key, (jax.Array, np.ndarray)):
+        return False
+    if jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key):
+        return key.ndim == 0
+    return key.dtype == np.uint32 and key.shape == (2,)
 
-    if search == "gas" and one_key_at_a_time(problem, config):
-        return jax.lax.map(one, keys)
-    return jax.vmap(one)(keys)
+
+def _chunk_size(problem: TrajectoryProblem, config: QuantGraphConfig, n: int, devices: int) -> int:
+    """Elements per compiled call: ``min(n, MAX_CHUNK)`` rounded up to a multiple of the devices,
+    halved (per device) until ``batch_bytes`` fits the memory limit."""
+    limit = memory_limit_bytes()
+    if batch_bytes(problem, config, 1) > limit:
+        raise ValueError(f"solve_batch: one key needs {format_bytes(batch_bytes(problem, config, 1))}, more than "
+                         f"the limit of {format_bytes(limit)} (half the RAM, or QUANTGRAPH_MAX_BYTES)")
+    per_device = -(-min(n, MAX_CHUNK) // devices)
+    while per_device > 1 and batch_bytes(problem, config, per_device * devices, devices) > limit:
+        per_device //= 2
+    return per_device * devices
+
+
+@partial(jax.jit, static_argnums=(2, 3, 4), static_argnames=("mesh",))
+def _solve_batch(problem, keys, config, search, check, x0=None, mesh=None):
+    """The compiled batch: ``problem`` single or batched (``x0.ndim == 2``), ``keys`` ``(B,)``,
+    ``x0`` ``None`` or ``(B, n_x)``; split over ``mesh`` when one is given."""
+    batched = problem.x0.ndim == 2
+    element = first_element(problem) if batched else problem
+    sequential = search == "gas" and one_key_at_a_time(element, config)
+
+    def run(problem, keys, x0):
+        def one(inputs):
+            own_problem, key, start = inputs
+            element = problem if own_problem is None else own_problem
+            element = element if start is None else with_initial_state(element, start)
+            return solve_traced(element, key, config, search, check)
+
+        inputs = (problem if batched else None, keys, x0)
+        return jax.lax.map(one, inputs) if sequential else jax.vmap(one)(inputs)
+
+    if mesh is None:
+        return run(problem, keys, x0)
+    # check_vma=False: the solver's scans start from constants (device-invariant) and carry
+    # per-element values; every output is split along the batch, as out_specs says
+    split, whole = jax.sharding.PartitionSpec(BATCH_AXIS), jax.sharding.PartitionSpec()
+    return jax.shard_map(run, mesh=mesh, in_specs=(split if batched else whole, split, split),
+                         out_specs=split, check_vma=False)(problem, keys, x0)

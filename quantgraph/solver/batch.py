@@ -14,6 +14,7 @@ from quantgraph._checks import as_float_array, check_key, format_bytes, memory_l
 from quantgraph.model.problem import TrajectoryProblem
 from quantgraph.solver.config import MAX_CHUNK, ROLLOUT_BATCH, QuantGraphConfig, check_config, check_search
 from quantgraph.solver.receding import solve_traced
+from quantgraph.solver.soft import check_temperature
 from quantgraph.solver.results import Solution, raise_on_failure
 
 BATCH_AXIS = "batch"  # the name of the 1-D device mesh's axis
@@ -52,7 +53,8 @@ def batch_bytes(problem: TrajectoryProblem, config: QuantGraphConfig, n_keys: in
 
 
 def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = QuantGraphConfig(),
-                search: str = "gas", check: bool = True, throw: bool = False, x0=None) -> Solution:
+                search: str = "gas", check: bool = True, throw: bool = False, x0=None,
+                temperature=None) -> Solution:
     """``solve`` over a batch of ``B`` elements; every field of the ``Solution`` gains a
     leading axis ``B``, and element ``i`` is bit for bit ``solve(problem_i, keys[i], ...)``.
 
@@ -76,9 +78,10 @@ def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = Qua
     Windows wider than the engine's ``vmap_bits`` (the analytic engine's 16) are searched
     one element after another (``lax.map``, on each device) inside the compiled program:
     under ``vmap`` their pivot tables' branches would both run every round.  ``throw``
-    as in ``solve``, over every element.
+    as in ``solve``, over every element; ``temperature`` as in ``solve`` (one for the batch).
     """
-    check_search(search, check, throw)
+    check_search(search, check, throw, config)
+    temperature = check_temperature(search, temperature)
     n_problems = problem_batch_size(problem)
     element = first_element(problem) if n_problems is not None else problem
     check_config(element, config)
@@ -103,7 +106,7 @@ def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = Qua
             part = jax.tree.map(lambda a: jnp.concatenate([a, jnp.repeat(a[:1], size - filled, axis=0)]), part)
         part_keys, part_x0, part_problem = part
         sol = _solve_batch(problem if part_problem is None else part_problem, part_keys, config, search, check,
-                           x0=part_x0, mesh=mesh)
+                           x0=part_x0, temperature=temperature, mesh=mesh)
         parts.append(sol if filled == size else jax.tree.map(lambda a: a[:filled], sol))
     solution = parts[0] if len(parts) == 1 else jax.tree.map(lambda *a: jnp.concatenate(a), *parts)
     if throw:
@@ -227,27 +230,27 @@ def _chunk_size(problem: TrajectoryProblem, config: QuantGraphConfig, n: int, de
 
 
 @partial(jax.jit, static_argnums=(2, 3, 4), static_argnames=("mesh",))
-def _solve_batch(problem, keys, config, search, check, x0=None, mesh=None):
+def _solve_batch(problem, keys, config, search, check, x0=None, temperature=None, mesh=None):
     """The compiled batch: ``problem`` single or batched (``x0.ndim == 2``), ``keys`` ``(B,)``,
     ``x0`` ``None`` or ``(B, n_x)``; split over ``mesh`` when one is given."""
     batched = problem.x0.ndim == 2
     element = first_element(problem) if batched else problem
     sequential = search == "gas" and one_key_at_a_time(element, config)
 
-    def run(problem, keys, x0):
+    def run(problem, keys, x0, temperature):
         def one(inputs):
             own_problem, key, start = inputs
             element = problem if own_problem is None else own_problem
             element = element if start is None else with_initial_state(element, start)
-            return solve_traced(element, key, config, search, check)
+            return solve_traced(element, key, config, search, check, temperature)
 
         inputs = (problem if batched else None, keys, x0)
         return jax.lax.map(one, inputs) if sequential else jax.vmap(one)(inputs)
 
     if mesh is None:
-        return run(problem, keys, x0)
+        return run(problem, keys, x0, temperature)
     # check_vma=False: the solver's scans start from constants (device-invariant) and carry
     # per-element values; every output is split along the batch, as out_specs says
     split, whole = jax.sharding.PartitionSpec(BATCH_AXIS), jax.sharding.PartitionSpec()
-    return jax.shard_map(run, mesh=mesh, in_specs=(split if batched else whole, split, split),
-                         out_specs=split, check_vma=False)(problem, keys, x0)
+    return jax.shard_map(run, mesh=mesh, in_specs=(split if batched else whole, split, split, whole),
+                         out_specs=split, check_vma=False)(problem, keys, x0, temperature)

@@ -133,14 +133,31 @@ def all_costs_traced(qubo: Qubo, dtype: str = "float64") -> jax.Array:
     B_hi = _bit_table(n_hi, dtype)
     Q_ll, Q_hh = Q[:n_lo, :n_lo], Q[n_lo:, n_lo:]
     W = Q[n_lo:, :n_lo] + Q[:n_lo, n_lo:].T
-    # full-precision dots: on GPUs the default float32 matmul rounds its operands to TF32
-    dot = partial(jnp.matmul, precision=jax.lax.Precision.HIGHEST)
-    quad = partial(jnp.einsum, "si,ij,sj->s", precision=jax.lax.Precision.HIGHEST)
-    a_lo = quad(B_lo, Q_ll, B_lo) + dot(B_lo, q[:n_lo])
-    a_hi = quad(B_hi, Q_hh, B_hi) + dot(B_hi, q[n_lo:]) + c
-    left = jnp.concatenate([dot(B_hi, W), a_hi[:, None], jnp.ones((2**n_hi, 1), dtype)], axis=1)
+    a_lo = _half_costs(B_lo, Q_ll, q[:n_lo])
+    a_hi = _half_costs(B_hi, Q_hh, q[n_lo:]) + c
+    left = jnp.concatenate([_bits_times(B_hi, W), a_hi[:, None], jnp.ones((2**n_hi, 1), dtype)], axis=1)
     right = jnp.concatenate([B_lo.T, jnp.ones((1, 2**n_lo), dtype), a_lo[None, :]], axis=0)
-    return dot(left, right).reshape(-1)
+    # full-precision dot: on GPUs the default float32 matmul rounds its operands to TF32
+    return jnp.matmul(left, right, precision=jax.lax.Precision.HIGHEST).reshape(-1)
+
+
+def _bits_times(bits: jax.Array, M: jax.Array) -> jax.Array:
+    """``bits @ M`` for a 0/1 table, summed over the bits in a fixed order: elementwise, so it
+    rounds alike with and without ``vmap`` (a batched matrix product need not), and batched
+    solves equal single ones bit for bit."""
+    out = jnp.zeros((bits.shape[0], M.shape[1]), M.dtype)
+    for i in range(bits.shape[1]):
+        out = out + bits[:, i:i + 1] * M[i:i + 1, :]
+    return out
+
+
+def _half_costs(bits: jax.Array, Q: jax.Array, q: jax.Array) -> jax.Array:
+    """``bᵀQb + qᵀb`` of every row ``b`` of a 0/1 table, in a fixed order (see ``_bits_times``)."""
+    row_times_Q = _bits_times(bits, Q)
+    total = jnp.zeros(bits.shape[0], Q.dtype)
+    for i in range(bits.shape[1]):
+        total = total + bits[:, i] * (q[i] + row_times_Q[:, i])
+    return total
 
 
 def _bit_table(n_bits: int, dtype) -> jax.Array:

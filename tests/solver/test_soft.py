@@ -181,3 +181,26 @@ def test_bad_soft_input(kwargs, match):
     kwargs.setdefault("config", CONFIG)
     with pytest.raises((ValueError, TypeError), match=match):
         qg.solve(qg.double_integrator_problem(), KEY, **kwargs)
+
+
+def test_soft_solve_batch_over_states_and_pole_masses_equals_single_solves():
+    x0s = jnp.array([[0.0, 0.0], [0.2, 0.1], [-0.3, 0.5], [0.5, -1.0]])
+    batch = qg.solve_batch(qg.double_integrator_problem(), KEY, CONFIG, search="soft", temperature=1e3, x0=x0s)
+    for i, x in enumerate(x0s):
+        single = qg.solve(di_problem(x0=x), KEY, CONFIG, search="soft", temperature=1e3)
+        # batched softmin sums may round differently (the hard searches agree bit for bit: test_batch.py)
+        np.testing.assert_allclose(batch.us[i], single.us, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(batch.cost[i], single.cost, rtol=1e-10)
+
+    masses = jnp.array([0.05, 0.1, 0.2])
+
+    def batched_costs(masses):
+        problems = jax.vmap(lambda m: pole_problem(pole_mass=m))(masses)
+        return qg.solve_batch(problems, KEY, SMALL_POLE, search="soft", temperature=50.0).cost
+
+    def single_cost(m):
+        return qg.solve(pole_problem(pole_mass=m), KEY, SMALL_POLE, search="soft", temperature=50.0).cost
+
+    np.testing.assert_allclose(batched_costs(masses), [single_cost(m) for m in masses], rtol=1e-10)
+    np.testing.assert_allclose(jax.jacrev(lambda m: jnp.sum(batched_costs(m)))(masses),
+                               [jax.grad(single_cost)(m) for m in masses], rtol=1e-9)

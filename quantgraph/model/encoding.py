@@ -7,65 +7,64 @@ A window of ``N_c`` steps and ``n_u`` inputs is a string of
 (least significant first) of input ``i`` at window step ``k``, and string
 index ``s`` has bit ``j = (s >> j) & 1``.  So the level of input ``i`` at
 step ``k`` is ``(s >> ((k·n_u + i)·M)) & (2^M − 1)``.
+
+``ControlGrid`` is a pytree: the bounds ``u_min``, ``u_max`` are its leaves
+(float64 arrays, differentiable: every control, ``Δ`` and the encoding matrix
+are affine in them), ``bits`` is static metadata (it fixes shapes and string
+lengths).  Changing the bounds' values therefore never recompiles a jitted
+function; changing ``bits`` does.
 """
 
 from __future__ import annotations
-
-import dataclasses
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph._checks import check_int, real_numpy
+from quantgraph._checks import check_int, is_concrete, pytree_dataclass, real_numpy, set_field
 
 
-@dataclasses.dataclass(frozen=True)
+@pytree_dataclass(meta=("bits",))
 class ControlGrid:
-    """Uniform ``2**bits``-level grid on the box ``[u_min, u_max]`` (static, hashable).
+    """Uniform ``2**bits``-level grid on the box ``[u_min, u_max]``.
 
     Args:
-      u_min, u_max: scalars (every input) or one entry per input.
-      bits: ``M``, bits per control component, 1..31.
+      u_min, u_max: scalars (every input) or one entry per input; stored as
+        float64 arrays of shape ``(n_u,)`` (a scalar as ``(1,)``: broadcast to any
+        ``n_u``).  Pytree leaves: they may be traced (``jit``/``grad``/``vmap``),
+        and then only their shapes are checked.
+      bits: ``M``, bits per control component, 1..31 (static).
     """
 
-    u_min: tuple[float, ...] | float
-    u_max: tuple[float, ...] | float
+    u_min: jax.Array
+    u_max: jax.Array
     bits: int
 
     def __post_init__(self):
-        lo = _as_bound_tuple("u_min", self.u_min)
-        hi = _as_bound_tuple("u_max", self.u_max)
-        if len(lo) != len(hi):
-            if len(lo) == 1:
-                lo = lo * len(hi)
-            elif len(hi) == 1:
-                hi = hi * len(lo)
+        lo = _as_bound_array("u_min", self.u_min)
+        hi = _as_bound_array("u_max", self.u_max)
+        if lo.shape != hi.shape:
+            if lo.shape[0] == 1:
+                lo = jnp.broadcast_to(lo, hi.shape)
+            elif hi.shape[0] == 1:
+                hi = jnp.broadcast_to(hi, lo.shape)
             else:
                 raise ValueError(
                     f"u_min and u_max must have the same length (or one be a scalar), "
-                    f"got {len(lo)} and {len(hi)}")
-        for i, (a, b) in enumerate(zip(lo, hi)):
-            if not a < b:
-                raise ValueError(f"u_min must be < u_max for every input; input {i} has "
-                                 f"u_min={a}, u_max={b}")
-            if not np.isfinite(b - a):
-                raise ValueError(f"u_max - u_min must be a finite number (the grid's step); input {i} has "
-                                 f"u_min={a}, u_max={b}")
+                    f"got {lo.shape[0]} and {hi.shape[0]}")
+        if is_concrete(lo) and is_concrete(hi):
+            _check_bounds(np.asarray(lo), np.asarray(hi))
         bits = check_int("bits", self.bits, 1, 31)
-        for i, (a, b) in enumerate(zip(lo, hi)):
-            step = (b - a) / (2**bits - 1)
-            if not (a + step > a and b - step < b):
-                raise ValueError(f"input {i}: [u_min, u_max] = [{a}, {b}] is too narrow for {2**bits} distinct "
-                                 f"levels in float64")
-        object.__setattr__(self, "u_min", lo)
-        object.__setattr__(self, "u_max", hi)
-        object.__setattr__(self, "bits", bits)
+        if is_concrete(lo) and is_concrete(hi):
+            _check_resolution(np.asarray(lo), np.asarray(hi), bits)
+        set_field(self, "u_min", lo)
+        set_field(self, "u_max", hi)
+        set_field(self, "bits", bits)
 
     @property
     def n_inputs(self) -> int:
         """Inputs the bounds were given for (1 means: broadcast to any ``n_u``)."""
-        return len(self.u_min)
+        return self.u_min.shape[0]
 
     @property
     def levels(self) -> int:
@@ -78,20 +77,21 @@ class ControlGrid:
         if self.n_inputs != 1:
             raise ValueError(f"grid has bounds for {self.n_inputs} inputs but the system has "
                              f"{n_inputs}; give scalars or {n_inputs} entries")
-        return ControlGrid(self.u_min * n_inputs, self.u_max * n_inputs, self.bits)
+        shape = (n_inputs,)
+        return ControlGrid(jnp.broadcast_to(self.u_min, shape), jnp.broadcast_to(self.u_max, shape), self.bits)
 
     def window_bits(self, steps: int) -> int:
         """``n = M · n_u · steps``."""
         return self.bits * self.n_inputs * steps
 
     @property
-    def step_size(self) -> np.ndarray:
-        """``Δ`` per input, shape ``(n_u,)``."""
-        return (np.asarray(self.u_max) - np.asarray(self.u_min)) / (self.levels - 1)
+    def step_size(self) -> jax.Array:
+        """``Δ = (u_max − u_min)/(2^M − 1)`` per input, shape ``(n_u,)``, correctly rounded."""
+        return _divide_correctly_rounded(self.u_max - self.u_min, self.levels - 1)
 
     def controls_from_levels(self, levels: jax.Array) -> jax.Array:
         """Integer levels ``(..., n_u)`` -> controls ``u_min + Δ·level``."""
-        return jnp.asarray(self.u_min) + jnp.asarray(self.step_size) * levels
+        return self.u_min + self.step_size * levels
 
     def levels_from_index(self, index: jax.Array, steps: int) -> jax.Array:
         """String index ``s`` -> integer levels, shape ``(..., steps, n_u)``."""
@@ -103,8 +103,9 @@ class ControlGrid:
         return self.controls_from_levels(self.levels_from_index(index, steps))
 
     def nearest_levels(self, controls: jax.Array) -> jax.Array:
-        """Controls ``(..., n_u)`` -> nearest grid level (clipped into the grid)."""
-        raw = (controls - jnp.asarray(self.u_min)) / jnp.asarray(self.step_size)
+        """Controls ``(..., n_u)`` -> nearest level ``round((u − u_min)/Δ)``, clipped into
+        ``0 … 2^M − 1`` (piecewise constant: its derivative in the bounds is zero)."""
+        raw = (controls - self.u_min) / self.step_size
         return jnp.clip(jnp.round(raw), 0, self.levels - 1).astype(jnp.int64)
 
     def index_from_levels(self, levels: jax.Array) -> jax.Array:
@@ -113,22 +114,21 @@ class ControlGrid:
         shifts = self.bits * jnp.arange(flat.shape[0], dtype=jnp.int64)
         return jnp.sum(flat << shifts)
 
-    def encoding_matrix(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
-        """Affine map ``v = offset + E b`` from bits to the stacked controls.
+    def encoding_matrix(self, steps: int) -> tuple[jax.Array, jax.Array]:
+        """Affine map ``v = offset + E b`` from bits to the stacked controls (affine in the bounds).
 
         Returns:
-          offset: ``(steps·n_u,)``, the controls of the all-zero string.
-          E: ``(steps·n_u, n)``, column ``j`` is ``Δ_i 2^m`` in row ``k·n_u + i``.
+          offset: ``(steps·n_u,)``, the controls of the all-zero string (``u_min`` tiled).
+          E: ``(steps·n_u, n)``, column ``j = row·M + m`` is ``Δ_i 2^m`` in row ``row = k·n_u + i``
+            and zero in the others.
         """
-        n_u, m_bits = self.n_inputs, self.bits
-        n = self.window_bits(steps)
-        E = np.zeros((steps * n_u, n))
-        delta = self.step_size
-        for row in range(steps * n_u):
-            i = row % n_u
-            for m in range(m_bits):
-                E[row, row * m_bits + m] = delta[i] * 2.0**m
-        offset = np.tile(np.asarray(self.u_min, dtype=np.float64), steps)
+        m_bits = self.bits
+        rows = steps * self.n_inputs
+        owner = np.repeat(np.eye(rows), m_bits, axis=1)           # 1 where column j belongs to row j // M
+        place = np.tile(np.ldexp(1.0, np.arange(m_bits)), rows)    # 2^m of column j
+        delta = jnp.tile(self.step_size, steps)                    # Δ_i of row k·n_u + i
+        E = owner * delta[:, None] * place[None, :]                # exact: products with 0/1 and 2^m
+        offset = jnp.tile(self.u_min, steps)
         return offset, E
 
 
@@ -152,10 +152,52 @@ def index_from_bits(bits: jax.Array) -> jax.Array:
     return jnp.sum(bits << j, axis=-1)
 
 
-def _as_bound_tuple(name: str, value) -> tuple[float, ...]:
-    arr = np.atleast_1d(real_numpy(name, value))
-    if arr.ndim != 1 or arr.size == 0:
-        raise ValueError(f"{name} must be a scalar or a 1-D sequence, got {value!r}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return tuple(float(v) for v in arr)
+def _divide_correctly_rounded(numerator: jax.Array, divisor: int) -> jax.Array:
+    """``numerator / divisor`` rounded once, as numpy divides, also under ``jit``.
+
+    XLA rewrites a division by a constant or broadcast divisor into a product with the
+    rounded reciprocal, ``x · fl(1/D)``, which can differ from ``fl(x/D)`` in the last bit
+    (it would move compiled levels by an ulp from those of numpy's ``Δ``).  The divisor
+    ``0·x + D`` (exactly ``D`` for finite ``x``) has ``x``'s shape and is no constant, so the
+    division stays a true division; its derivative in ``x`` is ``1/D``."""
+    return numerator / (0.0 * numerator + divisor)
+
+
+def _as_bound_array(name: str, value) -> jax.Array:
+    """A bound as a float64 array of shape ``(n,)``, ``n ≥ 1`` (a scalar as ``(1,)``); a concrete
+    one must be finite, a traced one is checked for its shape and type only."""
+    if all(is_concrete(part) for part in jax.tree_util.tree_leaves(value)):  # also a tuple of tracers
+        arr = np.atleast_1d(real_numpy(name, value))
+        if arr.ndim != 1 or arr.size == 0:
+            raise ValueError(f"{name} must be a scalar or a 1-D sequence, got {value!r}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} must be finite, got {value!r}")
+        return jnp.asarray(arr)
+    arr = jnp.asarray(value)
+    if jnp.iscomplexobj(arr):
+        raise TypeError(f"{name} must be real, got a traced {arr.dtype} array")
+    arr = jnp.atleast_1d(arr.astype(jnp.float64))
+    if arr.ndim != 1 or arr.shape[0] == 0:
+        raise ValueError(f"{name} must be a scalar or a 1-D array, got a traced array of shape "
+                         f"{tuple(jnp.shape(value))}")
+    return arr
+
+
+def _check_bounds(lo: np.ndarray, hi: np.ndarray) -> None:
+    """Concrete bounds: ``u_min < u_max`` and a finite ``u_max − u_min`` for every input."""
+    for i, (a, b) in enumerate(zip(lo.tolist(), hi.tolist())):
+        if not a < b:
+            raise ValueError(f"u_min must be < u_max for every input; input {i} has "
+                             f"u_min={a}, u_max={b}")
+        if not np.isfinite(b - a):
+            raise ValueError(f"u_max - u_min must be a finite number (the grid's step); input {i} has "
+                             f"u_min={a}, u_max={b}")
+
+
+def _check_resolution(lo: np.ndarray, hi: np.ndarray, bits: int) -> None:
+    """Concrete bounds: the step ``Δ`` moves both ends in float64 (``2^M`` distinct levels)."""
+    for i, (a, b) in enumerate(zip(lo.tolist(), hi.tolist())):
+        step = (b - a) / (2**bits - 1)
+        if not (a + step > a and b - step < b):
+            raise ValueError(f"input {i}: [u_min, u_max] = [{a}, {b}] is too narrow for {2**bits} distinct "
+                             f"levels in float64")

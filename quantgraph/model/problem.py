@@ -17,13 +17,14 @@ from quantgraph._checks import as_float_array, check_int, check_shape, is_concre
 from quantgraph.model.encoding import ControlGrid
 
 
-@pytree_dataclass(meta=("grid", "horizon"))
+@pytree_dataclass(meta=("horizon",))
 class TrajectoryProblem:
     """Args:
       system: ``LinearSystem``, ``CartPole`` or any object with ``n_states``,
         ``n_inputs``, ``is_linear`` and ``step(x, u)``.
       cost: a cost (``costs.py``) with ``stage(x, u, k)`` and ``terminal(x)``.
-      grid: ``ControlGrid`` (broadcast to the system's inputs).
+      grid: ``ControlGrid`` (broadcast to the system's inputs); a pytree child, so its
+        bounds are differentiable leaves and only its ``bits`` is static.
       horizon: ``T >= 1``.
       x0: ``(n_x,)`` initial state.
       state_bounds: ``None`` or ``(lower, upper)``, each ``(n_x,)``; use
@@ -59,7 +60,8 @@ class TrajectoryProblem:
             set_field(self, "state_bounds", _bounds(self.state_bounds, n_x, x0))
 
     def with_bits(self, bits: int) -> "TrajectoryProblem":
-        """The same problem on a grid of ``bits`` per input (works inside ``jit``)."""
+        """The same problem on a grid of ``bits`` per input and the same bounds (works inside
+        ``jit``: traced bounds are carried, not checked)."""
         grid = ControlGrid(self.grid.u_min, self.grid.u_max, bits)
         clone = object.__new__(TrajectoryProblem)
         for field in dataclasses.fields(self):

@@ -7,6 +7,8 @@ affine in the stacked window controls ``v = (u_t, …, u_{t+N_c−1})``:
 then ``vᵀ H v + gᵀ v + c₀``, and ``v = o + E b`` (``ControlGrid.encoding_matrix``)
 makes it ``bᵀ (EᵀHE) b + (2 oᵀH E + gᵀE) b + (oᵀHo + gᵀo + c₀)``.  The diagonal
 is folded into ``q`` (``b_j² = b_j``), so ``Q`` is symmetric with zero diagonal.
+``o`` and ``E`` are affine in the grid's bounds (pytree leaves), so the QUBO is
+differentiable in ``u_min``/``u_max`` as in the dynamics and the weights.
 
 **All costs.**  Split the bits into low ``b_lo`` (``n_lo = ⌊n/2⌋``) and high
 ``b_hi``; with string index ``s = hi·2^{n_lo} + lo``,
@@ -229,8 +231,7 @@ def window_qubo_traced(problem, x, t, window: Window | int) -> Qubo:
         c0 = c0 + d @ P @ d
     H = 0.5 * (H + H.T)
 
-    offset, E = problem.grid.encoding_matrix(n_c)
-    offset, E = jnp.asarray(offset), jnp.asarray(E)
+    offset, E = problem.grid.encoding_matrix(n_c)  # affine in the grid's bounds: Q, q, c differentiable in them
     full = E.T @ H @ E
     linear = 2.0 * (offset @ H @ E) + g @ E
     constant = offset @ H @ offset + g @ offset + c0

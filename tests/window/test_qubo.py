@@ -226,3 +226,109 @@ def test_float32_costs_stay_within_their_error_bound_and_warn_when_it_can_reorde
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # 01 and 10 tie at 1, but the minimum 00 stands alone
         qg.all_costs(qg.make_qubo(np.zeros((2, 2)), np.array([1.0, 1.0]), 0.0), dtype="float32")
+
+
+# ------------------------------------------------- the grid's bounds as differentiable leaves
+BOUNDS = (jnp.array([-1.5, -0.5]), jnp.array([1.0, 2.5]))
+BOUNDED_INDEX = 173   # a fixed string of the 8-bit window (M = 2, n_u = 2, N_c = 2)
+
+
+def _bounded_problem(u_min, u_max, bits=2):
+    """A fixed LTI problem (n_x = 3, n_u = 2, T = 5) on the grid ``[u_min, u_max]``."""
+    rng = np.random.default_rng(11)
+    A, B = np.eye(3) + 0.1 * rng.normal(size=(3, 3)), rng.normal(size=(3, 2))
+    cost = qg.QuadraticCost(random_spd(rng, 3), random_spd(rng, 2, 0.1), random_spd(rng, 3, 10.0),
+                            rng.normal(size=3), rng.normal(size=2))
+    return qg.TrajectoryProblem(qg.LinearSystem(A, B), cost, qg.ControlGrid(u_min, u_max, bits), 5,
+                                rng.normal(size=3))
+
+
+def _bounded_window_cost(u_min, u_max, via):
+    """One string's cost of the window at ``t = 1`` (``N_c = 2``) through a public path."""
+    problem = _bounded_problem(u_min, u_max)
+    x = problem.x0
+    if via == "window_qubo/all_costs":
+        return qg.all_costs(qg.window_qubo(problem, x, 1, 2))[BOUNDED_INDEX]
+    if via == "window_costs":
+        return qg.window_costs(problem, x, 1, 2)[BOUNDED_INDEX]
+    return qg.plan_cost(problem, x, 1, problem.grid.controls_from_index(BOUNDED_INDEX, 2))
+
+
+@pytest.mark.parametrize("via", ["window_qubo/all_costs", "window_costs", "plan_cost"])
+def test_window_costs_are_differentiable_in_the_grid_bounds(via):
+    """``∂J/∂u_min`` and ``∂J/∂u_max`` of one string's window cost by ``jax.grad`` match
+    central differences (h = 1e-6; J is quadratic in the bounds, so only rounding,
+    ~1e-10 relative here, separates them: rtol 1e-6, atol 1e-6·max|∂J|)."""
+    lo, hi = BOUNDS
+    d_lo, d_hi = jax.grad(lambda a, b: _bounded_window_cost(a, b, via), argnums=(0, 1))(lo, hi)
+    h = 1e-6
+    for grad, wrt in ((d_lo, 0), (d_hi, 1)):
+        fd = np.zeros(2)
+        for i in range(2):
+            e = jnp.zeros(2).at[i].set(h)
+            plus = [lo, hi]
+            minus = [lo, hi]
+            plus[wrt], minus[wrt] = plus[wrt] + e, minus[wrt] - e
+            fd[i] = (float(_bounded_window_cost(*plus, via)) - float(_bounded_window_cost(*minus, via))) / (2 * h)
+        assert np.all(np.abs(fd) > 1e-3)  # the derivatives checked are not trivially zero
+        np.testing.assert_allclose(grad, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
+
+
+def test_the_qubo_and_rollout_gradients_in_the_bounds_agree():
+    grads = [jax.grad(lambda a, b: _bounded_window_cost(a, b, via), argnums=(0, 1))(*BOUNDS)
+             for via in ("window_qubo/all_costs", "window_costs", "plan_cost")]
+    for other in grads[1:]:
+        for g, w in zip(other, grads[0]):
+            np.testing.assert_allclose(g, w, rtol=1e-9)
+
+
+def test_a_problem_built_under_jit_from_traced_bounds_gives_the_same_window_costs():
+    """Built inside ``jit`` from traced bounds (and re-gridded there by ``with_bits``), the
+    problem gives the window costs of the same problem built outside (to 1e-13: the two
+    compilations may fuse, and so round, the sums differently)."""
+    lo, hi = BOUNDS
+
+    @jax.jit
+    def built_inside(lo, hi):
+        problem = _bounded_problem(lo, hi)
+        finer = problem.with_bits(3)
+        return (all_costs_traced(window_qubo_traced(problem, problem.x0, 1, 2)),
+                window_costs_traced(problem, problem.x0, 1, 2),
+                window_costs_traced(finer, finer.x0, 1, 1), finer.grid.u_min, finer.grid.u_max)
+
+    outside = _bounded_problem(lo, hi)
+    finer = outside.with_bits(3)
+    from_qubo, from_rollout, from_finer, finer_lo, finer_hi = built_inside(lo, hi)
+    np.testing.assert_allclose(from_qubo, qg.all_costs(qg.window_qubo(outside, outside.x0, 1, 2)), rtol=1e-13)
+    np.testing.assert_allclose(from_rollout, qg.window_costs(outside, outside.x0, 1, 2), rtol=1e-13)
+    np.testing.assert_allclose(from_finer, qg.window_costs(finer, finer.x0, 1, 1), rtol=1e-13)
+    assert from_finer.shape == (2**6,)
+    np.testing.assert_array_equal(finer_lo, lo)
+    np.testing.assert_array_equal(finer_hi, hi)
+
+
+def test_jit_on_a_problem_does_not_recompile_when_only_the_bounds_change():
+    """The bounds are leaves: new values reuse the compiled code (a Python side effect
+    counts the traces); new bits (static) compile once more."""
+    traces = []
+
+    @jax.jit
+    def cheapest(problem):
+        traces.append(problem.grid.bits)
+        return jnp.min(all_costs_traced(window_qubo_traced(problem, problem.x0, 1, 2)))
+
+    boxes = [BOUNDS, (jnp.array([-3.0, -1.0]), jnp.array([0.5, 1.0])), (jnp.array([0.0, 0.0]), jnp.array([2.0, 4.0]))]
+    minima = [float(cheapest(_bounded_problem(lo, hi))) for lo, hi in boxes]
+    assert traces == [2]
+    assert len(set(minima)) == 3  # the new bounds did reach the compiled code
+    cheapest(_bounded_problem(*BOUNDS, bits=3))
+    assert traces == [2, 3]
+
+    from quantgraph.window import qubo as qubo_module, rollout as rollout_module
+    qg.window_qubo(_bounded_problem(*BOUNDS), np.zeros(3), 1, 2)
+    qg.window_costs(_bounded_problem(*BOUNDS), np.zeros(3), 1, 2)
+    sizes = (qubo_module._window_qubo._cache_size(), rollout_module._window_costs._cache_size())
+    for lo, hi in boxes[1:]:
+        qg.window_qubo(_bounded_problem(lo, hi), np.zeros(3), 1, 2)
+        qg.window_costs(_bounded_problem(lo, hi), np.zeros(3), 1, 2)
+    assert (qubo_module._window_qubo._cache_size(), rollout_module._window_costs._cache_size()) == sizes

@@ -96,6 +96,9 @@ DI_FAMILIES = {
                                              di_problem().cost, di_problem().grid, 12, jnp.zeros(2)),
              [1.0, 0.1, 0.0, 1.0, 0.005, 0.1]),
     "x0": (lambda th: di_problem(x0=th), [0.1, -0.2]),
+    "control bounds": (lambda th: qg.TrajectoryProblem(qg.double_integrator(0.1), di_problem().cost,
+                                                       qg.ControlGrid(th[0], th[1], 6), 12, jnp.zeros(2)),
+                       [-5.0, 5.0]),
 }
 
 
@@ -114,6 +117,9 @@ POLE_FAMILIES = {
     "pole mass": (lambda th: pole_problem(pole_mass=th), 0.1),
     "cart mass and length": (lambda th: pole_problem(cart_mass=th[0], length=th[1]), [1.0, 0.5]),
     "x0": (lambda th: pole_problem(x0=th), [0.0, 3.0, 0.0, 0.0]),
+    "control bounds": (lambda th: qg.TrajectoryProblem(pole_problem().system, pole_problem().cost,
+                                                       qg.ControlGrid(th[0], th[1], 3), 8, jnp.array([0.0, 3.0, 0, 0]),
+                                                       state_bounds=pole_problem().state_bounds), [-10.0, 10.0]),
 }
 
 

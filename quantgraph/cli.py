@@ -9,8 +9,8 @@
   quantgraph verify [--max-qubits N]   Aer circuits against the JAX engines
   quantgraph study NAME [--quick]      fidelity | precision | precision-cart-pole | queries |
                                        warm-start | noise | cart-pole | gas-schedules |
-                                       resources | static-graph | double-integrator: a
-                                       resumable sweep into --out (NAME.jsonl, .json, .md,
+                                       resources | static-graph | double-integrator |
+                                       learning: a resumable sweep into --out (NAME.jsonl, .json, .md,
                                        .png); --seeds N for cart-pole, gas-schedules,
                                        static-graph and double-integrator
 

@@ -191,11 +191,14 @@ def _window_step(problem, config, search, check, steps, temperature, carry, inpu
 def _soft_window_step(problem, n_c, search, temperature, costs, window_min, carry):
     """One window of a soft search (``solver.soft``): the tempered plan's first input drives the
     true dynamics; no queries, no threshold, never ``improved``."""
-    x, tau, _, _ = carry
+    x, tau, incumbent, has_incumbent = carry
     plans = problem.grid.controls_from_index(jnp.arange(costs.shape[0], dtype=jnp.int64), n_c)
     plan, cost = soft_decision(costs, plans, temperature, search == "straight-through")
+    # no feasible string: keep the incumbent (string 0 at the start), as the exhaustive search does
+    plan = jnp.where(jnp.isfinite(cost), plan, jnp.where(has_incumbent, incumbent, plans[0]))
     status = jnp.where(jnp.isfinite(cost), int(RESULTS.successful), int(RESULTS.infeasible)).astype(jnp.int32)
     zero = jnp.int64(0)
     out = dict(plan=plan, cost=cost, min=window_min, queries=zero, rounds=zero, threshold=jnp.float64(jnp.nan),
                improved=jnp.bool_(False), fallback=jnp.bool_(False), status=status)
-    return (problem.system.step(x, plan[0]), tau, plan, jnp.bool_(True)), out
+    next_incumbent = jnp.concatenate([plan[1:], plan[-1:]])  # shift one step, hold the last
+    return (problem.system.step(x, plan[0]), tau, next_incumbent, jnp.bool_(True)), out

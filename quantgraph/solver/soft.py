@@ -7,7 +7,9 @@ soft decision tempers them at temperature ``T > 0``::
     w_T(s) = exp(−(c(s) − c*)/T) / Σ_σ exp(−(c(σ) − c*)/T),   c* = min_s c(s)   (softmin)
     ū = Σ_s w_T(s) U(s),   J̄ = Σ_s w_T(s) c(s),
 
-so a string that costs ``+inf`` (leaves the state box) has weight 0.  The loop
+so a string that costs ``+inf`` (leaves the state box) has weight 0 (a window where
+every string does keeps the incumbent, the previous plan shifted, or takes string 0
+at ``t = 0``: the exhaustive search's choice under the ``"shifted"`` policy).  The loop
 applies ``ū₀`` to the true dynamics and, in the last window, the whole ``ū``;
 everything is smooth in the problem's arrays, ``x0`` and ``T``.  As ``T → 0``
 the weights tend to the argmin's indicator (for a unique argmin, with an error
@@ -32,26 +34,26 @@ SOFT_SEARCHES = ("soft", "straight-through")
 
 def softmin_weights(costs: jax.Array, temperature) -> jax.Array:
     """``w_T(s)`` over a cost table ``(N,)``; ``+inf`` costs weigh 0, and a table without a
-    finite cost gives uniform weights (its window is infeasible either way)."""
+    finite cost gives uniform weights (the solver then keeps its incumbent, as the exhaustive
+    search does)."""
     finite = jnp.isfinite(costs)
     lowest = jax.lax.stop_gradient(jnp.min(jnp.where(finite, costs, jnp.inf)))
     lowest = jnp.where(jnp.isfinite(lowest), lowest, 0.0)
     logits = jnp.where(finite, -(jnp.where(finite, costs, lowest) - lowest) / temperature, -jnp.inf)
-    logits = jnp.where(jnp.any(finite), logits, 0.0)
-    return jax.nn.softmax(logits)
+    return jax.nn.softmax(jnp.where(jnp.any(finite), logits, 0.0))
 
 
 def soft_decision(costs: jax.Array, plans: jax.Array, temperature, straight_through: bool):
     """``(plan, window cost)`` of one window: the expectation ``(ū, J̄)`` under ``w_T``, or with
     ``straight_through`` the argmin's ``(U(s*), c(s*))`` carrying the expectation's derivative."""
     weights = softmin_weights(costs, temperature)
-    finite_costs = jnp.where(jnp.isfinite(costs), costs, 0.0)
+    feasible = jnp.any(jnp.isfinite(costs))
     plan = jnp.tensordot(weights, plans, axes=1)
-    cost = jnp.where(jnp.any(jnp.isfinite(costs)), weights @ finite_costs, jnp.inf)
-    if not straight_through:
-        return plan, cost
-    best = jnp.argmin(costs)
-    return _straight_through(plans[best], plan), _straight_through(costs[best], cost)
+    expected = weights @ jnp.where(jnp.isfinite(costs), costs, 0.0)
+    if straight_through:
+        best = jnp.argmin(costs)
+        plan, expected = _straight_through(plans[best], plan), _straight_through(costs[best], expected)
+    return plan, jnp.where(feasible, expected, jnp.inf)
 
 
 def _straight_through(hard, soft):

@@ -9,8 +9,10 @@ every reading), ``precision`` and ``precision-cart-pole``, ``queries``,
 ``warm-start``, ``noise``, ``cart-pole`` (Fig. 4 over seeds and the
 exhaustive variants), ``gas-schedules`` (GroverMin's growth schedules) and
 ``resources`` (gate counts of one Grover iteration; needs Qiskit),
-``static-graph`` (Table I with the exact DP path) and ``double-integrator``
-(Fig. 3 with the exhaustive loop and the CasADi references; needs CasADi).
+``static-graph`` (Table I with the exact DP path), ``double-integrator``
+(Fig. 3 with the exhaustive loop and the CasADi references; needs CasADi) and
+``learning`` (the soft loop's gradients: a weight ratio and a pole mass fitted
+with Adam; needs optax).
 ``paper`` runs the paper's experiments, ``plotting`` draws every figure.
 """
 
@@ -19,14 +21,15 @@ from __future__ import annotations
 from pathlib import Path
 
 from quantgraph._io import json_text, write_text_atomic
-from quantgraph.studies import (cart_pole, double_integrator, fidelity, noise, precision, queries, resources,
-                               schedules, static_graph, warm_start)
+from quantgraph.studies import (cart_pole, double_integrator, fidelity, learning, noise, precision, queries,
+                               resources, schedules, static_graph, warm_start)
 from quantgraph.studies.common import Study
 from quantgraph.studies.sweeps import run_sweep
 
 STUDIES: dict[str, Study] = {study.name: study for study in (
     fidelity.STUDY, precision.PRECISION, precision.PRECISION_CART_POLE, queries.STUDY, warm_start.STUDY,
-    noise.STUDY, cart_pole.STUDY, schedules.STUDY, resources.STUDY, static_graph.STUDY, double_integrator.STUDY)}
+    noise.STUDY, cart_pole.STUDY, schedules.STUDY, resources.STUDY, static_graph.STUDY, double_integrator.STUDY,
+    learning.STUDY)}
 
 
 def run_study(name: str, out_dir, quick: bool = False, progress: bool | None = None,

@@ -210,3 +210,16 @@ def test_soft_solve_batch_over_states_and_pole_masses_equals_single_solves():
     np.testing.assert_allclose(batched_costs(masses), [single_cost(m) for m in masses], rtol=1e-10)
     np.testing.assert_allclose(jax.jacrev(lambda m: jnp.sum(batched_costs(m)))(masses),
                                [jax.grad(single_cost)(m) for m in masses], rtol=1e-9)
+
+
+def test_a_window_without_a_feasible_string_applies_the_exhaustive_choice():
+    """Every string of every window leaves the box (|q| ≤ 0.001, no grid force is 0): the soft
+    loop then takes string 0 and keeps the shifted incumbent after, as the exhaustive search."""
+    base = pole_problem()
+    box = (jnp.array([-1e-3, -10.0, -10.0, -20.0]), jnp.array([1e-3, 10.0, 10.0, 20.0]))
+    problem = qg.TrajectoryProblem(base.system, base.cost, base.grid, base.horizon, base.x0, state_bounds=box)
+    exhaustive = qg.solve(problem, KEY, SMALL_POLE, search="exhaustive")
+    soft = qg.solve(problem, KEY, SMALL_POLE, search="soft", temperature=1e-6)
+    assert int(exhaustive.status[0]) == int(qg.search.results.RESULTS.infeasible)
+    np.testing.assert_array_equal(soft.status, exhaustive.status)
+    np.testing.assert_allclose(soft.us, exhaustive.us, atol=1e-9)

@@ -61,6 +61,22 @@ class ControlGrid:
         set_field(self, "u_max", hi)
         set_field(self, "bits", bits)
 
+    def _value(self):
+        """``(bits, u_min, u_max)`` as plain numbers: what equality and the hash compare."""
+        if not (is_concrete(self.u_min) and is_concrete(self.u_max)):
+            raise TypeError("a ControlGrid with traced bounds (inside jit/grad/vmap) has no value to compare or "
+                            "hash; compare grids outside the traced function, or compare their bits")
+        return (self.bits, tuple(np.asarray(self.u_min).tolist()), tuple(np.asarray(self.u_max).tolist()))
+
+    def __eq__(self, other):
+        """Grids are equal when their bits and bounds are (concrete bounds only)."""
+        if not isinstance(other, ControlGrid):
+            return NotImplemented
+        return self._value() == other._value()
+
+    def __hash__(self):
+        return hash(self._value())
+
     @property
     def n_inputs(self) -> int:
         """Inputs the bounds were given for (1 means: broadcast to any ``n_u``)."""

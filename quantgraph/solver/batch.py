@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph._checks import as_float_array, check_key, format_bytes, memory_limit_bytes
+from quantgraph._checks import as_float_array, check_key, format_bytes, is_concrete, memory_limit_bytes
 from quantgraph.model.problem import TrajectoryProblem
 from quantgraph.solver.config import MAX_CHUNK, ROLLOUT_BATCH, QuantGraphConfig, check_config, check_search
 from quantgraph.solver.receding import solve_traced
@@ -90,6 +90,8 @@ def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = Qua
         _check_inside(problem, x0, "x0")
     elif n_problems is not None:  # built under vmap, its x0 went unchecked
         _check_inside(problem, problem.x0, "the batched problem's x0")
+    if n_problems is not None:
+        _check_grid_rows(problem.grid)
     n = n_problems if x0 is None else x0.shape[0]
     keys = _check_keys(keys, n)
     n = keys.shape[0]
@@ -180,7 +182,10 @@ def _check_initial_states(x0, n_x: int, n_problems: int | None):
 
 
 def _check_inside(problem: TrajectoryProblem, x0: jax.Array, what: str) -> None:
-    """Every row of ``x0`` finite and inside the state box (``problem``'s, batched or not)."""
+    """Every row of ``x0`` finite and inside the state box (``problem``'s, batched or not); a
+    traced ``x0`` (``solve_batch`` under ``jit``/``grad``) is checked for its shape only."""
+    if not is_concrete(x0) or not all(is_concrete(b) for b in (problem.state_bounds or ())):
+        return
     states = np.asarray(x0)
     if not np.all(np.isfinite(states)):
         row = int(np.argwhere(~np.all(np.isfinite(states), axis=1))[0, 0])
@@ -194,6 +199,19 @@ def _check_inside(problem: TrajectoryProblem, x0: jax.Array, what: str) -> None:
         lo, hi = (np.broadcast_to(b, states.shape)[row] for b in (lower, upper))
         raise ValueError(f"{what}: row {row} ({states[row]}) lies outside state_bounds [{lo}, {hi}] "
                          f"({int(outside.sum())} rows in all)")
+
+
+def _check_grid_rows(grid) -> None:
+    """Every element's control bounds ``u_min < u_max``, finite (built under ``vmap``, they went
+    unchecked); traced bounds pass."""
+    if not (is_concrete(grid.u_min) and is_concrete(grid.u_max)):
+        return
+    lower, upper = np.asarray(grid.u_min), np.asarray(grid.u_max)
+    bad = ~(np.isfinite(lower) & np.isfinite(upper) & (lower < upper))
+    if bad.any():
+        row = int(np.argwhere(bad.reshape(bad.shape[0], -1).any(axis=1))[0, 0])
+        raise ValueError(f"the batched problem's grid needs finite u_min < u_max in every element; element {row} "
+                         f"has u_min={lower[row]}, u_max={upper[row]}")
 
 
 def _check_keys(keys, n: int | None) -> jax.Array:

@@ -62,7 +62,8 @@ def _straight_through(hard, soft):
 
 
 def check_temperature(search: str, temperature):
-    """The temperature of a soft search: a finite ``T > 0`` (a tracer passes), and none elsewhere."""
+    """The temperature of a soft search: a finite scalar ``T > 0``, at least the smallest normal
+    float64 (a tracer is checked for its shape only), and none elsewhere."""
     if search not in SOFT_SEARCHES:
         if temperature is not None:
             raise ValueError(f"temperature is the soft searches' setting {SOFT_SEARCHES}; search={search!r} "
@@ -71,8 +72,11 @@ def check_temperature(search: str, temperature):
     if temperature is None:
         raise ValueError(f"search={search!r} needs a temperature > 0 (in cost units: strings within about T "
                          "of the window's optimum share the decision), e.g. temperature=1.0")
+    if np.ndim(temperature) != 0:  # shapes are static, traced or not
+        raise ValueError(f"temperature must be a scalar, got shape {np.shape(temperature)}")
     if is_concrete(temperature):
-        if np.ndim(temperature) != 0:
-            raise ValueError(f"temperature must be a scalar, got shape {np.shape(temperature)}")
-        check_number("temperature", temperature, 0, low_open=True)
+        value = check_number("temperature", temperature, 0, low_open=True)
+        if value < np.finfo(np.float64).tiny:  # subnormal: XLA flushes it to 0
+            raise ValueError(f"temperature must be at least {np.finfo(np.float64).tiny:.3g} (the smallest normal "
+                             f"float64; XLA flushes smaller numbers to zero), got {value!r}")
     return jnp.asarray(temperature, dtype=jnp.float64)

@@ -184,3 +184,20 @@ def test_jit_on_a_grid_compiles_once_for_any_bounds_and_again_for_other_bits():
     assert traces == [3]
     first_controls(qg.ControlGrid(-1.0, 1.0, 4))
     assert traces == [3, 4]
+
+
+def test_grids_compare_and_hash_by_value_and_refuse_it_when_traced():
+    a, b = qg.ControlGrid(-1.0, 1.0, 3), qg.ControlGrid(np.array([-1.0]), [1.0], 3)
+    assert a == b and hash(a) == hash(b) and len({a: 1, b: 2}) == 1
+    assert a != qg.ControlGrid(-1.0, 1.0, 4) and a != qg.ControlGrid(-2.0, 1.0, 3)
+    f = jax.jit(lambda grid, x: x * grid.bits, static_argnums=0)
+    f(qg.ControlGrid(-1.0, 1.0, 3), 1.0)
+    f(qg.ControlGrid(-1.0, 1.0, 3), 1.0)
+    assert f._cache_size() == 1  # an equal grid reuses the compiled code
+
+    def traced(lo):
+        with pytest.raises(TypeError, match="traced bounds"):
+            hash(qg.ControlGrid(lo, 1.0, 3))
+        return lo
+
+    jax.jit(traced)(-1.0)

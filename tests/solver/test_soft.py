@@ -177,6 +177,7 @@ def test_reverse_mode_memory_does_not_grow_with_windows_times_strings():
     (dict(search="soft", temperature=float("nan")), "temperature must be a finite number > 0"),
     (dict(search="straight-through", temperature=[1.0, 2.0]), "temperature must be a scalar"),
     (dict(search="gas", temperature=1.0), "takes none"),
+    (dict(search="soft", temperature=5e-324), "smallest normal"),
     (dict(search="soft", temperature=1.0, config=qg.QuantGraphConfig(local_bits=6)), "config.local_bits"),
     (dict(search="soft", temperature=1.0, config=qg.QuantGraphConfig(policy="cold")), "config.policy"),
     (dict(search="soft", temperature=1.0, config=qg.QuantGraphConfig(gas=qg.GasConfig(fidelity=0.9))),
@@ -223,3 +224,19 @@ def test_a_window_without_a_feasible_string_applies_the_exhaustive_choice():
     assert int(exhaustive.status[0]) == int(qg.search.results.RESULTS.infeasible)
     np.testing.assert_array_equal(soft.status, exhaustive.status)
     np.testing.assert_allclose(soft.us, exhaustive.us, atol=1e-9)
+
+
+def test_soft_solve_batch_is_differentiable_in_x0_and_refuses_reversed_batched_grids():
+    problem, config = qg.double_integrator_problem(horizon=3), qg.QuantGraphConfig(global_bits=2)
+
+    def total(x0):
+        return qg.solve_batch(problem, KEY, config, "soft", x0=x0, temperature=10.0).cost.sum()
+
+    x0 = jnp.array([[0.0, 0.0], [0.3, -0.2]])
+    grad = np.asarray(jax.grad(total)(x0))
+    single = jax.grad(lambda x: qg.solve(qg.double_integrator_problem(horizon=3, x0=x), KEY, config,
+                                         search="soft", temperature=10.0).cost)
+    np.testing.assert_allclose(grad, [single(x) for x in x0], rtol=1e-9)
+    build = lambda m: qg.TrajectoryProblem(problem.system, problem.cost, qg.ControlGrid(-m, m, 2), 3, jnp.zeros(2))
+    with pytest.raises(ValueError, match="element 1 has u_min"):
+        qg.solve_batch(jax.vmap(build)(jnp.array([1.0, -5.0])), KEY, config, "exhaustive")

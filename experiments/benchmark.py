@@ -222,24 +222,31 @@ def bench_closed_loops(seeds: int = 10) -> list[str]:
 def bench_batch_x0(lines: list[str] | None = None, n_states: int = 64) -> list[str]:
     """The paper's double integrator (default config) from ``n_states`` initial states: one
     ``solve_batch(..., x0=...)`` against a Python loop of jitted single ``solve`` calls, both
-    compiled first, medians; and whether every field agrees bit for bit."""
+    compiled first, medians; and whether every field agrees bit for bit.  Under GroverMin
+    (``"gas"``) and the exhaustive search, side by side."""
     lines = [] if lines is None else lines
     problem, config = qg.double_integrator_problem(), qg.QuantGraphConfig()
     x0 = np.random.default_rng(0).uniform([-1.0, -2.0], [1.0, 2.0], (n_states, 2))
     keys = jax.random.split(jax.random.key(0), n_states)
     singles = [qg.double_integrator_problem(x0=x) for x in x0]
-    batch = lambda: jax.block_until_ready(qg.solve_batch(problem, keys, config, x0=x0))
-    loop = lambda: jax.block_until_ready([qg.solve(p, k, config) for p, k in zip(singles, keys)])
-    t_batch, t_loop = median_time(batch, reps=5), median_time(loop, reps=5)
-    batched = jax.tree.leaves(batch())
-    same = all(np.array_equal(np.asarray(a)[i], np.asarray(b), equal_nan=True)
-               for i, (p, k) in enumerate(zip(singles, keys))
-               for a, b in zip(batched, jax.tree.leaves(qg.solve(p, k, config))))
-    ratio = t_loop / t_batch
-    lines += ["| initial states | solve_batch(x0=…) (s) | loop of jitted solve (s) | speed-up | bit for bit | target |",
-              "|---|---|---|---|---|---|",
-              f"| {n_states} | {t_batch:.3f} | {t_loop:.3f} | {ratio:.1f}× | {same} | ≥ 3× |",
-              "", f"Target ≥ 3× {'met' if ratio >= 3 else 'missed'} on {os.cpu_count()} cores."]
+    lines += ["| search | initial states | solve_batch(x0=…) (s) | loop of jitted solve (s) | speed-up | "
+              "bit for bit | target |", "|---|---|---|---|---|---|---|"]
+    ratios = {}
+    for search in ("gas", "exhaustive"):
+        batch = lambda: jax.block_until_ready(qg.solve_batch(problem, keys, config, search, x0=x0))
+        loop = lambda: jax.block_until_ready([qg.solve(p, k, config, search) for p, k in zip(singles, keys)])
+        t_batch, t_loop = median_time(batch, reps=5), median_time(loop, reps=5)
+        batched = jax.tree.leaves(batch())
+        same = all(np.array_equal(np.asarray(a)[i], np.asarray(b), equal_nan=True)
+                   for i, (p, k) in enumerate(zip(singles, keys))
+                   for a, b in zip(batched, jax.tree.leaves(qg.solve(p, k, config, search))))
+        ratios[search] = t_loop / t_batch
+        lines.append(f"| {search} | {n_states} | {t_batch:.3f} | {t_loop:.3f} | {ratios[search]:.1f}× | {same} | ≥ 3× |")
+    rounds = np.asarray(qg.solve_batch(problem, keys, config, x0=x0).rounds)
+    lines += ["", f"Target ≥ 3× (GroverMin) {'met' if ratios['gas'] >= 3 else 'missed'} on {os.cpu_count()} cores. "
+              f"Under `vmap` every window's search runs until its slowest element stops: GroverMin rounds per "
+              f"window average {rounds.mean():.0f} but the batch runs {rounds.max(axis=0).mean():.0f} "
+              "(the mean over windows of the most any element needs)."]
     return lines
 
 

@@ -62,11 +62,18 @@ class TrajectoryProblem:
     def with_bits(self, bits: int) -> "TrajectoryProblem":
         """The same problem on a grid of ``bits`` per input and the same bounds (works inside
         ``jit``: traced bounds are carried, not checked)."""
-        grid = ControlGrid(self.grid.u_min, self.grid.u_max, bits)
+        return self._replaced(grid=ControlGrid(self.grid.u_min, self.grid.u_max, bits))
+
+    def with_initial_state(self, x0: jax.Array) -> "TrajectoryProblem":
+        """The same problem starting from ``x0`` (unchecked: works on tracers; ``solve_batch``
+        checks a batch of initial states itself)."""
+        return self._replaced(x0=x0)
+
+    def _replaced(self, **fields) -> "TrajectoryProblem":
+        """A copy with ``fields`` replaced, bypassing ``__post_init__`` (no checks on tracers)."""
         clone = object.__new__(TrajectoryProblem)
         for field in dataclasses.fields(self):
-            object.__setattr__(clone, field.name, getattr(self, field.name))
-        object.__setattr__(clone, "grid", grid)
+            object.__setattr__(clone, field.name, fields.get(field.name, getattr(self, field.name)))
         return clone
 
     @property

@@ -145,15 +145,6 @@ def first_element(problem: TrajectoryProblem) -> TrajectoryProblem:
     return jax.tree.map(lambda a: a[0], problem)
 
 
-def with_initial_state(problem: TrajectoryProblem, x0: jax.Array) -> TrajectoryProblem:
-    """``problem`` starting from ``x0`` (a clone, as ``with_bits``: no checks, works on tracers)."""
-    clone = object.__new__(TrajectoryProblem)
-    for field in dataclasses.fields(problem):
-        object.__setattr__(clone, field.name, getattr(problem, field.name))
-    object.__setattr__(clone, "x0", x0)
-    return clone
-
-
 def _leaf_names(obj, name: str) -> dict[int, str]:
     """Readable names (``problem.system.pole_mass``) of the arrays under ``obj``, by identity."""
     if isinstance(obj, (jax.Array, np.ndarray)):
@@ -259,7 +250,7 @@ def _solve_batch(problem, keys, config, search, check, x0=None, temperature=None
         def one(inputs):
             own_problem, key, start = inputs
             element = problem if own_problem is None else own_problem
-            element = element if start is None else with_initial_state(element, start)
+            element = element if start is None else element.with_initial_state(start)
             return solve_traced(element, key, config, search, check, temperature)
 
         inputs = (problem if batched else None, keys, x0)

@@ -219,35 +219,49 @@ def bench_closed_loops(seeds: int = 10) -> list[str]:
     return rows
 
 
-def bench_batch_x0(lines: list[str] | None = None, n_states: int = 64) -> list[str]:
-    """The paper's double integrator (default config) from ``n_states`` initial states: one
-    ``solve_batch(..., x0=...)`` against a Python loop of jitted single ``solve`` calls, both
-    compiled first, medians; and whether every field agrees bit for bit.  Under GroverMin
-    (``"gas"``) and the exhaustive search, side by side."""
-    lines = [] if lines is None else lines
+def batch_x0_rows(n_states: int = 64) -> list[str]:
+    """Table rows: the paper's double integrator (default config) from ``n_states`` initial
+    states, one ``solve_batch(..., x0=...)`` against a Python loop of jitted single ``solve``
+    calls, both compiled first, medians; and whether every field agrees bit for bit.  Under
+    GroverMin (``"gas"``) and the exhaustive search, on every JAX device this process has."""
     problem, config = qg.double_integrator_problem(), qg.QuantGraphConfig()
     x0 = np.random.default_rng(0).uniform([-1.0, -2.0], [1.0, 2.0], (n_states, 2))
     keys = jax.random.split(jax.random.key(0), n_states)
     singles = [qg.double_integrator_problem(x0=x) for x in x0]
-    lines += ["| search | initial states | solve_batch(x0=…) (s) | loop of jitted solve (s) | speed-up | "
-              "bit for bit | target |", "|---|---|---|---|---|---|---|"]
-    ratios = {}
+    rows = []
     for search in ("gas", "exhaustive"):
         batch = lambda: jax.block_until_ready(qg.solve_batch(problem, keys, config, search, x0=x0))
         loop = lambda: jax.block_until_ready([qg.solve(p, k, config, search) for p, k in zip(singles, keys)])
-        t_batch, t_loop = median_time(batch, reps=5), median_time(loop, reps=5)
+        t_batch, t_loop = median_time(batch, reps=7), median_time(loop, reps=7)
         batched = jax.tree.leaves(batch())
         same = all(np.array_equal(np.asarray(a)[i], np.asarray(b), equal_nan=True)
                    for i, (p, k) in enumerate(zip(singles, keys))
                    for a, b in zip(batched, jax.tree.leaves(qg.solve(p, k, config, search))))
-        ratios[search] = t_loop / t_batch
-        lines.append(f"| {search} | {n_states} | {t_batch:.3f} | {t_loop:.3f} | {ratios[search]:.1f}× | {same} | ≥ 3× |")
-    rounds = np.asarray(qg.solve_batch(problem, keys, config, x0=x0).rounds)
-    lines += ["", f"Target ≥ 3× (GroverMin) {'met' if ratios['gas'] >= 3 else 'missed'} on {os.cpu_count()} cores. "
-              f"Under `vmap` every window's search runs until its slowest element stops: GroverMin rounds per "
-              f"window average {rounds.mean():.0f} but the batch runs {rounds.max(axis=0).mean():.0f} "
-              "(the mean over windows of the most any element needs)."]
-    return lines
+        rows.append(f"| {search} | {jax.device_count()} | {n_states} | {t_batch:.3f} | {t_loop:.3f} | "
+                    f"{t_loop / t_batch:.1f}× | {same} |")
+    return rows
+
+
+def bench_batch_x0(n_states: int = 64) -> list[str]:
+    """``batch_x0_rows`` on one JAX device (this process) and with one JAX CPU device per core
+    (a fresh process with ``JAX_NUM_CPU_DEVICES``: ``solve_batch`` shards over them)."""
+    cores = os.cpu_count() or 1
+    env = dict(os.environ, JAX_NUM_CPU_DEVICES=str(cores))
+    sharded = subprocess.run([sys.executable, __file__, "--batch-x0-rows", str(n_states)], env=env,
+                             check=True, capture_output=True, text=True).stdout.splitlines()
+    rows = ["| search | JAX devices | initial states | solve_batch(x0=…) (s) | loop of jitted solve (s) | "
+            "speed-up | bit for bit |", "|---|---|---|---|---|---|---|", *batch_x0_rows(n_states),
+            *(line for line in sharded if line.startswith("|"))]
+    problem, config = qg.double_integrator_problem(), qg.QuantGraphConfig()
+    x0 = np.random.default_rng(0).uniform([-1.0, -2.0], [1.0, 2.0], (n_states, 2))
+    rounds = np.asarray(qg.solve_batch(problem, jax.random.split(jax.random.key(0), n_states), config, x0=x0).rounds)
+    return rows + [
+        "", f"Target ≥ 3× under GroverMin on this {cores}-core machine: see the rows above (the loop runs on "
+        "one device in both). On one device a batched GroverMin window costs about what the loop's windows "
+        "cost together: most of it is sorting each element's 4096 costs (no cheaper per element in a batch), "
+        f"and every window's search runs until its slowest element stops (rounds per window: {rounds.mean():.0f} "
+        f"on average, {rounds.max(axis=0).mean():.0f} for the batch).  With one JAX device per core "
+        f"(`JAX_NUM_CPU_DEVICES={cores}`) `solve_batch` splits the batch over the cores."]
 
 
 def bench_rollout_loop() -> list[str]:
@@ -342,7 +356,11 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md", help="report file")
     parser.add_argument("--skip-studies", action="store_true", help="leave out the full studies (about 10 min)")
+    parser.add_argument("--batch-x0-rows", type=int, metavar="B", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.batch_x0_rows:  # one table's rows in this process's devices (bench_batch_x0)
+        print("\n".join(batch_x0_rows(args.batch_x0_rows)))
+        return 0
     sections = []
     bandwidth, fresh = copy_bandwidth()
     sections.append(("Memory ceiling", [

@@ -16,7 +16,9 @@ and within each set the outcome is uniform (DESIGN.md §2).  Two engines:
 * ``"tabulated"``: samples from given distributions ``P[τ, r]`` (for example
   Aer density-matrix runs under a gate-noise model: ``circuits.tabulate``).
 
-For ``N > 2**16`` the analytic table avoids sorting all ``N`` costs (XLA's CPU
+Tables are sorted by ``stable_argsort``: two passes over one packed integer
+array each, several times faster on XLA:CPU than a float sort carrying the
+index.  For ``N > 2**16`` the analytic table avoids sorting all ``N`` costs (XLA's CPU
 sort is slow): it sorts only the costs below a pivot (a sample quantile, chosen so that at most ``N/256``, within
 ``[2**10, 2**14]``, lie below it).  Under ``vmap`` both sides of each branch
 run, so batched searches of windows over 16 bits pay a counting pass per
@@ -161,13 +163,42 @@ def analytic_table(costs: jax.Array) -> AnalyticTable:
     """Prepare the analytic engine's table: two counting passes and one small sort."""
     n_total = costs.shape[0]
     if n_total <= 2**WHOLE_SORT_BITS:
-        values, index = jax.lax.sort_key_val(costs, jnp.arange(n_total, dtype=jnp.int64))
-        return AnalyticTable(costs, jnp.float64(jnp.inf), values, index)
+        index = stable_argsort(costs)
+        return AnalyticTable(costs, jnp.float64(jnp.inf), costs[index], index)
     cap = _sorted_cap(n_total)
     pivot, row_counts = _pivot(costs, cap)
     values, index = _compact_below(costs, pivot, row_counts, cap)
-    values, index = jax.lax.sort_key_val(values, index)
-    return AnalyticTable(costs, pivot, values, index)
+    order = stable_argsort(values)
+    return AnalyticTable(costs, pivot, values[order], index[order])
+
+
+def order_keys(values: jax.Array) -> jax.Array:
+    """Unsigned integers ordered as the floats ``values`` (``-0.0`` as ``+0.0``; no NaN):
+    flip every bit of a negative number, only the sign bit of a positive one."""
+    unsigned = {jnp.dtype(jnp.float32): jnp.uint32, jnp.dtype(jnp.float64): jnp.uint64}[values.dtype]
+    sign = unsigned(1) << (8 * values.dtype.itemsize - 1)
+    raw = jax.lax.bitcast_convert_type(jnp.where(values == 0, jnp.zeros_like(values), values), unsigned)
+    return jnp.where(raw & sign, ~raw, raw | sign)
+
+
+def stable_argsort(values: jax.Array) -> jax.Array:
+    """``argsort(values, stable=True)`` of a 1-D float array (at most ``2**16`` entries, no NaN).
+
+    XLA:CPU sorts one integer operand several times faster than floats carrying an index, so
+    this is a least-significant-digit radix sort of the values' ``order_keys``, one pass per
+    32-bit digit: each pass sorts ``(digit, position in the current order)`` packed in one
+    integer, which is stable, so ties keep their index order.
+    """
+    n = values.shape[0]
+    if n > 2**16:
+        raise ValueError(f"stable_argsort takes at most 2**16 values, got {n}")
+    keys = order_keys(values).astype(jnp.uint64)
+    position = jnp.arange(n, dtype=jnp.uint64)
+    order = position
+    for shift in range(0, 8 * values.dtype.itemsize, 32):
+        digit = (keys[order] >> shift) & jnp.uint64(2**32 - 1)
+        order = order[jnp.sort((digit << 16) | position) & jnp.uint64(2**16 - 1)]
+    return order.astype(jnp.int64)
 
 
 def _sorted_cap(n_total: int) -> int:
@@ -186,7 +217,8 @@ def _pivot(costs, cap):
     Returns the pivot and the per-row counts of costs below it (rows of ``ROW``).
     """
     n_total = costs.shape[0]
-    sample = jnp.sort(costs[jax.random.randint(jax.random.key(0), (SAMPLE,), 0, n_total)])
+    sample = costs[jax.random.randint(jax.random.key(0), (SAMPLE,), 0, n_total)]
+    sample = sample[stable_argsort(sample)]
     rank0 = max(int(SAMPLE * cap / (2 * n_total)), 1)
     rows = costs.reshape(-1, ROW)
 
@@ -227,7 +259,9 @@ def _compact_below(costs, pivot, row_counts, cap):
 
 def count_marked(table: AnalyticTable, threshold) -> jax.Array:
     """``t = #{s : L(s) < τ}``: binary search at or below the pivot, else one pass."""
-    sorted_count = lambda: jnp.searchsorted(table.sorted_values, threshold, side="left").astype(jnp.int64)
+    # unrolled: a nested while loop per GroverMin round costs more than the search itself
+    sorted_count = lambda: jnp.searchsorted(table.sorted_values, threshold, side="left",
+                                            method="scan_unrolled").astype(jnp.int64)
     if table.whole:
         return sorted_count()
     return jax.lax.cond(threshold <= table.pivot, sorted_count,

@@ -94,6 +94,37 @@ def test_table_counts_every_threshold_above_and_below_the_pivot(rng, monkeypatch
         assert int(counter(th)) == int(np.sum(costs < th))
 
 
+def _float_sort_order(values):
+    """The order XLA's stable float sort gives (which, like every XLA:CPU comparison, reads
+    subnormals as zero)."""
+    return np.asarray(jax.jit(lambda v: jax.lax.sort_key_val(v, jnp.arange(v.shape[0]))[1])(values))
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+@pytest.mark.parametrize("kind", ["spread", "ties", "infinities", "ulps", "zeros"])
+def test_stable_argsort_equals_the_stable_float_sort(rng, dtype, kind):
+    for n in (1, 2, 7, 1000, 4096, 2**16):
+        x = rng.normal(size=n) * 10.0 ** rng.integers(-30, 30)
+        if kind == "ties":
+            x = np.round(x / np.abs(x).max() * 5)                       # many ties, -0.0 and +0.0
+        elif kind == "infinities":
+            x[rng.random(n) < 0.3], x[rng.random(n) < 0.1] = np.inf, -np.inf
+        elif kind == "ulps":                                            # neighbours one ulp apart
+            x = dtype(1e8) + rng.integers(-2, 3, n) * np.spacing(dtype(1e8))
+        elif kind == "zeros":                                           # signed zeros and subnormals
+            x = np.where(rng.random(n) < 0.5, -0.0, 0.0) + rng.choice([0, 1, -1], n) * np.finfo(dtype).smallest_subnormal
+        values = jnp.asarray(x.astype(dtype))
+        order = np.asarray(jax.jit(grover.stable_argsort)(values))
+        np.testing.assert_array_equal(order, _float_sort_order(values), err_msg=f"n={n}")
+        if kind != "zeros":
+            np.testing.assert_array_equal(order, np.argsort(np.asarray(values), kind="stable"), err_msg=f"n={n}")
+
+
+def test_stable_argsort_refuses_more_than_its_position_bits():
+    with pytest.raises(ValueError, match="at most 2\\*\\*16"):
+        grover.stable_argsort(jnp.zeros(2**16 + 1))
+
+
 def test_gas_on_a_large_window_uses_the_pivot_table_and_finds_the_minimum(rng):
     n = 18
     Q = rng.normal(size=(n, n))

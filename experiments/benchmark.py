@@ -341,6 +341,21 @@ def bench_studies() -> list[str]:
     return rows
 
 
+def previous_studies(report: Path) -> list[str]:
+    """The studies section of an earlier ``report``, kept verbatim under a note (``--skip-studies``
+    does not rerun them); nothing if there is none."""
+    if not report.exists():
+        return []
+    lines = report.read_text().splitlines()
+    start = next((i for i, line in enumerate(lines) if line.startswith("## Full studies")), None)
+    if start is None:
+        return []
+    stop = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
+    return [lines[start], "", "*Not rerun by this `--skip-studies` run: carried over from the previous report, "
+            "with the commits each row names.*", *(line for line in lines[start + 1:stop]
+                                                   if not line.startswith("*Not rerun by"))]
+
+
 def machine() -> str:
     cpu = platform.processor() or platform.machine()
     try:
@@ -393,6 +408,8 @@ def main(argv=None) -> int:
             ""]
     for title, rows in sections:
         text += [f"## {title}", "", *rows, ""]
+    if args.skip_studies:
+        text += previous_studies(args.out)
     text += ["## Why the misses", "", NOTES.strip(), ""]
     write_text_atomic(args.out, "\n".join(text))
     print(f"\nwrote {args.out}")

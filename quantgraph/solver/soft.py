@@ -43,6 +43,34 @@ def softmin_weights(costs: jax.Array, temperature) -> jax.Array:
     return jax.nn.softmax(jnp.where(jnp.any(finite), logits, 0.0))
 
 
+def grover_outcome_weights(costs: jax.Array, threshold, rotations, temperature=None) -> jax.Array:
+    """The outcome distribution of one GroverMin measurement, ``(N,)``: ``r`` rotations of
+    the oracle marking ``m(s)``, from the uniform state (``search.grover``)::
+
+        P(s) = p·m(s)/t + (1 − p)·(1 − m(s))/(N − t),   p = sin²((2r+1)θ),  sin²θ = t/N,  t = Σ m(s).
+
+    ``temperature=None``: ``m(s) = 1[c(s) < τ]``, the exact distribution
+    (``grover.outcome_probabilities``); it is differentiable in the costs at a fixed marked
+    set, where its derivative is zero.  ``temperature=T``: ``m(s) = σ((τ − c(s))/T)``, smooth
+    in the costs and ``τ``, tending to the exact distribution as ``T → 0``.  A ``+inf`` cost
+    is never marked; with nothing marked or everything marked the state stays uniform.
+    """
+    costs = jnp.asarray(costs, jnp.float64)
+    finite = jnp.isfinite(costs)
+    if temperature is None:
+        marked = (costs < threshold).astype(jnp.float64)
+    else:
+        margin = jnp.where(finite, threshold - jnp.where(finite, costs, 0.0), -jnp.inf)
+        marked = jnp.where(finite, jax.nn.sigmoid(margin / temperature), 0.0)
+    n_total = costs.shape[0]
+    t = jnp.sum(marked)
+    p = jnp.sin((2 * rotations + 1) * jnp.arcsin(jnp.sqrt(jnp.clip(t / n_total, 0.0, 1.0)))) ** 2
+    inside = p * marked / jnp.where(t > 0, t, 1.0)
+    outside = (1.0 - p) * (1.0 - marked) / jnp.where(t < n_total, n_total - t, 1.0)
+    uniform = jnp.full(n_total, 1.0 / n_total)
+    return jnp.where((t > 0) & (t < n_total), inside + outside, uniform)
+
+
 def soft_decision(costs: jax.Array, plans: jax.Array, temperature, straight_through: bool):
     """``(plan, window cost)`` of one window: the expectation ``(ū, J̄)`` under ``w_T``, or with
     ``straight_through`` the argmin's ``(U(s*), c(s*))`` carrying the expectation's derivative."""

@@ -241,3 +241,37 @@ def test_soft_solve_batch_is_differentiable_in_x0_and_refuses_reversed_batched_g
     build = lambda m: qg.TrajectoryProblem(problem.system, problem.cost, qg.ControlGrid(-m, m, 2), 3, jnp.zeros(2))
     with pytest.raises(ValueError, match="element 1 has u_min"):
         qg.solve_batch(jax.vmap(build)(jnp.array([1.0, -5.0])), KEY, config, "exhaustive")
+
+
+def test_grover_outcome_weights_are_the_exact_distribution_and_its_tempered_limit(rng):
+    from quantgraph.search import grover
+    from quantgraph.solver.soft import grover_outcome_weights
+
+    costs = rng.integers(0, 7, 64).astype(float)   # ties
+    costs[[3, 9]] = np.inf                          # never marked
+    for threshold in (-1.0, 0.5, 3.5, 6.5, np.inf):
+        for r in range(7):
+            exact = np.asarray(grover.outcome_probabilities(costs, threshold, r))
+            np.testing.assert_allclose(grover_outcome_weights(costs, threshold, r), exact, rtol=0, atol=1e-15)
+            tempered = np.asarray(grover_outcome_weights(costs, threshold, r, temperature=1e-3))
+            np.testing.assert_allclose(tempered, exact, rtol=0, atol=1e-12)   # margins 0.5 = 500 T
+            assert abs(tempered.sum() - 1.0) < 1e-12 and np.all(tempered[[3, 9]] <= exact[[3, 9]] + 1e-15)
+
+
+def test_tempered_grover_outcome_weights_match_finite_differences(rng):
+    from quantgraph.solver.soft import grover_outcome_weights
+
+    costs, plans = rng.normal(size=32), rng.normal(size=32)
+    expected_plan = lambda c, tau: grover_outcome_weights(c, tau, 2, temperature=0.3) @ plans
+    grad_c, grad_tau = jax.grad(expected_plan, argnums=(0, 1))(jnp.asarray(costs), 0.1)
+    h = 1e-6
+    fd_tau = (expected_plan(costs, 0.1 + h) - expected_plan(costs, 0.1 - h)) / (2 * h)
+    np.testing.assert_allclose(grad_tau, fd_tau, rtol=1e-6)
+    for i in (0, 7, 31):
+        e = np.zeros(32)
+        e[i] = h
+        fd = (expected_plan(costs + e, 0.1) - expected_plan(costs - e, 0.1)) / (2 * h)
+        np.testing.assert_allclose(grad_c[i], fd, rtol=1e-6, atol=1e-10)
+    # the exact distribution is piecewise constant in the costs: zero derivative
+    exact = jax.grad(lambda c: grover_outcome_weights(c, 0.1, 2) @ plans)(jnp.asarray(costs))
+    assert np.all(np.asarray(exact) == 0)

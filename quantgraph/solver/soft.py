@@ -30,6 +30,7 @@ import numpy as np
 from quantgraph._checks import check_number, is_concrete
 
 SOFT_SEARCHES = ("soft", "straight-through")
+UNDERFLOW = 800.0  # exp(-800) is 0 in float64 (it underflows below the subnormals)
 
 
 def softmin_weights(costs: jax.Array, temperature) -> jax.Array:
@@ -39,8 +40,26 @@ def softmin_weights(costs: jax.Array, temperature) -> jax.Array:
     finite = jnp.isfinite(costs)
     lowest = jax.lax.stop_gradient(jnp.min(jnp.where(finite, costs, jnp.inf)))
     lowest = jnp.where(jnp.isfinite(lowest), lowest, 0.0)
-    logits = jnp.where(finite, -(jnp.where(finite, costs, lowest) - lowest) / temperature, -jnp.inf)
+    # a string more than UNDERFLOW temperatures above the lowest weighs exactly 0 in float64; it
+    # enters the division as the lowest, so that its derivative is 0, not 0·inf (tiny T)
+    gap = jnp.where(finite, costs, lowest) - lowest
+    weighed = finite & (jax.lax.stop_gradient(gap) <= UNDERFLOW * jax.lax.stop_gradient(temperature))
+    logits = jnp.where(weighed, -_divide(jnp.where(weighed, gap, 0.0), temperature), -jnp.inf)
     return jax.nn.softmax(jnp.where(jnp.any(finite), logits, 0.0))
+
+
+@jax.custom_jvp
+def _divide(x, y):
+    """``x / y`` whose derivative ``(dx − (x/y)·dy)/y`` stays finite for a tiny ``y`` where
+    ``x/y`` is (JAX's own rule multiplies by ``y⁻²``, which overflows to inf below 1e-154)."""
+    return x / y
+
+
+@_divide.defjvp
+def _divide_jvp(primals, tangents):
+    (x, y), (dx, dy) = primals, tangents
+    out = x / y
+    return out, (dx - out * dy) / y
 
 
 def grover_outcome_weights(costs: jax.Array, threshold, rotations, temperature=None) -> jax.Array:

@@ -275,3 +275,16 @@ def test_tempered_grover_outcome_weights_match_finite_differences(rng):
     # the exact distribution is piecewise constant in the costs: zero derivative
     exact = jax.grad(lambda c: grover_outcome_weights(c, 0.1, 2) @ plans)(jnp.asarray(costs))
     assert np.all(np.asarray(exact) == 0)
+
+
+def test_temperature_gradient_is_finite_at_a_tiny_temperature():
+    """At T = 1e-300 the weights are the argmin's indicator: the derivative in T is 0, not NaN
+    (JAX's quotient rule would multiply 0 by 1/T² = inf)."""
+    problem = qg.double_integrator_problem()
+    cost = lambda T: qg.solve(problem, KEY, CONFIG, search="soft", temperature=T).cost
+    for T in (1e-300, 1e-200):
+        assert float(jax.grad(cost)(T)) == 0.0
+    costs = jnp.array([0.0, 1e-299, 2.0, jnp.inf])  # a second string within 800 T: weighed
+    from quantgraph.solver.soft import softmin_weights
+    grad = jax.grad(lambda T: softmin_weights(costs, T) @ jnp.arange(4.0))(1e-300)
+    assert np.isfinite(float(grad))

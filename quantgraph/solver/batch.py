@@ -47,6 +47,8 @@ def batch_bytes(problem: TrajectoryProblem, config: QuantGraphConfig, n_keys: in
                  + (min(ROLLOUT_BATCH, 2**n) * 16 * (n_x + n_u + 2) if rolled else 0)
                  for n in _widths(problem, config))
     outputs = 8 * (2 * (T + 1) * n_x + 2 * T * (n_u + 2) + n_windows * (10 + config.control_horizon * n_u))
+    outputs += sum(jnp.size(leaf) * jnp.result_type(leaf).itemsize  # a batched problem's own element
+                   for leaf in jax.tree.leaves(problem))
     if one_key_at_a_time(problem, config):  # one search at a time per device
         return min(devices, n_keys) * search + n_keys * outputs
     return n_keys * (search + outputs)

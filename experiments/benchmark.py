@@ -7,13 +7,15 @@ is the median of several repetitions after compilation.  Sections:
 2. ``all_costs`` output throughput for n = 16, 20, 22, 24 (target ≥ 25 % of copy);
 3. one statevector Grover iteration (JAX) against the same iteration
    gate-level on Aer's statevector simulator, n = 12, 16, 20 (target ≥ 100×);
-4. a whole analytic GroverMin search at n = 20, 24 against ``all_costs`` alone
+4. a whole GroverMin search (analytic and counting engines) at n = 20, 24 against ``all_costs`` alone
    (target ≤ 3×);
 5. GroverMin success and queries/√N per n (default config, 2000 keys);
 6. the paper's closed loops, 10 seeds, with and without compilation;
-6b. a cart-pole rollout window with the masked scan against the exact-length loop;
-6c. ``solve_batch`` over 64 initial states against a loop of 64 single ``solve`` calls (target ≥ 3×);
-6d. the soft closed loop's forward + backward pass against its forward pass (target ≤ 5×);
+6b. ``solve_batch`` over 64 initial states against a loop of 64 single ``solve`` calls, per engine,
+    on one JAX device and on one per core (target ≥ 3×);
+6c. batched GroverMin over 256 windows per engine: against the batched cost evaluation and a loop;
+6d. a cart-pole rollout window with the masked scan against the exact-length loop;
+6e. the soft closed loop's forward + backward pass against its forward pass (target ≤ 5×);
 7. the Aer time per instance of the gate-level verification suite;
 8. each full study (``quantgraph study NAME``) from an empty folder (target < 30 min each
    for ``precision`` and ``queries``); ``--skip-studies`` leaves this section out.
@@ -161,20 +163,22 @@ def bench_grover_iteration() -> list[str]:
 
 
 def bench_gas_vs_all_costs() -> list[str]:
-    rows = ["| n | all_costs (ms) | GroverMin, analytic, incl. table (ms) | ratio | rounds | queries/√N | found min |",
-            "|---|---|---|---|---|---|---|"]
+    rows = ["| n | engine | all_costs (ms) | GroverMin incl. its table (ms) | ratio | rounds | queries/√N | found min |",
+            "|---|---|---|---|---|---|---|---|"]
     met = []
     for n in (20, 24):
         qubo = random_qubo(n, n)
         costs = qg.all_costs(qubo)
         t_costs = median_time(lambda: qg.all_costs(qubo).block_until_ready())
         key = jax.random.key(1)
-        t_gas = median_time(lambda: qg.grover_min(costs, key).cost.block_until_ready(), reps=5)
-        res = qg.grover_min(costs, key)
-        found = float(res.cost) == float(jnp.min(costs))
-        met.append((n, t_gas <= 3 * t_costs))
-        rows.append(f"| {n} | {t_costs * 1e3:.1f} | {t_gas * 1e3:.1f} | {t_gas / t_costs:.1f}× | "
-                    f"{int(res.rounds)} | {int(res.queries) / math.sqrt(2**n):.2f} | {found} |")
+        for engine in ("analytic", "counting"):
+            config = GasConfig(engine=engine)
+            t_gas = median_time(lambda: qg.grover_min(costs, key, config=config).cost.block_until_ready(), reps=5)
+            res = qg.grover_min(costs, key, config=config)
+            found = float(res.cost) == float(jnp.min(costs))
+            met.append((f"{n} ({engine})", t_gas <= 3 * t_costs))
+            rows.append(f"| {n} | {engine} | {t_costs * 1e3:.1f} | {t_gas * 1e3:.1f} | {t_gas / t_costs:.1f}× | "
+                        f"{int(res.rounds)} | {int(res.queries) / math.sqrt(2**n):.2f} | {found} |")
     rows += ["", f"Target ≤ 3× met for n = {_list(n for n, ok in met if ok)}; missed for n = "
              f"{_list(n for n, ok in met if not ok)}."]
     return rows
@@ -224,12 +228,13 @@ def batch_x0_rows(n_states: int = 64) -> list[str]:
     states, one ``solve_batch(..., x0=...)`` against a Python loop of jitted single ``solve``
     calls, both compiled first, medians; and whether every field agrees bit for bit.  Under
     GroverMin (``"gas"``) and the exhaustive search, on every JAX device this process has."""
-    problem, config = qg.double_integrator_problem(), qg.QuantGraphConfig()
+    problem = qg.double_integrator_problem()
     x0 = np.random.default_rng(0).uniform([-1.0, -2.0], [1.0, 2.0], (n_states, 2))
     keys = jax.random.split(jax.random.key(0), n_states)
     singles = [qg.double_integrator_problem(x0=x) for x in x0]
     rows = []
-    for search in ("gas", "exhaustive"):
+    for search, engine in (("gas", "analytic"), ("gas", "counting"), ("exhaustive", "analytic")):
+        config = qg.QuantGraphConfig(gas=GasConfig(engine=engine))
         batch = lambda: jax.block_until_ready(qg.solve_batch(problem, keys, config, search, x0=x0))
         loop = lambda: jax.block_until_ready([qg.solve(p, k, config, search) for p, k in zip(singles, keys)])
         t_batch, t_loop = median_time(batch, reps=7), median_time(loop, reps=7)
@@ -237,7 +242,8 @@ def batch_x0_rows(n_states: int = 64) -> list[str]:
         same = all(np.array_equal(np.asarray(a)[i], np.asarray(b), equal_nan=True)
                    for i, (p, k) in enumerate(zip(singles, keys))
                    for a, b in zip(batched, jax.tree.leaves(qg.solve(p, k, config, search))))
-        rows.append(f"| {search} | {jax.device_count()} | {n_states} | {t_batch:.3f} | {t_loop:.3f} | "
+        label = f"gas, engine={engine}" if search == "gas" else search
+        rows.append(f"| {label} | {jax.device_count()} | {n_states} | {t_batch:.3f} | {t_loop:.3f} | "
                     f"{t_loop / t_batch:.1f}× | {same} |")
     return rows
 
@@ -262,6 +268,40 @@ def bench_batch_x0(n_states: int = 64) -> list[str]:
         f"and every window's search runs until its slowest element stops (rounds per window: {rounds.mean():.0f} "
         f"on average, {rounds.max(axis=0).mean():.0f} for the batch).  With one JAX device per core "
         f"(`JAX_NUM_CPU_DEVICES={cores}`) `solve_batch` splits the batch over the cores."]
+
+
+def bench_batched_search(n_windows: int = 256) -> list[str]:
+    """``n_windows`` double-integrator windows (random states, ``t = 0``; 12 bits: the paper's
+    ``M = 6, N_c = 2``; 16 bits: ``M = 8``) searched by GroverMin from a cold start: one ``vmap``
+    of the search against the batched cost evaluation and against a loop of single jitted
+    searches, per engine, medians in one run."""
+    from quantgraph.solver.receding import global_window_costs
+
+    rows = ["| bits | engine | batched cost evaluation (ms) | batched search (ms) | search / evaluation | "
+            "loop of single searches (ms) | loop / batched | mean rounds (batch max) |",
+            "|---|---|---|---|---|---|---|---|"]
+    keys = jax.random.split(jax.random.key(0), n_windows)
+    for bits in (6, 8):
+        config = qg.QuantGraphConfig(global_bits=bits)
+        problem = qg.double_integrator_problem().with_bits(bits)
+        states = jnp.asarray(np.random.default_rng(0).uniform([-1.0, -2.0], [1.0, 2.0], (n_windows, 2)))
+        evaluate = jax.jit(jax.vmap(lambda x: global_window_costs(problem, x, 0, config.window)))
+        costs = jax.block_until_ready(evaluate(states))
+        t_eval = median_time(lambda: jax.block_until_ready(evaluate(states)), reps=9)
+        for engine in ("analytic", "counting"):
+            gas = GasConfig(engine=engine)
+            search = lambda c, k: grover_min_traced(c, k, jnp.inf, gas)
+            batched, single = jax.jit(jax.vmap(search)), jax.jit(search)
+            result = jax.block_until_ready(batched(costs, keys))
+            t_batch = median_time(lambda: jax.block_until_ready(batched(costs, keys)), reps=5)
+            jax.block_until_ready(single(costs[0], keys[0]))
+            t_loop = median_time(lambda: jax.block_until_ready([single(costs[i], keys[i]) for i in range(n_windows)]),
+                                 reps=3)
+            rounds = np.asarray(result.rounds)
+            rows.append(f"| {2 * bits} | {engine} | {1e3 * t_eval:.2f} | {1e3 * t_batch:.1f} | {t_batch / t_eval:.0f}× | "
+                        f"{1e3 * t_loop:.0f} | {t_loop / t_batch:.1f}× | {rounds.mean():.0f} ({rounds.max()}) |")
+    return rows + ["", f"{n_windows} windows per row. Targets (issue 13): batched search ≤ 5× the batched evaluation, "
+                   "and ≥ 5× faster than the loop."]
 
 
 def bench_rollout_loop() -> list[str]:
@@ -387,10 +427,11 @@ def main(argv=None) -> int:
                        lambda: bench_all_costs(bandwidth, fresh)),
                       ("One Grover iteration: JAX statevector vs Aer gate level (target ≥ 100×)",
                        bench_grover_iteration),
-                      ("Whole analytic GroverMin vs all_costs alone (target ≤ 3×)", bench_gas_vs_all_costs),
+                      ("Whole GroverMin vs all_costs alone (target ≤ 3×)", bench_gas_vs_all_costs),
                       ("GroverMin default config: 2000 keys per n, random QUBOs", gas_statistics),
                       ("Closed loops of the paper's experiments (solve_batch)", bench_closed_loops),
                       ("64 initial states: solve_batch(x0=…) vs a loop of solve (target ≥ 3×)", bench_batch_x0),
+                      ("Batched GroverMin: 256 windows, search vs evaluation vs a loop", bench_batched_search),
                       ("Rollout windows: masked scan vs exact-length loop", bench_rollout_loop),
                       ("Soft closed loop: forward + backward vs forward (target ≤ 5×)", bench_soft_gradient),
                       ("Gate-level verification on Aer (`quantgraph verify`)", bench_verify),

@@ -34,6 +34,7 @@ import jax.numpy as jnp
 from quantgraph._checks import check_int, check_key, check_number, check_window_size
 from quantgraph.model.encoding import bits_from_index
 from quantgraph.search import grover
+from quantgraph.search.chunked import chunked_grover_min
 from quantgraph.search.engines import ENGINES, Depolarized, Engine, Tabulated
 from quantgraph.search.results import RESULTS
 from quantgraph.search.schedules import NAMED, STOP_OBJECTS, Geometric, is_schedule, is_stop_rule
@@ -54,8 +55,9 @@ class GasConfig:
     """Static settings of GroverMin (hashable; fixes the compiled program).
 
     Args:
-      engine: ``"analytic"``, ``"statevector"``, ``"tabulated"`` or any
-        ``search.engines.Engine`` instance (the protocol is in ``engines/base.py``).
+      engine: ``"analytic"``, ``"counting"`` (exact like ``"analytic"``, no sort: for batches),
+        ``"statevector"``, ``"tabulated"`` or any ``search.engines.Engine`` instance (the protocol
+        is in ``engines/base.py``).
       growth: ``λ ≥ 1.01``, a number or one of ``"paper"`` (2), ``"bbht"`` (6/5),
         ``"durr_hoyer"`` (8/7), for ``m ← min(λ m, √N)``; or any schedule object
         (``search.schedules``: ``grow(m, cap)``, ``rounds_to_cap(cap)``).
@@ -145,7 +147,12 @@ class GasConfig:
 
 
 class GasState(NamedTuple):
-    """Loop state of GroverMin; per-round history is padded past ``rounds``."""
+    """Loop state of GroverMin; per-round history is padded past ``rounds``.
+
+    ``marked_count``: the engine's count ``t`` of the threshold (the counting engine keeps its
+    ``MarkedSet`` there); ``m``: the rotation bound (the chunked loop, ``search.chunked``, keeps
+    the rounds since the last improvement, which fix it).
+    """
 
     key: jax.Array
     threshold: jax.Array
@@ -275,19 +282,27 @@ def _grover_min(costs, key, threshold, config, tabulated=None):
 def grover_min_traced(costs, key, threshold, config: GasConfig, tabulated=None) -> GasResult:
     """``grover_min`` without checks, for use inside ``jit``/``vmap``/``scan``; NaN costs are
     never marked, and the result's status is then ``RESULTS.nan_costs``."""
+    if getattr(config.base_engine, "chunked", False):  # rounds simulated in chunks (search.chunked)
+        return chunked_grover_min(costs, key, threshold, config)
     n_total = costs.shape[0]
     nan = jnp.isnan(costs)
     costs = jnp.where(nan, jnp.inf, costs)
     data = config.search_engine.prepare(costs, tabulated)
     state = gas_init(key, threshold, data, n_total, config)
     state = jax.lax.while_loop(lambda s: ~s.done, lambda s: gas_step(s, costs, data, config), state)
+    return gas_result(state, threshold, jnp.any(nan), n_total)
+
+
+def gas_result(state: GasState, threshold, any_nan, n_total: int, rounds: int | None = None) -> GasResult:
+    """The ``GasResult`` of a finished loop (the history cut to ``rounds`` entries if given)."""
+    cut = slice(None) if rounds is None else slice(rounds)
     return GasResult(
         index=state.best_index, bits=bits_from_index(state.best_index, n_total.bit_length() - 1),
         cost=state.best_cost, queries=state.queries, rounds=state.rounds,
         improved=state.best_cost < threshold,
-        status=jnp.where(jnp.any(nan), int(RESULTS.nan_costs), state.status).astype(jnp.int32),
-        threshold_history=state.history_threshold, rotations=state.history_rotations,
-        candidate_costs=state.history_cost)
+        status=jnp.where(any_nan, int(RESULTS.nan_costs), state.status).astype(jnp.int32),
+        threshold_history=state.history_threshold[cut], rotations=state.history_rotations[cut],
+        candidate_costs=state.history_cost[cut])
 
 
 def durr_hoyer_bound(n_total: int) -> float:

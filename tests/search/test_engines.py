@@ -54,7 +54,7 @@ def test_a_toy_engine_and_schedule_run_the_solver_and_every_measurement_is_their
 
 
 def test_the_built_in_engines_are_objects_behind_one_protocol():
-    assert set(ENGINES) == {"analytic", "statevector", "tabulated"}
+    assert set(ENGINES) == {"analytic", "counting", "statevector", "tabulated"}
     for engine in ENGINES.values():
         assert isinstance(engine, Engine) and engine.bytes_per_string > 0
     noisy = qg.GasConfig(fidelity=0.9).search_engine

@@ -1,6 +1,7 @@
 """Search engines behind one protocol (``base.Engine``): one file per engine.
 
-``analytic`` (exact, ``O(log N)`` per measurement), ``statevector`` (``O(N·r)``),
+``analytic`` (exact, ``O(log N)`` per measurement), ``counting`` (exact, no sort: a
+counting pass per improvement, rounds in chunks), ``statevector`` (``O(N·r)``),
 ``tabulated`` (given distributions, or a host ``source`` that tabulates each
 window, e.g. Aer under gate noise) and ``noise.Depolarized`` (global
 depolarizing noise around any engine).  ``GasConfig(engine=...)`` takes a
@@ -9,10 +10,11 @@ name from ``ENGINES`` or any ``Engine`` instance.
 
 from quantgraph.search.engines.analytic import Analytic
 from quantgraph.search.engines.base import Engine
+from quantgraph.search.engines.counting import Counting
 from quantgraph.search.engines.noise import Depolarized
 from quantgraph.search.engines.statevector import Statevector
 from quantgraph.search.engines.tabulated import Tabulated
 
-ENGINES = {"analytic": Analytic(), "statevector": Statevector(), "tabulated": Tabulated()}
+ENGINES = {"analytic": Analytic(), "counting": Counting(), "statevector": Statevector(), "tabulated": Tabulated()}
 
-__all__ = ["Engine", "Analytic", "Statevector", "Tabulated", "Depolarized", "ENGINES"]
+__all__ = ["Engine", "Analytic", "Counting", "Statevector", "Tabulated", "Depolarized", "ENGINES"]

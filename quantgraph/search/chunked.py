@@ -1,0 +1,129 @@
+"""GroverMin in chunks of rounds (paper Alg. 2, the rounds of ``search.gas`` taken ``CHUNK`` at a time).
+
+Between two improvements the marked set ``{L < τ}`` is fixed, so a failed round
+needs no cost at all: it draws ``r``, fails with probability ``1 − P(t, r)``
+(``P = f^r sin²((2r+1)θ) + (1 − f^r) t/N``, ``sin²θ = t/N``, ``f`` the fidelity) and
+measures a uniform unmarked string; a successful one measures a uniform marked
+string, which becomes ``τ``.  Since ``m`` restarts at 1 after every improvement,
+the ``k``-th round after one has ``m = M_k``, the schedule's sequence from 1.  So
+one step of the loop simulates ``CHUNK`` rounds at once, as if all failed, and
+keeps them up to the first that succeeds or stops the search; only then does the
+marked set change (one counting pass of the engine).  Under ``vmap`` a batch
+pays a pass and a ``CHUNK``-wide vector step per loop step, as many steps as its
+busiest member needs (improvements, and a step per ``CHUNK`` rounds without
+one), not one sort per window and one step per round for its slowest member.
+(An inner loop to the next improvement, with the pass outside it, measured
+three times slower under ``vmap``.)  Every round, stopping
+rule and history entry is the one ``gas_step`` would make for the same draws:
+the distribution of a search is the per-round loop's with the same engine
+distribution.
+"""
+
+from __future__ import annotations
+
+import math
+import jax
+import jax.numpy as jnp
+
+from quantgraph.search.engines import counting
+from quantgraph.search.results import RESULTS
+
+CHUNK = 16  # rounds simulated per loop step (8 and 32 measured slower under vmap)
+
+
+def rotation_bounds(config, n_total: int, length: int) -> jax.Array:
+    """``M_k``, ``k = 0 … length − 1``: ``m`` after ``k`` failures since an improvement (``M_0 = 1``)."""
+    cap = math.sqrt(n_total)
+    grow = lambda m, _: (config.schedule.grow(m, cap), m)
+    return jax.lax.scan(grow, jnp.float64(1.0), None, length=length)[1]
+
+
+def _run_lengths(flags, start):
+    """Consecutive ``True`` ending at each position, ``start`` carried in from before."""
+    k = jnp.arange(flags.shape[0])
+    last_false = jax.lax.cummax(jnp.where(flags, -1, k))
+    return jnp.where(flags, k - last_false + jnp.where(last_false < 0, start, 0), 0)
+
+
+def _rank(u, size):
+    """A uniform rank in ``[0, size)`` from ``u ~ U[0, 1)`` (0 for an empty set, never used)."""
+    return jnp.minimum((u * size).astype(jnp.int64), jnp.maximum(size - 1, 0))
+
+
+def chunked_grover_min(costs, key, threshold, config):
+    """GroverMin (``gas.GasConfig``) on ``costs`` through the counting engine; a ``gas.GasResult``."""
+    from quantgraph.search.gas import GasState, gas_result  # gas imports this module
+
+    n_total = costs.shape[0]
+    cap = math.sqrt(n_total)
+    limit = config.round_limit(n_total)
+    budget = config.query_budget(n_total)
+    nan = jnp.isnan(costs)
+    costs = jnp.where(nan, jnp.inf, costs)
+    threshold = jnp.asarray(threshold, jnp.float64)
+    bounds = rotation_bounds(config, n_total, limit + 1)
+    fidelity = config.fidelity
+    steps = jnp.arange(CHUNK)
+
+    def step(s):  # a GasState: marked_count holds the MarkedSet, m the rounds since an improvement
+        key, k_chunk = jax.random.split(s.key)
+        u_rotation, u_marked, u_unmarked, u_member = jax.random.uniform(k_chunk, (4, CHUNK))
+        t = s.marked_count.count
+        tau = s.threshold
+        m = bounds[jnp.minimum(s.m + steps, limit)]
+        r = jnp.floor(u_rotation * jnp.ceil(m)).astype(jnp.int64)
+        ideal = jnp.sin((2 * r + 1) * jnp.arcsin(jnp.sqrt(t / n_total))) ** 2
+        keep = fidelity ** r if fidelity != 1.0 else 1.0
+        p = keep * ideal + (1.0 - keep) * t / n_total
+        success = (t == n_total) | ((t > 0) & (u_marked < p))
+        # every round up to the first success or stop, as if the ones before it failed
+        spent = s.queries + jnp.cumsum(r)
+        since = jnp.where(success, 0, s.since_improvement + jnp.cumsum(r))
+        at_cap = ~success & (m >= cap)
+        failures_at_cap = _run_lengths(at_cap, s.failures_at_cap)
+        rounds = s.rounds + steps + 1
+        converged = jnp.broadcast_to(config.stop_rule.converged(since, failures_at_cap, cap, config.patience),
+                                     since.shape)  # a rule may ignore its arguments (stop="budget")
+        budget_spent = spent >= budget
+        rounds_spent = rounds >= limit
+        stop = converged | budget_spent | rounds_spent
+        event = success | stop
+        last = jnp.where(jnp.any(event), jnp.argmax(event), CHUNK - 1)
+        taken = steps <= last
+
+        # the measured strings: uniform unmarked on failures, uniform marked on the success
+        unmarked = counting.draw(costs, s.marked_count, _rank(u_unmarked, n_total - t), inside=False)
+        member = counting.draw(costs, s.marked_count, _rank(u_member[:1], t), inside=True)[0]
+        improved = success[last]  # an event, or the chunk's last round, which then failed
+        index = jnp.where(improved & (steps == last), member, unmarked)
+        cost = jnp.where(taken, costs[index], jnp.inf)
+        first_best = jnp.argmin(cost)
+        better = cost[first_best] < s.best_cost
+        new_tau = jnp.where(improved, costs[member], tau)
+        marked = jax.lax.cond(improved, lambda: counting.marked_set(costs, new_tau), lambda: s.marked_count)
+
+        taus = jnp.where(improved & (steps == last), new_tau, tau)
+        at = s.rounds
+        history = lambda h, v, pad: jax.lax.dynamic_update_slice(h, jnp.where(taken, v, pad).astype(h.dtype), (at,))
+        status = jnp.where(converged[last], int(RESULTS.successful),
+                           jnp.where(budget_spent[last], int(RESULTS.budget_spent), int(RESULTS.rounds_spent)))
+        return GasState(
+            key=key, threshold=new_tau, marked_count=marked, m=jnp.where(improved, 0, s.m + last + 1),
+            best_index=jnp.where(better, index[first_best], s.best_index),
+            best_cost=jnp.where(better, cost[first_best], s.best_cost),
+            queries=spent[last], since_improvement=since[last], failures_at_cap=failures_at_cap[last],
+            rounds=rounds[last], status=status.astype(jnp.int32), done=stop[last],
+            history_threshold=history(s.history_threshold, taus, jnp.nan),
+            history_rotations=history(s.history_rotations, r, -1),
+            history_cost=history(s.history_cost, jnp.where(taken, costs[index], jnp.nan), jnp.nan))
+
+    padded = limit + CHUNK
+    state = GasState(
+        key=key, threshold=threshold, marked_count=counting.marked_set(costs, threshold), m=jnp.int64(0),
+        best_index=jnp.int64(0), best_cost=jnp.float64(jnp.inf), queries=jnp.int64(0),
+        since_improvement=jnp.int64(0), failures_at_cap=jnp.int64(0), rounds=jnp.int64(0),
+        status=jnp.int32(int(RESULTS.successful)), done=jnp.bool_(False),
+        history_threshold=jnp.full(padded, jnp.nan), history_rotations=jnp.full(padded, -1, jnp.int64),
+        history_cost=jnp.full(padded, jnp.nan))
+    state = jax.lax.while_loop(lambda s: ~s.done, step, state)
+    return gas_result(state, threshold, jnp.any(nan), n_total, rounds=limit)

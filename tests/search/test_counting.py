@@ -1,0 +1,130 @@
+"""The counting engine and GroverMin in chunks (search.chunked) against the analytic engine
+and brute force."""
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy import stats
+
+import quantgraph as qg
+from quantgraph.search.engines import counting
+from quantgraph.search.gas import GasConfig, grover_min_traced
+from quantgraph.search.results import RESULTS
+
+KEYS = jax.random.split(jax.random.key(11), 2000)
+
+
+def integer_qubo_costs(rng, n):
+    """A tie-heavy integer QUBO's costs."""
+    Q = rng.integers(-3, 4, size=(n, n)).astype(float)
+    return np.array(qg.all_costs(qg.make_qubo((Q + Q.T) / 2, rng.integers(-3, 4, size=n).astype(float), 0.0)))
+
+
+def searches(costs, config, threshold=jnp.inf):
+    run = jax.jit(jax.vmap(lambda k: grover_min_traced(jnp.asarray(costs), k, threshold, config)))
+    return jax.tree.map(np.asarray, run(KEYS))
+
+
+@pytest.mark.parametrize("n", [1, 2, 4, 7, 10])
+def test_draws_enumerate_the_marked_and_unmarked_sets_in_index_order(rng, n):
+    costs = integer_qubo_costs(rng, n) if n > 1 else np.array([1.0, np.inf])
+    costs[rng.integers(0, 2**n)] = np.inf
+    marked_set = jax.jit(counting.marked_set)
+    draw = jax.jit(counting.draw, static_argnames="inside")
+    ranks = jnp.arange(costs.size)  # the first t (or N - t) of them are valid
+    for tau in np.concatenate([np.unique(costs), [-np.inf]]):
+        marked = marked_set(jnp.asarray(costs), tau)
+        inside, outside = np.flatnonzero(costs < tau), np.flatnonzero(~(costs < tau))
+        assert int(marked.count) == inside.size
+        for want, flag in ((inside, True), (outside, False)):
+            got = np.asarray(draw(jnp.asarray(costs), marked, ranks, inside=flag))[:want.size]
+            np.testing.assert_array_equal(got, want)
+
+
+CONFIGS = {
+    "default": (GasConfig(), None),
+    "paper stop, paper growth": (GasConfig(stop="cap_failures", growth="paper", patience=3), None),
+    "warm start": (GasConfig(), "median"),
+    "depolarizing 0.97": (GasConfig(fidelity=0.97), None),
+    "fixed budget": (GasConfig(stop="budget", max_queries=60), None),
+}
+
+
+@pytest.mark.parametrize("name", list(CONFIGS))
+@pytest.mark.parametrize("n", [6, 10])
+def test_counting_search_has_the_analytic_distribution(rng, name, n):
+    """Two-sample tests at the 1 % level over 2000 keys: success (the true minimum), queries,
+    rounds; and every string found where both succeed is the true minimum."""
+    config, start = CONFIGS[name]
+    costs = integer_qubo_costs(rng, n)
+    threshold = float(np.median(costs)) if start == "median" else jnp.inf
+    analytic = searches(costs, config, threshold)
+    chunked = searches(costs, dataclasses.replace(config, engine="counting"), threshold)
+    lowest = costs.min()
+    hits = [np.mean(r.cost == lowest) for r in (analytic, chunked)]
+    pooled = np.mean(hits)
+    if 0 < pooled < 1:
+        z = (hits[0] - hits[1]) / math.sqrt(2 * pooled * (1 - pooled) / len(KEYS))
+        assert abs(z) < 2.576, (hits, z)
+    else:
+        assert hits[0] == hits[1]
+    for field in ("queries", "rounds"):
+        assert stats.ks_2samp(getattr(analytic, field), getattr(chunked, field)).pvalue > 0.01, field
+    assert set(np.unique(chunked.status)) <= set(np.unique(analytic.status)) | {0}
+
+
+@pytest.mark.parametrize("fidelity", [1.0, 0.9])
+def test_counting_history_is_a_valid_search(rng, fidelity):
+    """Per round: the threshold after it, its rotations and its measured cost.  A round succeeds
+    exactly when its string beats the threshold before it; the counts of every threshold visited
+    equal a brute-force count; queries are the rotations' sum and the best is the best measured."""
+    costs = integer_qubo_costs(rng, 8)
+    result = searches(costs, GasConfig(engine="counting", fidelity=fidelity))
+    for i in range(200):
+        rounds = int(result.rounds[i])
+        tau = np.concatenate([[np.inf], result.threshold_history[i, :rounds]])
+        cand, rot = result.candidate_costs[i, :rounds], result.rotations[i, :rounds]
+        success = cand < tau[:-1]
+        np.testing.assert_array_equal(tau[1:], np.where(success, cand, tau[:-1]))
+        assert np.all(rot >= 0) and rot.sum() == result.queries[i]
+        assert result.cost[i] == cand.min() and costs[result.index[i]] == result.cost[i]
+        assert np.all(np.isnan(result.threshold_history[i, rounds:])) and np.all(result.rotations[i, rounds:] == -1)
+        for threshold in np.unique(tau):
+            assert int(counting.marked_set(jnp.asarray(costs), threshold).count) == int(np.sum(costs < threshold))
+
+
+def test_counting_search_edge_cases(rng):
+    costs = rng.normal(size=64)
+    nothing = searches(costs, GasConfig(engine="counting"), threshold=costs.min() - 1)  # t = 0: never marked
+    assert not nothing.improved.any() and np.all(nothing.status == 0)
+    assert np.all(nothing.cost >= costs.min())
+    with_nan = costs.copy()
+    with_nan[[0, 5]] = np.nan
+    flagged = searches(with_nan, GasConfig(engine="counting"))
+    assert np.all(flagged.status == int(RESULTS.nan_costs)) and not np.isin(flagged.index, [0, 5]).any()
+    single = grover_min_traced(jnp.asarray(costs), KEYS[3], jnp.inf, GasConfig(engine="counting"))
+    batched = searches(costs, GasConfig(engine="counting"))
+    for a, b in zip(jax.tree.leaves(single), jax.tree.leaves(batched)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b)[3])
+    checked = qg.grover_min(costs, KEYS[3], config=GasConfig(engine="counting"))
+    assert float(checked.cost) == float(single.cost)
+
+
+def test_solver_with_the_counting_engine_batches_bit_for_bit():
+    config = qg.QuantGraphConfig(gas=GasConfig(engine="counting"))
+    problem = qg.double_integrator_problem()
+    keys = jax.random.split(jax.random.key(5), 4)
+    x0 = np.array([[0.0, 0.0], [0.5, -1.0], [-0.3, 0.2], [1.0, 1.0]])
+    batch = qg.solve_batch(problem, keys, config, x0=x0)
+    for i in range(4):
+        single = qg.solve(problem.with_initial_state(jnp.asarray(x0[i])), keys[i], config)
+        for a, b in zip(jax.tree.leaves(batch), jax.tree.leaves(single)):
+            np.testing.assert_array_equal(np.asarray(a)[i], np.asarray(b))
+    assert np.mean(np.asarray(batch.window_optimal)) > 0.9
+    pole = qg.cart_pole_problem(horizon=8, bits=3)  # a state box: +inf strings
+    solution = qg.solve(pole, keys[0], qg.QuantGraphConfig(global_bits=3, gas=GasConfig(engine="counting")))
+    assert bool(solution.feasible) and np.all(np.asarray(solution.status) == 0)

@@ -262,12 +262,15 @@ def bench_batch_x0(n_states: int = 64) -> list[str]:
     x0 = np.random.default_rng(0).uniform([-1.0, -2.0], [1.0, 2.0], (n_states, 2))
     rounds = np.asarray(qg.solve_batch(problem, jax.random.split(jax.random.key(0), n_states), config, x0=x0).rounds)
     return rows + [
-        "", f"Target ≥ 3× under GroverMin on this {cores}-core machine: see the rows above (the loop runs on "
-        "one device in both). On one device a batched GroverMin window costs about what the loop's windows "
-        "cost together: most of it is sorting each element's 4096 costs (no cheaper per element in a batch), "
-        f"and every window's search runs until its slowest element stops (rounds per window: {rounds.mean():.0f} "
-        f"on average, {rounds.max(axis=0).mean():.0f} for the batch).  With one JAX device per core "
-        f"(`JAX_NUM_CPU_DEVICES={cores}`) `solve_batch` splits the batch over the cores."]
+        "", f"Target ≥ 3× under GroverMin on this {cores}-core machine, the same engine in the batch and the "
+        "loop: see the rows above (the loop runs on one device in both). With the analytic engine a batched "
+        "window costs about what the loop's windows cost together: most of it is sorting each element's 4096 "
+        "costs (no cheaper per element in a batch), and every window's search runs until its slowest element "
+        f"stops (rounds per window: {rounds.mean():.0f} on average, {rounds.max(axis=0).mean():.0f} for the batch). "
+        "The counting engine sorts nothing and is several times faster in both columns; a batch of its searches "
+        "pays a counting pass per loop step of its busiest element, so it saves little more than the loop's "
+        f"per-call overhead. With one JAX device per core (`JAX_NUM_CPU_DEVICES={cores}`) `solve_batch` splits "
+        "the batch over the cores."]
 
 
 def bench_batched_search(n_windows: int = 256) -> list[str]:

@@ -38,6 +38,7 @@ from quantgraph.search.chunked import chunked_grover_min
 from quantgraph.search.engines import ENGINES, Depolarized, Engine, Tabulated
 from quantgraph.search.results import RESULTS
 from quantgraph.search.schedules import NAMED, STOP_OBJECTS, Geometric, is_schedule, is_stop_rule
+from quantgraph.window.qubo import Qubo, all_costs, make_qubo
 
 STOP_RULES = tuple(STOP_OBJECTS)
 GROWTH = NAMED
@@ -253,7 +254,8 @@ def grover_min(costs, key, threshold=jnp.inf, config: GasConfig = GasConfig(),
     Args:
       costs: ``(2**n,)`` every string's cost (``+inf`` = never marked); NaN is refused in a
         host table and, in a JAX array (not read back: no sync), never marked with the
-        status ``RESULTS.nan_costs``.
+        status ``RESULTS.nan_costs``.  Or a ``Qubo`` (``make_qubo``), whose costs are then
+        computed here (``all_costs``; the window, its costs and the engine's tables must fit).
       key: a JAX PRNG key.
       threshold: start threshold ``τ₀`` (``+inf``: a cold start).
       config: ``GasConfig``.
@@ -264,6 +266,11 @@ def grover_min(costs, key, threshold=jnp.inf, config: GasConfig = GasConfig(),
     if not isinstance(config, GasConfig):
         raise TypeError(f"config must be a GasConfig, got {type(config).__name__}")
     key = check_key(key)
+    if isinstance(costs, Qubo):
+        qubo = make_qubo(*costs)
+        check_window_size(qubo.n_bits, config.search_engine.bytes_per_string, "grover_min",
+                          "Use a QUBO of fewer bits")
+        costs = all_costs(qubo)
     costs, threshold = grover.check_costs(costs, threshold, power_of_two=True, scan_device=False)
     check_window_size(int(costs.shape[0]).bit_length() - 1, config.search_engine.bytes_per_string, "grover_min",
                       "Use a smaller table of costs")

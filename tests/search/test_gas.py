@@ -157,3 +157,21 @@ def test_bad_search_input(costs, threshold, match):
     """Host tables are checked whole (a JAX table's NaN is flagged in the search: test_jax_hygiene)."""
     with pytest.raises(ValueError, match=match):
         qg.grover_min(costs, jax.random.key(0), threshold)
+
+
+@pytest.mark.parametrize("engine", ["analytic", "counting"])
+def test_grover_min_takes_a_qubo(rng, engine, monkeypatch):
+    """A ``Qubo`` is searched through its costs: the same result as the cost vector, bit for bit;
+    a QUBO whose window does not fit is refused before its costs are made."""
+    Q = rng.normal(size=(9, 9))
+    qubo = qg.make_qubo((Q + Q.T) / 2, rng.normal(size=9), 0.5)
+    config = qg.GasConfig(engine=engine)
+    by_qubo = qg.grover_min(qubo, jax.random.key(4), 1.0, config)
+    by_costs = qg.grover_min(qg.all_costs(qubo), jax.random.key(4), 1.0, config)
+    for a, b in zip(by_qubo, by_costs):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    with pytest.raises(ValueError, match="finite"):
+        qg.grover_min(qg.Qubo(qubo.Q, qubo.q.at[0].set(np.nan), qubo.c), jax.random.key(0))
+    monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", str(2**9 * config.search_engine.bytes_per_string - 1))
+    with pytest.raises(ValueError, match="grover_min: a window of 9 bits"):
+        qg.grover_min(qubo, jax.random.key(0), config=config)

@@ -26,15 +26,26 @@ import jax
 import jax.numpy as jnp
 
 from quantgraph.search.engines import counting
+from quantgraph.search.engines.noise import Depolarized
 from quantgraph.search.results import RESULTS
 
 CHUNK = 16  # rounds simulated per loop step (8 and 32 measured slower under vmap)
 
 
+def chunked_fidelity(engine) -> float | None:
+    """The per-iteration fidelity if ``engine`` is the counting engine, bare (1) or wrapped in
+    ``Depolarized`` layers (their product); ``None`` for any other engine."""
+    fidelity = 1.0
+    while isinstance(engine, Depolarized):
+        fidelity, engine = fidelity * engine.fidelity, engine.inner
+    return fidelity if isinstance(engine, counting.Counting) else None
+
+
 def rotation_bounds(config, n_total: int, length: int) -> jax.Array:
-    """``M_k``, ``k = 0 … length − 1``: ``m`` after ``k`` failures since an improvement (``M_0 = 1``)."""
+    """``M_k``, ``k = 0 … length − 1``: ``m`` after ``k`` failures since an improvement (``M_0 = 1``;
+    a schedule is a pure function of ``m``, float64 as in ``gas_step``)."""
     cap = math.sqrt(n_total)
-    grow = lambda m, _: (config.schedule.grow(m, cap), m)
+    grow = lambda m, _: (jnp.asarray(config.schedule.grow(m, cap), jnp.float64), m)
     return jax.lax.scan(grow, jnp.float64(1.0), None, length=length)[1]
 
 
@@ -50,8 +61,9 @@ def _rank(u, size):
     return jnp.minimum((u * size).astype(jnp.int64), jnp.maximum(size - 1, 0))
 
 
-def chunked_grover_min(costs, key, threshold, config):
-    """GroverMin (``gas.GasConfig``) on ``costs`` through the counting engine; a ``gas.GasResult``."""
+def chunked_grover_min(costs, key, threshold, config, fidelity: float = 1.0):
+    """GroverMin (``gas.GasConfig``) on ``costs`` through the counting engine, each iteration of
+    ``fidelity`` (``chunked_fidelity``); a ``gas.GasResult``."""
     from quantgraph.search.gas import GasState, gas_result  # gas imports this module
 
     n_total = costs.shape[0]
@@ -62,7 +74,6 @@ def chunked_grover_min(costs, key, threshold, config):
     costs = jnp.where(nan, jnp.inf, costs)
     threshold = jnp.asarray(threshold, jnp.float64)
     bounds = rotation_bounds(config, n_total, limit + 1)
-    fidelity = config.fidelity
     steps = jnp.arange(CHUNK)
 
     def step(s):  # a GasState: marked_count holds the MarkedSet, m the rounds since an improvement
@@ -82,8 +93,9 @@ def chunked_grover_min(costs, key, threshold, config):
         at_cap = ~success & (m >= cap)
         failures_at_cap = _run_lengths(at_cap, s.failures_at_cap)
         rounds = s.rounds + steps + 1
-        converged = jnp.broadcast_to(config.stop_rule.converged(since, failures_at_cap, cap, config.patience),
-                                     since.shape)  # a rule may ignore its arguments (stop="budget")
+        # a rule is written for one round (it may branch, or ignore its arguments)
+        converged = jax.vmap(lambda s, f: jnp.asarray(config.stop_rule.converged(s, f, cap, config.patience),
+                                                      bool))(since, failures_at_cap)
         budget_spent = spent >= budget
         rounds_spent = rounds >= limit
         stop = converged | budget_spent | rounds_spent

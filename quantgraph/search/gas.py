@@ -34,7 +34,7 @@ import jax.numpy as jnp
 from quantgraph._checks import check_int, check_key, check_number, check_window_size
 from quantgraph.model.encoding import bits_from_index
 from quantgraph.search import grover
-from quantgraph.search.chunked import chunked_grover_min
+from quantgraph.search.chunked import CHUNK, chunked_fidelity, chunked_grover_min
 from quantgraph.search.engines import ENGINES, Depolarized, Engine, Tabulated
 from quantgraph.search.results import RESULTS
 from quantgraph.search.schedules import NAMED, STOP_OBJECTS, Geometric, is_schedule, is_stop_rule
@@ -143,8 +143,10 @@ class GasConfig:
         return min(int(math.ceil(per_improvement * (math.log2(n_total) + 4))), MAX_ROUNDS)
 
     def history_bytes(self, n_total: int) -> int:
-        """Bytes of one search's per-round history (three arrays of ``round_limit`` entries)."""
-        return 24 * self.round_limit(n_total)
+        """Bytes of one search's per-round history (three arrays of ``round_limit`` entries; the
+        chunked loop's padding of ``CHUNK`` and its table of rotation bounds included)."""
+        limit = self.round_limit(n_total)
+        return 24 * (limit + CHUNK) + 8 * (limit + 1)
 
 
 class GasState(NamedTuple):
@@ -289,8 +291,9 @@ def _grover_min(costs, key, threshold, config, tabulated=None):
 def grover_min_traced(costs, key, threshold, config: GasConfig, tabulated=None) -> GasResult:
     """``grover_min`` without checks, for use inside ``jit``/``vmap``/``scan``; NaN costs are
     never marked, and the result's status is then ``RESULTS.nan_costs``."""
-    if getattr(config.base_engine, "chunked", False):  # rounds simulated in chunks (search.chunked)
-        return chunked_grover_min(costs, key, threshold, config)
+    fidelity = chunked_fidelity(config.search_engine)
+    if fidelity is not None:  # the counting engine: rounds simulated in chunks (search.chunked)
+        return chunked_grover_min(costs, key, threshold, config, fidelity)
     n_total = costs.shape[0]
     nan = jnp.isnan(costs)
     costs = jnp.where(nan, jnp.inf, costs)

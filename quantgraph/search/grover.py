@@ -274,11 +274,13 @@ def _count_below(values, threshold) -> jax.Array:
     return jnp.sum(values < threshold, dtype=dtype).astype(jnp.int64)
 
 
-def _reject(key, costs, accept):
-    """Uniform draw of a string whose cost passes ``accept`` (uniform proposals)."""
+def _reject(key, costs, accept, needed):
+    """Uniform draw of a string whose cost passes ``accept`` (uniform proposals); ``-1`` at once
+    unless ``needed`` (under ``vmap`` both sides of a ``cond`` run, and the side not taken may
+    have an empty set: its loop must not wait for a string that does not exist)."""
 
     def missing(state):
-        return state[1] < 0
+        return (state[1] < 0) & needed
 
     def propose(state):
         key, _ = state
@@ -310,13 +312,14 @@ def analytic_sample(table: AnalyticTable, key, threshold, rotations, marked_coun
         if table.whole:
             return in_sorted()
         return jax.lax.cond(threshold <= table.pivot, in_sorted,
-                            lambda: _reject(k_member, table.costs, lambda v: v < threshold))
+                            lambda: _reject(k_member, table.costs, lambda v: v < threshold,
+                                            marked & (t > 0) & (threshold > table.pivot)))
 
     def draw_unmarked():
         if table.whole:
             rank = t + jnp.minimum((u * (n_total - t)).astype(jnp.int64), n_total - t - 1)
             return table.sorted_index[rank]
-        return _reject(k_member, table.costs, lambda v: ~(v < threshold))
+        return _reject(k_member, table.costs, lambda v: ~(v < threshold), ~marked & (t < n_total))
 
     return jax.lax.cond(marked, draw_marked, draw_unmarked)
 

@@ -1,7 +1,8 @@
 """GroverMin's schedules: growth of the rotation bound ``m`` and stopping rules (one object each).
 
 On a failed round ``m ← grow(m, √N)``; on an improvement ``m ← 1``.  A
-schedule is a hashable object with ``grow(m, cap)`` (traced) and
+schedule is a hashable object with ``grow(m, cap)`` (traced, a pure function of ``m``:
+the chunked loop tabulates ``m`` after ``k`` failures once) and
 ``rounds_to_cap(cap)`` (static: rounds from ``m = 1`` to the cap, for the
 round limit).  ``Geometric(λ)``: ``m ← min(λ m, √N)``, the paper's ``λ = 2``,
 Boyer–Brassard–Høyer–Tapp's ``6/5``, Dürr–Høyer's ``8/7``.
@@ -38,7 +39,8 @@ def is_schedule(obj) -> bool:
 
 # ------------------------------------------------------------------ stopping rules
 # A stopping rule is a hashable object with ``converged(since, failures_at_cap, cap, patience)``
-# (traced: queries since the last improvement, consecutive failures at the cap, √N, the patience)
+# (traced: queries since the last improvement, consecutive failures at the cap, √N, the patience;
+# a pure function of one round's scalars: the chunked loop maps it over a chunk of rounds)
 # and ``patience_rounds(patience)`` (static: rounds it may wait per improvement, for the round limit).
 
 

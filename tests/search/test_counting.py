@@ -128,3 +128,45 @@ def test_solver_with_the_counting_engine_batches_bit_for_bit():
     pole = qg.cart_pole_problem(horizon=8, bits=3)  # a state box: +inf strings
     solution = qg.solve(pole, keys[0], qg.QuantGraphConfig(global_bits=3, gas=GasConfig(engine="counting")))
     assert bool(solution.feasible) and np.all(np.asarray(solution.status) == 0)
+
+
+def test_counting_takes_any_schedule_rule_and_noise_wrapping():
+    """A schedule returning integers, a stop rule that branches on its scalar arguments, and the
+    counting engine wrapped by hand in Depolarized (equal to fidelity=, bit for bit)."""
+    from quantgraph.search.engines import Counting, Depolarized
+    from quantgraph.search.schedules import StopRule
+
+    @dataclasses.dataclass(frozen=True)
+    class WholeSteps:
+        def grow(self, m, cap):
+            return jnp.minimum(jnp.ceil(1.5 * m), cap).astype(jnp.int64)
+
+        def rounds_to_cap(self, cap):
+            return 10.0
+
+    branching = StopRule("branching", lambda s, f, cap, p: jax.lax.cond(s >= p * cap, lambda: True, lambda: False),
+                         lambda p: 16.0)
+    costs = np.arange(64.0)
+    for extra in ({"growth": WholeSteps()}, {"stop": branching}):
+        results = [qg.grover_min(costs, KEYS[0], config=GasConfig(engine=e, **extra)) for e in ("analytic", "counting")]
+        assert all(int(r.rounds) > 0 and float(r.cost) == 0.0 for r in results)
+    by_hand = qg.grover_min(costs, KEYS[1], config=GasConfig(engine=Depolarized(Counting(), 0.9)))
+    by_field = qg.grover_min(costs, KEYS[1], config=GasConfig(engine="counting", fidelity=0.9))
+    for a, b in zip(by_hand, by_field):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    ms = counting.marked_set(jnp.asarray(np.array([0.1, 1.1, 2.1, 3.1] * 4, np.float32)), 2.1)
+    assert int(ms.count) == 12  # compared in float64, as draw does (float32(2.1) < 2.1)
+
+
+def test_analytic_pivot_table_under_vmap_with_an_empty_set_terminates(rng):
+    """Above 2**16 strings, under vmap both sides of the draw run: a rejection loop for a set that
+    is empty (nothing below a threshold under the minimum) must not wait forever."""
+    costs = jnp.asarray(rng.normal(size=2**17))
+    thresholds = jnp.array([float(costs.min()) - 1.0, jnp.inf])
+    config = GasConfig(max_rounds=64)
+    batched = jax.jit(jax.vmap(lambda k, t: grover_min_traced(costs, k, t, config)))(KEYS[:2], thresholds)
+    for i in range(2):
+        single = grover_min_traced(costs, KEYS[i], thresholds[i], config)
+        for a, b in zip(jax.tree.leaves(single), jax.tree.leaves(batched)):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b)[i])
+    assert not bool(batched.improved[0]) and bool(batched.improved[1])

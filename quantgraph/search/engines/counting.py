@@ -44,8 +44,9 @@ def _rows(costs):
 
 def marked_set(costs: jax.Array, threshold) -> MarkedSet:
     """One counting pass: the row counts of ``costs < τ`` and their prefix sums."""
+    threshold = jnp.asarray(threshold, jnp.float64)  # compared in float64, as in draw
     counts = jnp.sum(_rows(costs) < threshold, axis=1, dtype=jnp.int32)
-    return MarkedSet(jnp.asarray(threshold, jnp.float64), jnp.cumsum(counts))
+    return MarkedSet(threshold, jnp.cumsum(counts))
 
 
 def draw(costs: jax.Array, marked: MarkedSet, ranks: jax.Array, inside: bool) -> jax.Array:
@@ -73,7 +74,6 @@ class Counting(Engine):
     name = "counting"
     bytes_per_string = 24   # costs, the NaN-free copy, the pass's temporaries (row counts: 1/4 byte)
     vmap_bits = None        # branch-free: nothing runs twice under vmap
-    chunked = True          # GroverMin runs it through search.chunked
 
     def prepare(self, costs, extra=None):
         super().prepare(costs, extra)

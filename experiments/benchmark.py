@@ -5,6 +5,7 @@ is the median of several repetitions after compilation.  Sections:
 
 1. numpy copy bandwidth (the memory ceiling of this machine);
 2. ``all_costs`` output throughput for n = 16, 20, 22, 24 (target ≥ 25 % of copy);
+2b. ``all_costs`` into a donated buffer, and the fused cost-and-count pass against costs then a count;
 3. one statevector Grover iteration (JAX) against the same iteration
    gate-level on Aer's statevector simulator, n = 12, 16, 20 (target ≥ 100×);
 4. a whole GroverMin search (analytic and counting engines) at n = 20, 24 against ``all_costs`` alone
@@ -14,6 +15,8 @@ is the median of several repetitions after compilation.  Sections:
 6b. ``solve_batch`` over 64 initial states against a loop of 64 single ``solve`` calls, per engine,
     on one JAX device and on one per core (target ≥ 3×);
 6c. batched GroverMin over 256 windows per engine: against the batched cost evaluation and a loop;
+6d'. streamed windows (30 and 32 bits) against an independent numpy scan, with peak RSS; 20 bits
+    against the analytic engine over 2000 keys;
 6d. a cart-pole rollout window with the masked scan against the exact-length loop;
 6e. the soft closed loop's forward + backward pass against its forward pass (target ≤ 5×);
 7. the Aer time per instance of the gate-level verification suite;
@@ -181,6 +184,129 @@ def bench_gas_vs_all_costs() -> list[str]:
                         f"{int(res.rounds)} | {int(res.queries) / math.sqrt(2**n):.2f} | {found} |")
     rows += ["", f"Target ≤ 3× met for n = {_list(n for n, ok in met if ok)}; missed for n = "
              f"{_list(n for n, ok in met if not ok)}."]
+    return rows
+
+
+def bench_write_path() -> list[str]:
+    """``all_costs`` into a fresh array against a donated one (``out=``), and an engine that needs
+    only the marked count: all the costs then a count, against the fused pass that counts as it
+    computes (``window.stream.count_rows``, the streaming engine's)."""
+    from quantgraph.search.engines import counting
+    from quantgraph.window import stream
+
+    rows = ["| n | all_costs, fresh (ms) | into a donated buffer (ms) | gain | all_costs + count (ms) | "
+            "fused cost-and-count pass (ms) | gain |", "|---|---|---|---|---|---|---|"]
+    count_after = jax.jit(lambda costs, tau: counting.marked_set(costs, tau).count)
+    fused = jax.jit(lambda tables, tau: jnp.sum(stream.count_rows(tables, tau)))
+    for n in (20, 22, 24, 26):
+        qubo = random_qubo(n, n)
+        tables = jax.jit(stream.stream_tables)(qubo)
+        tau = float(np.median(np.asarray(qg.all_costs(qubo))))
+        buffer = [qg.all_costs(qubo)]
+
+        def donated():
+            buffer[0] = qg.all_costs(qubo, out=buffer[0])
+            buffer[0].block_until_ready()
+
+        t_fresh = median_time(lambda: qg.all_costs(qubo).block_until_ready())
+        t_donated = median_time(donated)
+        t_both = median_time(lambda: count_after(qg.all_costs(qubo), tau).block_until_ready())
+        t_fused = median_time(lambda: fused(tables, tau).block_until_ready())
+        rows.append(f"| {n} | {t_fresh * 1e3:.1f} | {t_donated * 1e3:.1f} | {t_fresh / t_donated:.1f}× | "
+                    f"{t_both * 1e3:.1f} | {t_fused * 1e3:.1f} | {t_both / t_fused:.1f}× |")
+    rows += ["", "A fresh output pays first-touch page faults (its pages are mapped anew each call); a donated "
+             "buffer's are mapped already. The fused pass never writes the costs: it holds one block of "
+             "2^20 at a time and adds each string's terms in a fixed order (bit for bit the same per string "
+             "however it is blocked)."]
+    return rows
+
+
+def numpy_scan_min(qubo: qg.Qubo) -> tuple[int, float]:
+    """The least cost and its index by an independent blocked numpy scan (explicit bits, BLAS),
+    string ``hi·2^{n_lo} + lo``: ``L = a_hi[hi] + a_lo[lo] + b_hiᵀ (Q_hl + Q_lhᵀ) b_lo``."""
+    Q, q, c = (np.asarray(part, np.float64) for part in qubo)
+    n = q.size
+    n_lo = n // 2
+    bits_lo = ((np.arange(2**n_lo)[:, None] >> np.arange(n_lo)) & 1).astype(np.float64)
+    bits_hi = ((np.arange(2 ** (n - n_lo))[:, None] >> np.arange(n - n_lo)) & 1).astype(np.float64)
+    a_lo = np.einsum("si,ij,sj->s", bits_lo, Q[:n_lo, :n_lo], bits_lo) + bits_lo @ q[:n_lo]
+    a_hi = np.einsum("si,ij,sj->s", bits_hi, Q[n_lo:, n_lo:], bits_hi) + bits_hi @ q[n_lo:] + c
+    cross = bits_hi @ (Q[n_lo:, :n_lo] + Q[:n_lo, n_lo:].T)  # (2^{n_hi}, n_lo)
+    best, where = np.inf, -1
+    for start in range(0, bits_hi.shape[0], 1024):
+        block = a_hi[start:start + 1024, None] + a_lo[None, :] + cross[start:start + 1024] @ bits_lo.T
+        at = int(np.argmin(block))
+        if block.flat[at] < best:
+            best, where = float(block.flat[at]), start * 2**n_lo + at
+    return where, best
+
+
+def stream_run(n: int) -> dict:
+    """One cold-started streamed GroverMin on ``random_qubo(n, n)`` in this process: wall time
+    (compilation included, as a user sees it), the result, peak RSS."""
+    import resource
+
+    qubo = random_qubo(n, n)
+    start = time.perf_counter()
+    res = qg.grover_min(qubo, jax.random.key(0), config=GasConfig(engine="streaming"))
+    res.cost.block_until_ready()
+    wall = time.perf_counter() - start
+    return dict(n=n, wall=wall, index=int(res.index), cost=float(res.cost), queries=int(res.queries),
+                rounds=int(res.rounds), status=int(res.status), streamed=bool(res.streamed),
+                peak_rss=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
+
+
+def bench_streaming() -> list[str]:
+    """Streamed windows of 30 and 32 bits, each in a fresh process (its peak RSS), against an
+    independent numpy scan; and at 20 bits, 2000 keys against the analytic engine."""
+    import json
+
+    from scipy import stats
+
+    from quantgraph.search.engines.streaming import estimate_seconds
+    from quantgraph.window.stream import stream_bytes
+
+    rows = ["| n | streamed search, wall (s) | target | estimate (s) | found | numpy scan min | numpy scan (s) | "
+            "queries/√N | rounds | peak RSS | stated bound |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for n, target in ((30, 60), (32, 300)):
+        out = subprocess.run([sys.executable, __file__, "--stream-run", str(n)], capture_output=True, text=True,
+                             check=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+        run = json.loads(out.stdout.strip().splitlines()[-1])
+        start = time.perf_counter()
+        index, least = numpy_scan_min(random_qubo(n, n))
+        scan = time.perf_counter() - start
+        found = "the minimum" if abs(run["cost"] - least) <= 1e-9 * abs(least) else f"{run['cost']:.6g} (missed)"
+        if found == "the minimum" and run["index"] != index:
+            found += f" (index {run['index']} vs {index}: a tie to rounding)"
+        rows.append(f"| {n} | {run['wall']:.1f} | < {target} | {estimate_seconds(n):.0f} | {found} | {least:.6f} | "
+                    f"{scan:.0f} | {run['queries'] / 2 ** (n / 2):.2f} | {run['rounds']} | "
+                    f"{run['peak_rss'] / 2**30:.2f} GiB | {stream_bytes(n) / 2**30:.2f} GiB + JAX |")
+    n, keys = 20, jax.random.split(jax.random.key(20), 2000)
+    qubo = random_qubo(n, 2020)
+    from quantgraph.window import stream
+
+    costs = jax.jit(lambda q: stream.stream_costs(stream.stream_tables(q)))(qubo)
+    run = lambda search: jax.tree.map(np.asarray, jax.jit(search)(keys))
+    start = time.perf_counter()
+    streamed = run(lambda ks: jax.lax.map(lambda k: qg.search.gas.grover_min_stream_traced(
+        qubo, k, jnp.inf, GasConfig(engine="streaming")), ks))
+    t_stream = time.perf_counter() - start
+    start = time.perf_counter()
+    # one key after another too: vmapped, the analytic engine's counting passes above its pivot
+    # table run for every key at once, (keys, 2^20) in memory
+    analytic = run(lambda ks: jax.lax.map(lambda k: grover_min_traced(costs, k, jnp.inf, GasConfig()), ks))
+    t_analytic = time.perf_counter() - start
+    lowest = float(jnp.min(costs))
+    hits = [float(np.mean(r.cost == lowest)) for r in (analytic, streamed)]
+    p_q = stats.ks_2samp(analytic.queries, streamed.queries).pvalue
+    p_r = stats.ks_2samp(analytic.rounds, streamed.rounds).pvalue
+    rows += ["", f"At n = 20 (2000 keys, the same costs): success {hits[1]:.4f} streamed against {hits[0]:.4f} "
+             f"analytic; two-sample KS p-values, queries {p_q:.2f}, rounds {p_r:.2f} (equal at the 1 % level: "
+             f"{min(p_q, p_r) > 0.01}). Wall for all 2000 keys, compilation included: streamed {t_stream:.0f} s "
+             f"and analytic {t_analytic:.0f} s, each one key after another.",
+             "", "Each large run is a fresh process (`benchmark.py --stream-run N`): its wall includes "
+             "compilation and its peak RSS the JAX runtime. The estimate is the one `Streaming(time_budget=...)` "
+             "checks against (`engines.streaming.estimate_seconds`)."]
     return rows
 
 
@@ -399,6 +525,55 @@ def previous_studies(report: Path) -> list[str]:
                                                    if not line.startswith("*Not rerun by"))]
 
 
+SECTION_KEYS = ("all_costs", "write_path", "iteration", "gas", "statistics", "closed_loops", "batch_x0", "batched_search",
+                "streaming", "rollout", "soft", "verify", "studies")
+
+
+def sections_to_run(bandwidth: float, fresh: float):
+    """``(key, title, function)`` of every section, in report order."""
+    return (("all_costs", "all_costs throughput (target ≥ 25 % of copy bandwidth)",
+             lambda: bench_all_costs(bandwidth, fresh)),
+            ("write_path", "all_costs write path: donated output, fused cost-and-count", bench_write_path),
+            ("iteration", "One Grover iteration: JAX statevector vs Aer gate level (target ≥ 100×)",
+             bench_grover_iteration),
+            ("gas", "Whole GroverMin vs all_costs alone (target ≤ 3×)", bench_gas_vs_all_costs),
+            ("statistics", "GroverMin default config: 2000 keys per n, random QUBOs", gas_statistics),
+            ("closed_loops", "Closed loops of the paper's experiments (solve_batch)", bench_closed_loops),
+            ("batch_x0", "64 initial states: solve_batch(x0=…) vs a loop of solve (target ≥ 3×)", bench_batch_x0),
+            ("batched_search", "Batched GroverMin: 256 windows, search vs evaluation vs a loop", bench_batched_search),
+            ("streaming", "Streamed windows past memory (targets: 30 bits < 60 s, 32 bits < 5 min)", bench_streaming),
+            ("rollout", "Rollout windows: masked scan vs exact-length loop", bench_rollout_loop),
+            ("soft", "Soft closed loop: forward + backward vs forward (target ≤ 5×)", bench_soft_gradient),
+            ("verify", "Gate-level verification on Aer (`quantgraph verify`)", bench_verify),
+            ("studies", "Full studies from an empty folder (target < 30 min each)", bench_studies))
+
+
+def previous_sections(report: Path) -> dict[str, list[str]]:
+    """Every section of an earlier ``report`` by title, its lines under a note naming the commit
+    that measured them (``--only`` carries them over)."""
+    if not report.exists():
+        return {}
+    lines = report.read_text().splitlines()
+    commit = next((line.split("(commit ", 1)[1].split(")")[0].split(" ")[0] for line in lines
+                   if line.startswith("Command:") and "(commit " in line), "unknown")
+    out, title = {}, None
+    for line in lines:
+        if line.startswith("## "):
+            title = line[3:]
+            out[title] = []
+        elif title is not None and not line.startswith("*Carried over"):
+            out[title].append(line)
+    for title, rows in out.items():
+        while rows and not rows[0].strip():
+            rows.pop(0)
+        while rows and not rows[-1].strip():
+            rows.pop()
+        if not any(line.startswith("*Measured at commit") for line in rows):
+            rows.insert(0, f"*Measured at commit {commit}.*")
+            rows.insert(1, "")
+    return out
+
+
 def machine() -> str:
     cpu = platform.processor() or platform.machine()
     try:
@@ -415,7 +590,15 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md", help="report file")
     parser.add_argument("--skip-studies", action="store_true", help="leave out the full studies (about 10 min)")
     parser.add_argument("--batch-x0-rows", type=int, metavar="B", help=argparse.SUPPRESS)
+    parser.add_argument("--stream-run", type=int, metavar="N", help=argparse.SUPPRESS)
+    parser.add_argument("--only", metavar="NAMES", help="rerun only these sections (comma-separated keys: "
+                        + ", ".join(SECTION_KEYS) + "); every other section is carried over from --out")
     args = parser.parse_args(argv)
+    if args.stream_run:  # one streamed search in this process (bench_streaming)
+        import json
+
+        print(json.dumps(stream_run(args.stream_run)))
+        return 0
     if args.batch_x0_rows:  # one table's rows in this process's devices (bench_batch_x0)
         print("\n".join(batch_x0_rows(args.batch_x0_rows)))
         return 0
@@ -426,33 +609,35 @@ def main(argv=None) -> int:
         f"**{bandwidth / 1e9:.1f} GB/s**; into a fresh array (`a.copy()`, pays first-touch page "
         f"faults like any new JAX output) **{fresh / 1e9:.1f} GB/s**."]))
     print(sections[-1][1][0], flush=True)
-    for title, fn in (("all_costs throughput (target ≥ 25 % of copy bandwidth)",
-                       lambda: bench_all_costs(bandwidth, fresh)),
-                      ("One Grover iteration: JAX statevector vs Aer gate level (target ≥ 100×)",
-                       bench_grover_iteration),
-                      ("Whole GroverMin vs all_costs alone (target ≤ 3×)", bench_gas_vs_all_costs),
-                      ("GroverMin default config: 2000 keys per n, random QUBOs", gas_statistics),
-                      ("Closed loops of the paper's experiments (solve_batch)", bench_closed_loops),
-                      ("64 initial states: solve_batch(x0=…) vs a loop of solve (target ≥ 3×)", bench_batch_x0),
-                      ("Batched GroverMin: 256 windows, search vs evaluation vs a loop", bench_batched_search),
-                      ("Rollout windows: masked scan vs exact-length loop", bench_rollout_loop),
-                      ("Soft closed loop: forward + backward vs forward (target ≤ 5×)", bench_soft_gradient),
-                      ("Gate-level verification on Aer (`quantgraph verify`)", bench_verify),
-                      ("Full studies from an empty folder (target < 30 min each)", bench_studies)):
-        if fn is bench_studies and args.skip_studies:
+    only = None if args.only is None else set(args.only.split(","))
+    if only is not None and not only <= set(SECTION_KEYS):
+        parser.error(f"--only takes section keys from {', '.join(SECTION_KEYS)}, got {args.only!r}")
+    previous = previous_sections(args.out)
+    for key, title, fn in sections_to_run(bandwidth, fresh):
+        if key == "studies" and args.skip_studies and only is None:
+            continue
+        if only is not None and key not in only:
+            same = [old for old in previous if old.split(" (")[0] == title.split(" (")[0]]
+            if same:
+                sections.append((same[0], previous[same[0]]))
             continue
         rows = fn()
         print(f"\n{title}\n" + "\n".join(rows), flush=True)
         sections.append((title, rows))
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                             text=True).stdout.strip()
+    rerun = "" if only is None else ("; only the sections named rerun, every other one is carried over from the "
+                                     "previous report under the commit that measured it")
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT, capture_output=True,
+                           text=True).stdout.strip()
     text = ["# Benchmarks", "",
-            f"Command: `python experiments/benchmark.py` (commit {commit or 'unknown'}). "
-            f"Machine: {machine()}. Medians after compilation; ratios measured side by side in this run.",
+            f"Command: `python experiments/benchmark.py{'' if only is None else ' --only ' + args.only}` "
+            f"(commit {commit or 'unknown'}{' with uncommitted changes' if dirty else ''}{rerun}). "
+            f"Machine: {machine()}. Medians after compilation; ratios measured side by side in one run per section.",
             ""]
     for title, rows in sections:
         text += [f"## {title}", "", *rows, ""]
-    if args.skip_studies:
+    if args.skip_studies and only is None:
         text += previous_studies(args.out)
     text += ["## Why the misses", "", NOTES.strip(), ""]
     write_text_atomic(args.out, "\n".join(text))

@@ -1,5 +1,7 @@
 """Shared helpers: independent numpy references (never the library's own code)."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -87,3 +89,19 @@ NUMPY_STEPS = {"paper": numpy_paper_step, "point-mass": numpy_point_mass_step, "
 @pytest.fixture
 def rng():
     return np.random.default_rng(20251215)
+
+
+def assert_same_search_distribution(want, got, lowest, fields=("queries", "rounds")):
+    """Two-sample tests at the 1 % level between two batches of GroverMin results: success (``cost ==
+    lowest``, a two-proportion z test) and each of ``fields`` (Kolmogorov–Smirnov)."""
+    from scipy import stats
+
+    hits = [float(np.mean(np.asarray(r.cost) == lowest)) for r in (want, got)]
+    pooled = np.mean(hits)
+    if 0 < pooled < 1:
+        z = (hits[0] - hits[1]) / math.sqrt(2 * pooled * (1 - pooled) / np.asarray(want.cost).size)
+        assert abs(z) < 2.576, (hits, z)
+    else:
+        assert hits[0] == hits[1]
+    for field in fields:
+        assert stats.ks_2samp(np.asarray(getattr(want, field)), np.asarray(getattr(got, field))).pvalue > 0.01, field

@@ -27,18 +27,25 @@ import jax.numpy as jnp
 
 from quantgraph.search.engines import counting
 from quantgraph.search.engines.noise import Depolarized
+from quantgraph.search.engines.streaming import Streaming
 from quantgraph.search.results import RESULTS
 
 CHUNK = 16  # rounds simulated per loop step (8 and 32 measured slower under vmap)
 
 
-def chunked_fidelity(engine) -> float | None:
-    """The per-iteration fidelity if ``engine`` is the counting engine, bare (1) or wrapped in
-    ``Depolarized`` layers (their product); ``None`` for any other engine."""
+def unwrap(engine):
+    """The engine inside any ``Depolarized`` layers and their fidelities' product."""
     fidelity = 1.0
     while isinstance(engine, Depolarized):
         fidelity, engine = fidelity * engine.fidelity, engine.inner
-    return fidelity if isinstance(engine, counting.Counting) else None
+    return engine, fidelity
+
+
+def chunked_fidelity(engine) -> float | None:
+    """The per-iteration fidelity if ``engine`` is the counting or the streaming engine, bare (1)
+    or wrapped in ``Depolarized`` layers (their product); ``None`` for any other engine."""
+    inner, fidelity = unwrap(engine)
+    return fidelity if isinstance(inner, (counting.Counting, Streaming)) else None
 
 
 def rotation_bounds(config, n_total: int, length: int) -> jax.Array:
@@ -61,17 +68,18 @@ def _rank(u, size):
     return jnp.minimum((u * size).astype(jnp.int64), jnp.maximum(size - 1, 0))
 
 
-def chunked_grover_min(costs, key, threshold, config, fidelity: float = 1.0):
-    """GroverMin (``gas.GasConfig``) on ``costs`` through the counting engine, each iteration of
-    ``fidelity`` (``chunked_fidelity``); a ``gas.GasResult``."""
+def chunked_grover_min(source, key, threshold, config, fidelity: float = 1.0, any_nan=False):
+    """GroverMin (``gas.GasConfig``) on ``source``'s strings, each iteration of ``fidelity``
+    (``chunked_fidelity``); a ``gas.GasResult``.  ``source``: the costs in memory
+    (``counting.CostTable``, NaN replaced by ``+inf``) or a streamed QUBO
+    (``streaming.QuboStream``): ``n_total``, ``marked_set(τ, previous)``, ``draw(marked, ranks,
+    inside) -> (indices, costs)``."""
     from quantgraph.search.gas import GasState, gas_result  # gas imports this module
 
-    n_total = costs.shape[0]
+    n_total = source.n_total
     cap = math.sqrt(n_total)
     limit = config.round_limit(n_total)
     budget = config.query_budget(n_total)
-    nan = jnp.isnan(costs)
-    costs = jnp.where(nan, jnp.inf, costs)
     threshold = jnp.asarray(threshold, jnp.float64)
     bounds = rotation_bounds(config, n_total, limit + 1)
     steps = jnp.arange(CHUNK)
@@ -104,15 +112,17 @@ def chunked_grover_min(costs, key, threshold, config, fidelity: float = 1.0):
         taken = steps <= last
 
         # the measured strings: uniform unmarked on failures, uniform marked on the success
-        unmarked = counting.draw(costs, s.marked_count, _rank(u_unmarked, n_total - t), inside=False)
-        member = counting.draw(costs, s.marked_count, _rank(u_member[:1], t), inside=True)[0]
+        unmarked, unmarked_cost = source.draw(s.marked_count, _rank(u_unmarked, n_total - t), inside=False)
+        member, member_cost = source.draw(s.marked_count, _rank(u_member[:1], t), inside=True)
         improved = success[last]  # an event, or the chunk's last round, which then failed
-        index = jnp.where(improved & (steps == last), member, unmarked)
-        cost = jnp.where(taken, costs[index], jnp.inf)
+        measured = improved & (steps == last)
+        index = jnp.where(measured, member[0], unmarked)
+        measured_cost = jnp.where(measured, member_cost[0], unmarked_cost)
+        cost = jnp.where(taken, measured_cost, jnp.inf)
         first_best = jnp.argmin(cost)
         better = cost[first_best] < s.best_cost
-        new_tau = jnp.where(improved, costs[member], tau)
-        marked = jax.lax.cond(improved, lambda: counting.marked_set(costs, new_tau), lambda: s.marked_count)
+        new_tau = jnp.where(improved, member_cost[0], tau)
+        marked = jax.lax.cond(improved, lambda: source.marked_set(new_tau, s.marked_count), lambda: s.marked_count)
 
         taus = jnp.where(improved & (steps == last), new_tau, tau)
         at = s.rounds
@@ -127,15 +137,15 @@ def chunked_grover_min(costs, key, threshold, config, fidelity: float = 1.0):
             rounds=rounds[last], status=status.astype(jnp.int32), done=stop[last],
             history_threshold=history(s.history_threshold, taus, jnp.nan),
             history_rotations=history(s.history_rotations, r, -1),
-            history_cost=history(s.history_cost, jnp.where(taken, costs[index], jnp.nan), jnp.nan))
+            history_cost=history(s.history_cost, measured_cost, jnp.nan))
 
     padded = limit + CHUNK
     state = GasState(
-        key=key, threshold=threshold, marked_count=counting.marked_set(costs, threshold), m=jnp.int64(0),
+        key=key, threshold=threshold, marked_count=source.marked_set(threshold), m=jnp.int64(0),
         best_index=jnp.int64(0), best_cost=jnp.float64(jnp.inf), queries=jnp.int64(0),
         since_improvement=jnp.int64(0), failures_at_cap=jnp.int64(0), rounds=jnp.int64(0),
         status=jnp.int32(int(RESULTS.successful)), done=jnp.bool_(False),
         history_threshold=jnp.full(padded, jnp.nan), history_rotations=jnp.full(padded, -1, jnp.int64),
         history_cost=jnp.full(padded, jnp.nan))
     state = jax.lax.while_loop(lambda s: ~s.done, step, state)
-    return gas_result(state, threshold, jnp.any(nan), n_total, rounds=limit)
+    return gas_result(state, threshold, any_nan, n_total, rounds=limit)

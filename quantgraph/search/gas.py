@@ -31,11 +31,13 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from quantgraph._checks import check_int, check_key, check_number, check_window_size
+from quantgraph._checks import check_int, check_key, check_number, check_window_size, memory_limit_bytes
 from quantgraph.model.encoding import bits_from_index
 from quantgraph.search import grover
-from quantgraph.search.chunked import CHUNK, chunked_fidelity, chunked_grover_min
-from quantgraph.search.engines import ENGINES, Depolarized, Engine, Tabulated
+from quantgraph.search.chunked import CHUNK, chunked_fidelity, chunked_grover_min, unwrap
+from quantgraph.search.engines import ENGINES, Analytic, Counting, Depolarized, Engine, Streaming, Tabulated
+from quantgraph.search.engines.counting import CostTable
+from quantgraph.search.engines.streaming import QuboStream, check_stream
 from quantgraph.search.results import RESULTS
 from quantgraph.search.schedules import NAMED, STOP_OBJECTS, Geometric, is_schedule, is_stop_rule
 from quantgraph.window.qubo import Qubo, all_costs, make_qubo
@@ -183,7 +185,8 @@ class GasResult(NamedTuple):
     ``status``: a ``RESULTS`` code: 0 converged (stopping rule), 1 query budget spent, 2 round
     limit, 6 NaN among the costs; ``threshold_history``/``rotations``/``candidate_costs``: per round
     (``τ`` after the round, ``r``, the measured cost), padded with NaN / -1
-    beyond ``rounds``.
+    beyond ``rounds``; ``streamed``: the costs were recomputed from the QUBO pass by pass
+    (the streaming engine, chosen or picked because the window did not fit), never held.
     """
 
     index: jax.Array
@@ -196,6 +199,7 @@ class GasResult(NamedTuple):
     threshold_history: jax.Array
     rotations: jax.Array
     candidate_costs: jax.Array
+    streamed: jax.Array
 
 
 def gas_init(key, threshold, data, n_total: int, config: GasConfig) -> GasState:
@@ -256,8 +260,12 @@ def grover_min(costs, key, threshold=jnp.inf, config: GasConfig = GasConfig(),
     Args:
       costs: ``(2**n,)`` every string's cost (``+inf`` = never marked); NaN is refused in a
         host table and, in a JAX array (not read back: no sync), never marked with the
-        status ``RESULTS.nan_costs``.  Or a ``Qubo`` (``make_qubo``), whose costs are then
-        computed here (``all_costs``; the window, its costs and the engine's tables must fit).
+        status ``RESULTS.nan_costs``.  Or a ``Qubo`` (``make_qubo``): its costs are then
+        computed here, all at once (``all_costs``) if the window and the engine's tables fit
+        in memory, else streamed (``engines.Streaming``, picked for the analytic and the
+        counting engine, which it equals in distribution; ``GasResult.streamed`` says so);
+        ``engine="streaming"`` always streams (given a cost vector, it runs the counting engine's
+        process on it: the same strings for the same key).
       key: a JAX PRNG key.
       threshold: start threshold ``τ₀`` (``+inf``: a cold start).
       config: ``GasConfig``.
@@ -268,19 +276,47 @@ def grover_min(costs, key, threshold=jnp.inf, config: GasConfig = GasConfig(),
     if not isinstance(config, GasConfig):
         raise TypeError(f"config must be a GasConfig, got {type(config).__name__}")
     key = check_key(key)
+    engine = config.base_engine
     if isinstance(costs, Qubo):
         qubo = make_qubo(*costs)
-        check_window_size(qubo.n_bits, config.search_engine.bytes_per_string, "grover_min",
-                          "Use a QUBO of fewer bits")
+        if streams(qubo.n_bits, config):
+            if tabulated is not None:
+                raise ValueError("tabulated= goes with engine='tabulated', not with a streamed QUBO")
+            config = streaming_config(config)
+            threshold = grover.check_threshold(threshold)
+            check_stream(qubo.n_bits, config.search_engine, "grover_min", config.history_bytes(2**qubo.n_bits), qubo)
+            return _grover_min_streamed(qubo, key, threshold, config)
         costs = all_costs(qubo)
     costs, threshold = grover.check_costs(costs, threshold, power_of_two=True, scan_device=False)
     check_window_size(int(costs.shape[0]).bit_length() - 1, config.search_engine.bytes_per_string, "grover_min",
                       "Use a smaller table of costs")
-    engine = config.base_engine
     if (isinstance(engine, Tabulated) and engine.source is None) != (tabulated is not None):
         raise ValueError("tabulated= goes with engine='tabulated' and only with it "
                          "(Tabulated(source=...) makes its own tables)")
     return _grover_min(costs, key, threshold, config, tabulated)
+
+
+def streams(n_bits: int, config: GasConfig) -> bool:
+    """Whether a QUBO window of ``n`` bits is streamed: ``engine="streaming"``, or an exact ideal
+    engine (``"analytic"``/``"counting"``, depolarized or not) whose ``2^n`` costs and tables do
+    not fit in memory (``_checks.memory_limit_bytes``)."""
+    inner, _ = unwrap(config.search_engine)
+    if isinstance(inner, Streaming):
+        return True
+    if not isinstance(inner, (Analytic, Counting)) or n_bits > 62:
+        return False
+    return 2**n_bits * config.search_engine.bytes_per_string > memory_limit_bytes()
+
+
+def streaming_config(config: GasConfig) -> GasConfig:
+    """``config`` with its engine replaced by the streaming engine (its fidelity kept)."""
+    inner, _ = unwrap(config.search_engine)
+    if isinstance(inner, Streaming):
+        return config
+    if isinstance(config.engine, Depolarized):
+        raise ValueError("a window that must stream takes its noise as GasConfig(fidelity=...), "
+                         "not an engine wrapped in Depolarized by hand")
+    return dataclasses.replace(config, engine="streaming")
 
 
 @partial(jax.jit, static_argnums=(3,))
@@ -288,19 +324,39 @@ def _grover_min(costs, key, threshold, config, tabulated=None):
     return grover_min_traced(costs, key, threshold, config, tabulated)
 
 
+@partial(jax.jit, static_argnums=(3,))
+def _grover_min_streamed(qubo, key, threshold, config):
+    return grover_min_stream_traced(qubo, key, threshold, config)
+
+
 def grover_min_traced(costs, key, threshold, config: GasConfig, tabulated=None) -> GasResult:
     """``grover_min`` without checks, for use inside ``jit``/``vmap``/``scan``; NaN costs are
     never marked, and the result's status is then ``RESULTS.nan_costs``."""
     fidelity = chunked_fidelity(config.search_engine)
-    if fidelity is not None:  # the counting engine: rounds simulated in chunks (search.chunked)
-        return chunked_grover_min(costs, key, threshold, config, fidelity)
     n_total = costs.shape[0]
     nan = jnp.isnan(costs)
     costs = jnp.where(nan, jnp.inf, costs)
+    if fidelity is not None:  # the counting engine: rounds simulated in chunks (search.chunked)
+        return chunked_grover_min(CostTable(costs), key, threshold, config, fidelity, jnp.any(nan))
     data = config.search_engine.prepare(costs, tabulated)
     state = gas_init(key, threshold, data, n_total, config)
     state = jax.lax.while_loop(lambda s: ~s.done, lambda s: gas_step(s, costs, data, config), state)
     return gas_result(state, threshold, jnp.any(nan), n_total)
+
+
+def grover_min_stream_traced(qubo: Qubo, key, threshold, config: GasConfig) -> GasResult:
+    """GroverMin on a QUBO window through the streaming engine (``config``'s engine must be it,
+    bare or depolarized), for use inside ``jit``/``scan``."""
+    return stream_search(QuboStream.of(qubo), key, threshold, config)
+
+
+def stream_search(source: QuboStream, key, threshold, config: GasConfig) -> GasResult:
+    """``grover_min_stream_traced`` on a prepared stream (its tables made once per window)."""
+    fidelity = chunked_fidelity(config.search_engine)
+    if fidelity is None or not isinstance(unwrap(config.search_engine)[0], Streaming):
+        raise TypeError(f"a streamed window needs the streaming engine, got {config.search_engine.name}")
+    result = chunked_grover_min(source, key, threshold, config, fidelity, jnp.bool_(False))
+    return result._replace(streamed=jnp.bool_(True))
 
 
 def gas_result(state: GasState, threshold, any_nan, n_total: int, rounds: int | None = None) -> GasResult:
@@ -312,7 +368,7 @@ def gas_result(state: GasState, threshold, any_nan, n_total: int, rounds: int | 
         improved=state.best_cost < threshold,
         status=jnp.where(any_nan, int(RESULTS.nan_costs), state.status).astype(jnp.int32),
         threshold_history=state.history_threshold[cut], rotations=state.history_rotations[cut],
-        candidate_costs=state.history_cost[cut])
+        candidate_costs=state.history_cost[cut], streamed=jnp.bool_(False))
 
 
 def durr_hoyer_bound(n_total: int) -> float:

@@ -115,6 +115,11 @@ def check_costs(costs, threshold, power_of_two: bool = False, scan_device: bool 
         costs = costs.astype(jnp.float64)
     if (on_host or scan_device) and is_concrete(costs) and np.any(np.isnan(np.asarray(costs))):
         raise ValueError("costs must not contain NaN (use +inf for strings never to be marked)")
+    return costs, check_threshold(threshold)
+
+
+def check_threshold(threshold) -> jax.Array:
+    """``τ`` checked: a real scalar, not NaN, as float64."""
     if threshold is None or isinstance(threshold, str) or jnp.iscomplexobj(threshold):
         raise TypeError(f"threshold must be a real number, got {threshold!r}")
     threshold = jnp.asarray(threshold, jnp.float64)
@@ -122,7 +127,7 @@ def check_costs(costs, threshold, power_of_two: bool = False, scan_device: bool 
         raise ValueError(f"threshold must be a scalar, got shape {tuple(threshold.shape)}")
     if is_concrete(threshold) and np.isnan(np.asarray(threshold)):
         raise ValueError("threshold must not be NaN (use +inf for a cold start)")
-    return costs, threshold
+    return threshold
 
 
 def _ideal_probabilities(costs, threshold, rotations, engine):

@@ -12,10 +12,12 @@ import numpy as np
 
 from quantgraph._checks import as_float_array, check_key, format_bytes, is_concrete, memory_limit_bytes
 from quantgraph.model.problem import TrajectoryProblem
-from quantgraph.solver.config import MAX_CHUNK, ROLLOUT_BATCH, QuantGraphConfig, check_config, check_search
+from quantgraph.solver.config import (MAX_CHUNK, ROLLOUT_BATCH, QuantGraphConfig, check_config, check_search,
+                                      streams_window)
 from quantgraph.solver.receding import solve_traced
 from quantgraph.solver.soft import check_temperature
 from quantgraph.solver.results import Solution, raise_on_failure
+from quantgraph.window.stream import stream_bytes
 
 BATCH_AXIS = "batch"  # the name of the 1-D device mesh's axis
 
@@ -33,7 +35,10 @@ def one_key_at_a_time(problem: TrajectoryProblem, config: QuantGraphConfig) -> b
     """Whether a batch runs its keys one after another (``lax.map``): a window is wider
     than the engine's ``vmap_bits``."""
     limit = config.gas.search_engine.vmap_bits
-    return limit is not None and max(_widths(problem, config)) > limit
+    n_windows = len(config.window.starts(problem.horizon))
+    streamed = any(streams_window(problem, config, bits * problem.n_inputs * config.control_horizon)
+                   for bits in config.bits_per_window(n_windows))
+    return streamed or (limit is not None and max(_widths(problem, config)) > limit)
 
 
 def batch_bytes(problem: TrajectoryProblem, config: QuantGraphConfig, n_keys: int, devices: int = 1) -> int:
@@ -43,7 +48,8 @@ def batch_bytes(problem: TrajectoryProblem, config: QuantGraphConfig, n_keys: in
     n_x, n_u, T = problem.n_states, problem.n_inputs, problem.horizon
     rolled = not (problem.is_lti_quadratic and problem.state_bounds is None)
     per_string = config.gas.search_engine.bytes_per_string
-    search = max(per_string * 2**n + config.gas.history_bytes(2**n)
+    search = max((stream_bytes(n) if streams_window(problem, config, n) else per_string * 2**n)
+                 + config.gas.history_bytes(2**n)
                  + (min(ROLLOUT_BATCH, 2**n) * 16 * (n_x + n_u + 2) if rolled else 0)
                  for n in _widths(problem, config))
     outputs = 8 * (2 * (T + 1) * n_x + 2 * T * (n_u + 2) + n_windows * (10 + config.control_horizon * n_u))

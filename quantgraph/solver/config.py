@@ -4,7 +4,8 @@ Threshold policies ``POLICIES`` and local-stage lookaheads ``LOOKAHEADS`` are
 described in ``solver.receding`` and ``solver.local``.  Memory: a window of
 ``n`` bits holds the engine's ``bytes_per_string·2^n`` bytes per key (costs,
 engine table) plus, on the rollout path, ``ROLLOUT_BATCH`` rolled-out strings
-at a time.
+at a time; a QUBO window that does not fit (or any, with ``engine="streaming"``) is
+streamed, in ``window.stream.stream_bytes(n)``.
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ import dataclasses
 from quantgraph._checks import check_int, check_window_size
 from quantgraph.model.problem import TrajectoryProblem
 from quantgraph.search.engines import Tabulated
-from quantgraph.search.gas import GasConfig
+from quantgraph.search.engines.streaming import check_stream
+from quantgraph.search.gas import GasConfig, streaming_config, streams
 from quantgraph.solver.policies import POLICY_OBJECTS, is_policy
 from quantgraph.window.spec import Window
 
@@ -115,10 +117,29 @@ def check_config(problem: TrajectoryProblem, config: QuantGraphConfig) -> None:
                          "(e.g. circuits.table_source(noise_model))")
     per_string = config.gas.search_engine.bytes_per_string
     for bits in sorted(set(config.bits_per_window(n_windows))):
-        check_window_size(bits * problem.n_inputs * n_c, per_string, f"global stage (M={bits}, N_c={n_c})")
+        n_bits, what = bits * problem.n_inputs * n_c, f"global stage (M={bits}, N_c={n_c})"
+        if streams(n_bits, config.gas):
+            if not qubo_windows(problem):
+                raise ValueError(f"{what}: a window of {n_bits} bits must stream (engines.Streaming), and only QUBO "
+                                 "windows stream: an LTI system with quadratic costs and no state box. This problem's "
+                                 "windows are rolled out; use fewer bits")
+            check_stream(n_bits, streaming_config(config.gas).search_engine, what,
+                         config.gas.history_bytes(2**n_bits))
+        else:
+            check_window_size(n_bits, per_string, what)
     if config.local_bits is not None:
         check_window_size(config.local_bits * problem.n_inputs, per_string,
                           f"local stage (M={config.local_bits})", "Use fewer local bits")
+
+
+def qubo_windows(problem: TrajectoryProblem) -> bool:
+    """Whether ``problem``'s windows are exact QUBOs (LTI, quadratic costs, no state box)."""
+    return problem.is_lti_quadratic and problem.state_bounds is None
+
+
+def streams_window(problem: TrajectoryProblem, config: QuantGraphConfig, n_bits: int) -> bool:
+    """Whether a global window of ``n`` bits is streamed (``search.gas.streams``; QUBO windows only)."""
+    return qubo_windows(problem) and streams(n_bits, config.gas)
 
 
 SEARCHES = ("gas", "exhaustive", "soft", "straight-through")

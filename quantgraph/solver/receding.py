@@ -32,9 +32,10 @@ import jax.numpy as jnp
 from quantgraph._checks import check_key
 from quantgraph.model.problem import TrajectoryProblem, trajectory_cost, trajectory_feasible
 from quantgraph.model.systems import rollout
-from quantgraph.search.gas import grover_min_traced
+from quantgraph.search.engines.streaming import QuboStream
+from quantgraph.search.gas import grover_min_traced, stream_search, streaming_config
 from quantgraph.search.results import RESULTS
-from quantgraph.solver.config import ROLLOUT_BATCH, QuantGraphConfig, check_config, check_search
+from quantgraph.solver.config import ROLLOUT_BATCH, QuantGraphConfig, check_config, check_search, streams_window
 from quantgraph.solver.local import local_stage_traced
 from quantgraph.solver.soft import SOFT_SEARCHES, check_temperature, soft_decision
 from quantgraph.solver.results import Solution, raise_on_failure
@@ -135,7 +136,8 @@ def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas",
         queries=out["queries"], rounds=out["rounds"], thresholds=out["threshold"],
         window_cost=out["cost"], window_min=out["min"],
         window_optimal=jnp.isfinite(out["cost"]) & (out["cost"] <= out["min"]),
-        improved=out["improved"], fallback=out["fallback"], plans=plans, local=local, status=out["status"])
+        improved=out["improved"], fallback=out["fallback"], plans=plans, local=local, status=out["status"],
+        streamed=out["streamed"])
 
 
 def _segments(bits: tuple[int, ...]):
@@ -153,22 +155,38 @@ def _window_step(problem, config, search, check, steps, temperature, carry, inpu
     grid = problem.grid
     n_c = config.control_horizon
     soft = search in SOFT_SEARCHES
-    costs = global_window_costs(problem, x, t, config.window, steps, differentiable=soft)
-    if check or search == "exhaustive":
-        best = jnp.argmin(costs)
-    window_min = costs[best] if check else jnp.float64(jnp.nan)
+    streamed = streams_window(problem, config, config.window.bits(grid))
+    if streamed and soft:
+        raise ValueError(f"search={search!r} weighs every string of a window at once, and a window of "
+                         f"{config.window.bits(grid)} bits is streamed (it does not fit, or engine='streaming'): "
+                         "use fewer bits or search='gas'")
+    if streamed:  # the window's costs recomputed from its QUBO pass by pass (engines.streaming)
+        source = QuboStream.of(window_qubo_traced(problem, x, t, config.window))
+        cost_at = source.costs_at
+        if check or search == "exhaustive":
+            best, least = source.argmin()
+    else:
+        costs = global_window_costs(problem, x, t, config.window, steps, differentiable=soft)
+        cost_at = lambda index: costs[index]
+        if check or search == "exhaustive":
+            best = jnp.argmin(costs)
+            least = costs[best]
+    window_min = least if check else jnp.float64(jnp.nan)
     if soft:
         return _soft_window_step(problem, n_c, search, temperature, costs, window_min, carry)
 
     incumbent_index = grid.index_from_levels(grid.nearest_levels(incumbent))
-    incumbent_cost = jnp.where(has_incumbent, costs[incumbent_index], jnp.inf)
+    incumbent_cost = jnp.where(has_incumbent, cost_at(incumbent_index), jnp.inf)
     policy = config.threshold_policy
     start = policy.start(tau, incumbent_cost)
 
     if search == "exhaustive":
-        index, improved = best, costs[best] < start
+        index, improved = best, least < start
         queries = rounds = jnp.int64(0)
         status = jnp.int32(int(RESULTS.successful))
+    elif streamed:
+        res = stream_search(source, key, start, streaming_config(config.gas))
+        index, improved, queries, rounds, status = res.index, res.improved, res.queries, res.rounds, res.status
     else:
         res = grover_min_traced(costs, key, start, config.gas)
         index, improved, queries, rounds, status = res.index, res.improved, res.queries, res.rounds, res.status
@@ -176,14 +194,14 @@ def _window_step(problem, config, search, check, steps, temperature, carry, inpu
     if policy.keeps_incumbent:
         index = jnp.where(improved | ~has_incumbent, index, incumbent_index)
         fallback = fallback & has_incumbent
-    chosen_cost = costs[index]
+    chosen_cost = cost_at(index)
     plan = grid.controls_from_index(index, n_c)
     x_next = problem.system.step(x, plan[0])
     tau_next = jnp.minimum(tau, chosen_cost)
     next_incumbent = jnp.concatenate([plan[1:], plan[-1:]])  # shift one step, hold the last
     status = jnp.where(jnp.isfinite(chosen_cost), status, int(RESULTS.infeasible)).astype(jnp.int32)
     out = dict(plan=plan, cost=chosen_cost, min=window_min, queries=queries, rounds=rounds,
-               threshold=start, improved=improved, fallback=fallback, status=status)
+               threshold=start, improved=improved, fallback=fallback, status=status, streamed=jnp.bool_(streamed))
     return (x_next, tau_next, next_incumbent, jnp.bool_(True)), out
 
 
@@ -199,6 +217,6 @@ def _soft_window_step(problem, n_c, search, temperature, costs, window_min, carr
     status = jnp.where(jnp.isfinite(cost), int(RESULTS.successful), int(RESULTS.infeasible)).astype(jnp.int32)
     zero = jnp.int64(0)
     out = dict(plan=plan, cost=cost, min=window_min, queries=zero, rounds=zero, threshold=jnp.float64(jnp.nan),
-               improved=jnp.bool_(False), fallback=jnp.bool_(False), status=status)
+               improved=jnp.bool_(False), fallback=jnp.bool_(False), status=status, streamed=jnp.bool_(False))
     next_incumbent = jnp.concatenate([plan[1:], plan[-1:]])  # shift one step, hold the last
     return (problem.system.step(x, plan[0]), tau, next_incumbent, jnp.bool_(True)), out

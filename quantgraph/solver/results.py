@@ -34,7 +34,8 @@ class Solution(NamedTuple):
     ``improved`` (GroverMin beat the start threshold), ``fallback``
     (nothing beat it: the incumbent (``shifted``) or the best measured string
     (``paper``) was kept); ``plans`` ``(W, N_c, n_u)``; ``local`` the
-    ``LocalResult`` or ``None``.
+    ``LocalResult`` or ``None``; ``streamed`` ``(W,)``: the window's costs were recomputed from its
+    QUBO pass by pass (``engines.Streaming``: chosen, or picked because the window did not fit).
     """
 
     xs: jax.Array
@@ -52,6 +53,7 @@ class Solution(NamedTuple):
     plans: jax.Array
     local: LocalResult | None
     status: jax.Array
+    streamed: jax.Array
 
 
 

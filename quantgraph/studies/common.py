@@ -48,9 +48,18 @@ def seed_keys(seeds) -> jax.Array:
 def window_bytes(n_bits: int, batch: int) -> int:
     """Peak bytes of a batch of searches over ``2**n_bits`` costs: the costs, the
     sorted table and the pivot compaction (~6 arrays of float64); batches over
-    the analytic engine's ``vmap_bits`` run one seed at a time (``solve_batch``)."""
+    the analytic engine's ``vmap_bits`` run one seed at a time (``solve_batch``); a QUBO
+    window that does not fit is streamed (``window.stream.stream_bytes``)."""
+    from quantgraph.search.gas import GasConfig, streams
+    from quantgraph.window.stream import stream_bytes
+
+    if streams(n_bits, GasConfig()):  # one seed at a time: the stream and the search's history
+        return stream_bytes(n_bits) + GasConfig().history_bytes(2**n_bits)
     engine = ENGINES["analytic"]
     return engine.bytes_per_string * 2**n_bits * (batch if n_bits <= engine.vmap_bits else 1)
+
+
+STREAMED_SEEDS = range(3)   # seeds of a study's cells past 24 bits (a streamed search: seconds to minutes)
 
 
 def mean_std(values) -> tuple[float, float]:

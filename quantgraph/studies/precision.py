@@ -24,17 +24,19 @@ import numpy as np
 
 from quantgraph.model.examples import double_integrator_problem
 from quantgraph.solver.batch import solve_batch
-from quantgraph.solver.config import QuantGraphConfig
+from quantgraph.solver.config import QuantGraphConfig, streams_window
 from quantgraph.solver.receding import global_window_costs
+from quantgraph.window.qubo import window_qubo_traced
 from quantgraph.window.spec import Window
-from quantgraph.studies.common import (CLOSED_LOOP_FIELDS, Study, closed_loop_records, fit_line, markdown_table,
+from quantgraph.window.stream import stream_min, stream_tables
+from quantgraph.studies.common import (CLOSED_LOOP_FIELDS, STREAMED_SEEDS, Study, closed_loop_records, fit_line, markdown_table,
                                        mean_std, seed_keys, window_bytes)
 
 PRECISION_CONTROL_HORIZON = 2
 # per system: the grid of M (full, quick), the prediction horizon of its windows, dt and the
 # collocation intervals per step of its continuous-time reference
 PRECISION_SYSTEMS = {
-    "double-integrator": dict(bits=range(2, 13), quick_bits=range(2, 5), prediction_horizon=None, dt=0.1,
+    "double-integrator": dict(bits=range(2, 16), quick_bits=range(2, 5), prediction_horizon=None, dt=0.1,
                               intervals=8),
     "cart-pole": dict(bits=range(2, 9), quick_bits=range(2, 4), prediction_horizon=15, dt=0.05, intervals=4),
 }
@@ -48,7 +50,8 @@ def _precision_grid(system: str, quick: bool) -> list[dict]:
         base = {"system": system, "M": M}
         cells.append({**base, "search": "exhaustive", "seed": 0})
         cells.append({**base, "search": "window", "seed": 0})
-        cells += [{**base, "search": "gas", "seed": s} for s in seeds]
+        streamed = M * PRECISION_CONTROL_HORIZON > 24 and not quick  # streamed windows: fewer seeds
+        cells += [{**base, "search": "gas", "seed": s} for s in (STREAMED_SEEDS if streamed else seeds)]
     return cells
 
 
@@ -116,7 +119,14 @@ def _window_references(system: str, plans) -> tuple[np.ndarray, int]:
     return np.asarray(out), failed
 
 
-_window_costs_jit = jax.jit(global_window_costs, static_argnums=(3, 4))
+@functools.partial(jax.jit, static_argnums=(3, 4))
+def _window_argmin(problem, x, t, window, steps):
+    """The window's best string and its cost: streamed (``window.stream``) where it does not fit."""
+    if streams_window(problem, QuantGraphConfig(), window.bits(problem.grid)):
+        return stream_min(stream_tables(window_qubo_traced(problem, x, t, window)))
+    costs = global_window_costs(problem, x, t, window, steps)
+    best = jnp.argmin(costs)
+    return best, costs[best]
 
 
 def _precision_evaluate(config: dict, seeds: list) -> list[dict]:
@@ -128,9 +138,9 @@ def _precision_evaluate(config: dict, seeds: list) -> list[dict]:
         window = Window(n_c, H)
         mins, plans = [], []
         for t in window.starts(problem.horizon):
-            costs = _window_costs_jit(problem, jnp.asarray(xs[t]), t, window, window.longest(problem.horizon))
-            best = int(jnp.argmin(costs))
-            mins.append(float(costs[best]))
+            best, least = _window_argmin(problem, jnp.asarray(xs[t]), t, window, window.longest(problem.horizon))
+            best = int(best)
+            mins.append(float(least))
             plans.append(np.asarray(problem.grid.controls_from_index(best, n_c)).tolist())
         return [{"window_min": mins, "window_plan": plans}]
     config_ = QuantGraphConfig(global_bits=M, control_horizon=n_c, policy="shifted", prediction_horizon=H)
@@ -210,10 +220,19 @@ def _precision_summarize(rows: list) -> dict:
                      np.log2([r["gas_queries_per_window_mean"] for r in table if r["gas_queries_per_window_mean"] > 0]))
     budget = _budget_view(table)
     slope = budget["exponent_fit"]["slope"]
+    in_memory = [r for r in table if r["bits"] <= 24]  # the grid before windows streamed
+    budget_24 = _budget_view(in_memory) if len(in_memory) < len(table) else None
+    if budget_24 is not None:
+        closer = abs(slope - 2) < abs(budget_24["exponent_fit"]["slope"] - 2)
+        streamed_note = (f" (fitted to M ≤ {in_memory[-1]['M']} alone, the windows held in memory: "
+                         f"{budget_24['exponent_fit']['slope']:.2f}; the streamed windows to M = {table[-1]['M']} move "
+                         f"the slope {'closer to' if closer else 'farther from'} 2)")
+    else:
+        streamed_note = ""
     conclusion = (f"Precision vs bits ({system.replace('-', ' ')}, N_c=2, M={table[0]['M']}…{table[-1]['M']}): the window "
                   f"error falls as 2^({alpha['slope']:.2f}·M) and GroverMin's queries per window grow as "
                   f"2^({beta['slope']:.2f}·M); at equal query budgets log ε_q ≈ {slope:.2f}·log ε_c "
-                  f"(paper: 2), and GroverMin reaches a strictly smaller error "
+                  f"(paper: 2){streamed_note}, and GroverMin reaches a strictly smaller error "
                   + (f"at every budget from Q = {budget['gas_better_from_budget']:.0f} queries per window on. "
                      if budget["gas_better_from_budget"] else "at no budget from which it stays ahead on this grid. ")
                   + f"The closed-loop cost is not monotone in M (receding-horizon loops "
@@ -222,7 +241,8 @@ def _precision_summarize(rows: list) -> dict:
                   f"{max(r['error_vs_receding'] for r in table if r['error_vs_receding'] is not None):+.3g}.")
     return {"system": system, "references": J, "reference_failures": refs["failures"],
             "window_warm_start_failures": warm_failures, "rows": table,
-            "window_error_fit": alpha, "gas_query_fit": beta, "budget_view": budget, "conclusion": conclusion}
+            "window_error_fit": alpha, "gas_query_fit": beta, "budget_view": budget,
+            "budget_view_in_memory": budget_24, "conclusion": conclusion}
 
 
 def _difference(a, b):

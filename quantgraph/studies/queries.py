@@ -16,7 +16,7 @@ import numpy as np
 from quantgraph.model.examples import double_integrator_problem
 from quantgraph.solver.batch import solve_batch
 from quantgraph.solver.config import QuantGraphConfig
-from quantgraph.studies.common import (CLOSED_LOOP_FIELDS, Study, closed_loop_records, fit_line, markdown_table,
+from quantgraph.studies.common import (CLOSED_LOOP_FIELDS, STREAMED_SEEDS, Study, closed_loop_records, fit_line, markdown_table,
                                        mean_std, seed_keys, window_bytes)
 
 QUERY_BITS = 6
@@ -25,12 +25,12 @@ QUERY_BITS = 6
 def _queries_grid(quick: bool) -> list[dict]:
     seeds = range(2) if quick else range(10)
     horizons = (10, 20, 30) if quick else (10, 20, 50, 100, 150, 200)
-    mono = {2: range(1, 7), 6: range(1, 3)} if quick else {2: range(1, 13), 6: range(1, 5)}
+    mono = {2: range(1, 7), 6: range(1, 3)} if quick else {2: range(1, 17), 6: range(1, 6)}  # to 32 and 30 bits
     dp = {2: (1, 2, 4, 6), 6: (1, 2)} if quick else {2: (1, 2, 3, 4, 6, 8, 10, 12, 16, 20, 30, 40),
                                                       6: (1, 2, 3, 4, 5, 6)}
     cells = [{"series": "receding", "M": QUERY_BITS, "T": T, "seed": s} for T in horizons for s in seeds]
     cells += [{"series": "monolithic", "M": M, "T": T, "seed": s} for M, Ts in mono.items() for T in Ts
-              for s in seeds]
+              for s in (seeds if M * T <= 24 else STREAMED_SEEDS)]  # past 24 bits the window streams
     cells += [{"series": "dp", "M": M, "T": T, "seed": 0} for M, Ts in dp.items() for T in Ts]
     return cells
 
@@ -87,6 +87,8 @@ def _queries_summarize(rows: list) -> dict:
                      "exhaustive_evaluations": 2.0 ** (M * T)})
     big = [r for r in mono if r["bits"] >= 6]
     exponential = fit_line([r["bits"] for r in big], np.log2([r["queries_mean"] for r in big]))
+    in_memory = [r for r in big if r["bits"] <= 24]  # the range before windows streamed
+    exponential_24 = fit_line([r["bits"] for r in in_memory], np.log2([r["queries_mean"] for r in in_memory]))
     dp = [{"M": c["M"], "T": c["T"], "evaluations": r["evaluations"], "cost": r["cost"],
            "skipped": r.get("skipped")} for c, r in series("dp")]
     dp_fits = {}
@@ -119,14 +121,20 @@ def _queries_summarize(rows: list) -> dict:
     conclusion = (f"Query scaling (double integrator): the receding-horizon stage (M={QUERY_BITS}, N_c=2) spends "
                   f"{linear['slope']:.0f}·T {linear['intercept']:+.0f} queries (R² = {linear['r2']:.4f}, "
                   f"T = {receding[0]['T']}…{receding[-1]['T']}); a monolithic GroverMin over n = M·T bits spends "
-                  f"2^({exponential['slope']:.3f}·n {exponential['intercept']:+.2f}) (paper: 2^(n/2)). Dynamic "
+                  f"2^({exponential['slope']:.3f}·n {exponential['intercept']:+.2f}) for n = {min(r['bits'] for r in big)}…"
+                  f"{max(r['bits'] for r in big)} (paper: 2^(n/2)"
+                  + (f"; {exponential_24['slope']:.3f}·n fitted to n ≤ 24 alone: the slope is "
+                     f"{'closer to' if abs(exponential['slope'] - 0.5) < abs(exponential_24['slope'] - 0.5) else 'farther from'}"
+                     f" 1/2 with the streamed points" if len(in_memory) < len(big) else "")
+                  + "). Dynamic "
                   f"programming over the merged lattice of states finds the exact monolithic optimum in "
                   f"∝ T^{dp_fits.get('2', {}).get('slope', math.nan):.2f} evaluations at M=2 (polynomial): it "
                   f"needs fewer evaluations than monolithic GroverMin needs queries at {where}. "
                   f"The receding-horizon stage stays far cheaper than either but is not the monolithic optimum; "
                   f"on a nonlinear system states do not merge and DP is the exhaustive tree.")
     return {"receding": receding, "receding_linear_fit": linear, "monolithic": mono,
-            "monolithic_exponential_fit_log2": exponential, "dp": dp, "dp_loglog_fits": dp_fits,
+            "monolithic_exponential_fit_log2": exponential, "monolithic_exponential_fit_log2_to_24_bits": exponential_24,
+            "dp": dp, "dp_loglog_fits": dp_fits,
             "dp_beats_monolithic_gas": dp_wins, "dp_crossover": crossover, "conclusion": conclusion}
 
 

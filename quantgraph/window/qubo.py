@@ -71,11 +71,15 @@ def evaluate(qubo: Qubo, bits: jax.Array) -> jax.Array:
     return jnp.einsum("...i,ij,...j->...", b, qubo.Q, b) + b @ qubo.q + qubo.c
 
 
-def all_costs(qubo: Qubo, dtype=jnp.float64) -> jax.Array:
+def all_costs(qubo: Qubo, dtype=jnp.float64, out: jax.Array | None = None) -> jax.Array:
     """Every string's cost, ``(2**n,)`` indexed by string index (blocked kernel).
 
     Args:
       qubo: a ``Qubo`` of ``n`` bits (checked with ``make_qubo``).
+      out: a JAX array of shape ``(2**n,)`` and ``dtype`` to write the costs into (donated:
+        it is consumed, and the result takes its memory, which skips a fresh allocation's
+        first-touch page faults, e.g. when the costs of window after window are made);
+        ``None``: a new array.
       dtype: float64 (default) or float32 where the costs' dynamic range allows;
         other types are refused (integers round or saturate the costs, float16's
         11-bit significand ties and reorders them, so the argmin moves).  A float32
@@ -93,7 +97,15 @@ def all_costs(qubo: Qubo, dtype=jnp.float64) -> jax.Array:
         raise TypeError(f"dtype must be float64 or float32, got {name}: integer and bool types round or "
                         "saturate the costs, and float16 has too few digits to keep their order")
     check_window_size(qubo.n_bits, np.dtype(name).itemsize, "all_costs")
-    costs = _all_costs(qubo, name)
+    if out is None:
+        costs = _all_costs(qubo, name)
+    else:
+        if not isinstance(out, jax.Array) or out.shape != (2**qubo.n_bits,) or out.dtype != np.dtype(name):
+            raise ValueError(f"out must be a JAX array of shape ({2**qubo.n_bits},) and dtype {name} (it is donated), "
+                             f"got {type(out).__name__} {getattr(out, 'shape', '')} {getattr(out, 'dtype', '')}")
+        if out.is_deleted():
+            raise ValueError("out has been donated already (use the array all_costs returned)")
+        costs = _all_costs_into(qubo, out, name)
     if name == "float32" and is_concrete(costs) and qubo.n_bits >= 1:
         _warn_if_float32_may_reorder(qubo, costs)
     return costs
@@ -120,6 +132,12 @@ def _warn_if_float32_may_reorder(qubo: Qubo, costs: jax.Array) -> None:
 
 @partial(jax.jit, static_argnums=(1,))
 def _all_costs(qubo: Qubo, dtype: str) -> jax.Array:
+    return all_costs_traced(qubo, dtype)
+
+
+@partial(jax.jit, static_argnums=(2,), donate_argnums=(1,), keep_unused=True)
+def _all_costs_into(qubo: Qubo, out: jax.Array, dtype: str) -> jax.Array:
+    del out  # donated (kept although unused): the result, of its shape and dtype, takes its buffer
     return all_costs_traced(qubo, dtype)
 
 

@@ -2,15 +2,14 @@
 and brute force."""
 
 import dataclasses
-import math
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from scipy import stats
 
 import quantgraph as qg
+from conftest import assert_same_search_distribution
 from quantgraph.search.engines import counting
 from quantgraph.search.gas import GasConfig, grover_min_traced
 from quantgraph.search.results import RESULTS
@@ -64,16 +63,7 @@ def test_counting_search_has_the_analytic_distribution(rng, name, n):
     threshold = float(np.median(costs)) if start == "median" else jnp.inf
     analytic = searches(costs, config, threshold)
     chunked = searches(costs, dataclasses.replace(config, engine="counting"), threshold)
-    lowest = costs.min()
-    hits = [np.mean(r.cost == lowest) for r in (analytic, chunked)]
-    pooled = np.mean(hits)
-    if 0 < pooled < 1:
-        z = (hits[0] - hits[1]) / math.sqrt(2 * pooled * (1 - pooled) / len(KEYS))
-        assert abs(z) < 2.576, (hits, z)
-    else:
-        assert hits[0] == hits[1]
-    for field in ("queries", "rounds"):
-        assert stats.ks_2samp(getattr(analytic, field), getattr(chunked, field)).pvalue > 0.01, field
+    assert_same_search_distribution(analytic, chunked, costs.min())
     assert set(np.unique(chunked.status)) <= set(np.unique(analytic.status)) | {0}
 
 

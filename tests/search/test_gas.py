@@ -162,7 +162,8 @@ def test_bad_search_input(costs, threshold, match):
 @pytest.mark.parametrize("engine", ["analytic", "counting"])
 def test_grover_min_takes_a_qubo(rng, engine, monkeypatch):
     """A ``Qubo`` is searched through its costs: the same result as the cost vector, bit for bit;
-    a QUBO whose window does not fit is refused before its costs are made."""
+    a QUBO whose window does not fit is streamed (tests/search/test_streaming.py), and one that
+    cannot even stream in the memory limit is refused before any work."""
     Q = rng.normal(size=(9, 9))
     qubo = qg.make_qubo((Q + Q.T) / 2, rng.normal(size=9), 0.5)
     config = qg.GasConfig(engine=engine)
@@ -172,6 +173,7 @@ def test_grover_min_takes_a_qubo(rng, engine, monkeypatch):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     with pytest.raises(ValueError, match="finite"):
         qg.grover_min(qg.Qubo(qubo.Q, qubo.q.at[0].set(np.nan), qubo.c), jax.random.key(0))
+    # too large for the table, and at 9 bits the stream's block and history need more still
     monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", str(2**9 * config.search_engine.bytes_per_string - 1))
-    with pytest.raises(ValueError, match="grover_min: a window of 9 bits"):
+    with pytest.raises(ValueError, match="grover_min: streaming a window of 9 bits needs"):
         qg.grover_min(qubo, jax.random.key(0), config=config)

@@ -332,3 +332,25 @@ def test_jit_on_a_problem_does_not_recompile_when_only_the_bounds_change():
         qg.window_qubo(_bounded_problem(lo, hi), np.zeros(3), 1, 2)
         qg.window_costs(_bounded_problem(lo, hi), np.zeros(3), 1, 2)
     assert (qubo_module._window_qubo._cache_size(), rollout_module._window_costs._cache_size()) == sizes
+
+
+def test_all_costs_into_a_donated_buffer(rng):
+    """``out=``: the same costs bit for bit, written into the donated buffer (consumed); a buffer
+    of the wrong shape or dtype, a numpy array or a consumed one is refused."""
+    Q = rng.normal(size=(10, 10))
+    qubo = qg.make_qubo((Q + Q.T) / 2, rng.normal(size=10), 0.25)
+    fresh = np.asarray(qg.all_costs(qubo))
+    buffer = jnp.zeros(2**10)
+    pointer = buffer.unsafe_buffer_pointer()
+    costs = qg.all_costs(qubo, out=buffer)
+    assert buffer.is_deleted() and costs.unsafe_buffer_pointer() == pointer
+    np.testing.assert_array_equal(np.asarray(costs), fresh)
+    again = qg.all_costs(qubo, out=costs)
+    np.testing.assert_array_equal(np.asarray(again), fresh)
+    for bad in (jnp.zeros(2**9), jnp.zeros(2**10, jnp.float32), np.zeros(2**10)):
+        with pytest.raises(ValueError, match="out must be a JAX array of shape"):
+            qg.all_costs(qubo, out=bad)
+    with pytest.raises(ValueError, match="donated already"):
+        qg.all_costs(qubo, out=buffer)
+    np.testing.assert_array_equal(np.asarray(qg.all_costs(qubo, "float32", out=jnp.zeros(2**10, jnp.float32))),
+                                  np.asarray(qg.all_costs(qubo, "float32")))

@@ -2,7 +2,8 @@
 
 ``analytic`` (exact, ``O(log N)`` per measurement), ``counting`` (exact, no sort: a
 counting pass per improvement, rounds in chunks), ``statevector`` (``O(N·r)``),
-``tabulated`` (given distributions, or a host ``source`` that tabulates each
+``streaming`` (exact, for QUBO windows past memory: the counting engine's process with the
+costs recomputed pass by pass, ``window.stream``), ``tabulated`` (given distributions, or a host ``source`` that tabulates each
 window, e.g. Aer under gate noise) and ``noise.Depolarized`` (global
 depolarizing noise around any engine).  ``GasConfig(engine=...)`` takes a
 name from ``ENGINES`` or any ``Engine`` instance.
@@ -13,8 +14,10 @@ from quantgraph.search.engines.base import Engine
 from quantgraph.search.engines.counting import Counting
 from quantgraph.search.engines.noise import Depolarized
 from quantgraph.search.engines.statevector import Statevector
+from quantgraph.search.engines.streaming import Streaming
 from quantgraph.search.engines.tabulated import Tabulated
 
-ENGINES = {"analytic": Analytic(), "counting": Counting(), "statevector": Statevector(), "tabulated": Tabulated()}
+ENGINES = {"analytic": Analytic(), "counting": Counting(), "statevector": Statevector(), "tabulated": Tabulated(),
+           "streaming": Streaming()}
 
-__all__ = ["Engine", "Analytic", "Counting", "Statevector", "Tabulated", "Depolarized", "ENGINES"]
+__all__ = ["Engine", "Analytic", "Counting", "Statevector", "Streaming", "Tabulated", "Depolarized", "ENGINES"]

@@ -53,18 +53,41 @@ def draw(costs: jax.Array, marked: MarkedSet, ranks: jax.Array, inside: bool) ->
     """Indices of the strings of rank ``ranks`` (any shape, each in ``[0, t)`` for ``inside``, else
     in ``[0, N − t)``) among the marked (``inside``) or unmarked strings, in index order."""
     rows = _rows(costs)
-    width = rows.shape[1]
+    return draw_from_rows(marked, rows.shape[1], lambda row: rows[row], ranks, inside)[0]
+
+
+def draw_from_rows(marked: MarkedSet, width: int, row_costs, ranks: jax.Array, inside: bool):
+    """``draw`` for strings grouped in rows of ``width``, ``row_costs(rows)`` giving each row's
+    costs (``rows.shape + (width,)``): the indices drawn and their costs."""
     cumulative = marked.cumulative
     if not inside:
-        cumulative = jnp.arange(1, cumulative.shape[0] + 1, dtype=jnp.int32) * width - cumulative
-    ranks = ranks.astype(jnp.int32)
+        cumulative = jnp.arange(1, cumulative.shape[0] + 1, dtype=cumulative.dtype) * width - cumulative
+    ranks = ranks.astype(cumulative.dtype)
     row = jnp.minimum(jnp.searchsorted(cumulative, ranks, side="right", method="scan_unrolled"),
                       cumulative.shape[0] - 1)
     before = jnp.where(row > 0, cumulative[jnp.maximum(row - 1, 0)], 0)
-    hit = rows[row] < marked.threshold
+    costs = row_costs(row)
+    hit = costs < marked.threshold
     hit = hit if inside else ~hit
     column = jnp.argmax(jnp.cumsum(hit, axis=-1) == (ranks - before + 1)[..., None], axis=-1)
-    return row.astype(jnp.int64) * width + column
+    return row.astype(jnp.int64) * width + column, jnp.take_along_axis(costs, column[..., None], axis=-1)[..., 0]
+
+
+class CostTable(NamedTuple):
+    """The costs in memory as GroverMin's source of marked sets and draws (``search.chunked``)."""
+
+    costs: jax.Array
+
+    @property
+    def n_total(self) -> int:
+        return self.costs.shape[0]
+
+    def marked_set(self, threshold, previous: MarkedSet | None = None) -> MarkedSet:
+        return marked_set(self.costs, threshold)
+
+    def draw(self, marked: MarkedSet, ranks: jax.Array, inside: bool):
+        rows = _rows(self.costs)
+        return draw_from_rows(marked, rows.shape[1], lambda row: rows[row], ranks, inside)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,0 +1,160 @@
+"""The streaming engine: exact ideal-device GroverMin on a QUBO window whose costs are never held.
+
+The counting engine's process (``engines.counting``, ``search.chunked``) needs the costs
+only through the marked set's row counts (one pass per improvement) and the costs of
+the rows its draws fall in.  Here both are recomputed from the QUBO
+(``window.stream``): a pass walks the window block by block and keeps one count per
+row, and a draw recomputes its one row.  Once the marked strings lie in fewer than
+``RESTRICT`` of the rows, a pass recomputes only the rows that held marked strings at
+the previous threshold (the marked set only shrinks).  Memory is ``window.stream.stream_bytes``
+(0.12 GiB at 32 bits, 0.28 GiB at 40, under 1 GiB to 44), not ``2^n``.  With the same key and the
+same costs (``window.stream.stream_costs``) it measures the counting engine's strings,
+bit for bit; its outcome distribution is the analytic engine's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from quantgraph._checks import format_bytes, memory_limit_bytes, MEMORY_VARIABLE
+from quantgraph.search.engines.base import Engine
+from quantgraph.search.engines.counting import MarkedSet, draw_from_rows
+from quantgraph.window import stream
+
+RESTRICT = 0.4   # restricted passes once fewer than this fraction of rows hold marked strings
+
+
+class QuboStream(NamedTuple):
+    """A QUBO window as GroverMin's source of marked sets and draws (``search.chunked``)."""
+
+    tables: stream.Tables
+
+    @classmethod
+    def of(cls, qubo) -> "QuboStream":
+        """The stream of a ``Qubo`` (traced: its tables, ``O(n·2^{n/2})``)."""
+        return cls(stream.stream_tables(qubo))
+
+    @property
+    def n_total(self) -> int:
+        return 2**self.tables.layout.n_bits
+
+    def marked_set(self, threshold, previous: MarkedSet | None = None) -> MarkedSet:
+        """The row counts of ``{L < τ}``: a full pass, or (below ``previous``'s threshold, with
+        few non-empty rows) a pass over the rows ``previous`` marks."""
+        threshold = jnp.asarray(threshold, jnp.float64)
+        if previous is None:
+            counts = stream.count_rows(self.tables, threshold)
+        else:
+            counts = jnp.diff(previous.cumulative, prepend=0)
+            few = jnp.sum(counts > 0) < RESTRICT * counts.shape[0]
+            counts = jax.lax.cond(few, lambda: stream.count_rows_within(self.tables, threshold, counts),
+                                  lambda: stream.count_rows(self.tables, threshold))
+        return MarkedSet(threshold, jnp.cumsum(counts, dtype=jnp.int64))
+
+    def draw(self, marked: MarkedSet, ranks: jax.Array, inside: bool):
+        return draw_from_rows(marked, self.tables.layout.width, lambda rows: stream.row_costs(self.tables, rows),
+                              ranks, inside)
+
+    def costs_at(self, index: jax.Array) -> jax.Array:
+        return stream.costs_at(self.tables, index)
+
+    def argmin(self) -> tuple[jax.Array, jax.Array]:
+        return stream.stream_min(self.tables)
+
+
+@dataclasses.dataclass(frozen=True)
+class Streaming(Engine):
+    """Exact for the ideal device, on QUBO windows of any size: costs recomputed per pass.
+
+    Args:
+      time_budget: seconds a search may be expected to take; a window whose estimate
+        (``estimate_seconds``) exceeds it is refused before any work.  ``None``: no limit.
+    """
+
+    time_budget: float | None = None
+
+    name = "streaming"
+    bytes_per_string = 0    # memory is stream.stream_bytes(n), not per string
+    vmap_bits = 0           # one window after another: a pass per improvement, never run twice
+
+    def __post_init__(self):
+        if self.time_budget is not None:
+            if isinstance(self.time_budget, bool) or not isinstance(self.time_budget, (int, float)) \
+                    or not math.isfinite(self.time_budget) or self.time_budget <= 0:
+                raise ValueError(f"time_budget must be a positive number of seconds or None, "
+                                 f"got {self.time_budget!r}")
+
+    def prepare(self, costs, extra=None):
+        raise TypeError("the streaming engine runs inside search.chunked's rounds (GroverMin calls it there)")
+
+
+_RATE: list[float] = []
+
+
+def pass_rate() -> float:
+    """Strings per second of one pass on this machine (measured once, on a 2^24-string pass)."""
+    if not _RATE:
+        n = 24
+        tables = stream.Tables(jnp.zeros(2 ** (n // 2)), jnp.zeros(2 ** (n - n // 2)),
+                               jnp.zeros((n - n // 2, 2 ** (n // 2))))
+        count = jax.jit(stream.count_rows)
+        count(tables, 0.0).block_until_ready()
+        start = time.perf_counter()
+        count(tables, 0.0).block_until_ready()
+        _RATE.append(2**n / max(time.perf_counter() - start, 1e-9))
+    return _RATE[0]
+
+
+def estimate_seconds(n_bits: int) -> float:
+    """A cold-started search's expected time on this machine: ``stream.expected_passes(n)``
+    full passes at ``pass_rate()`` (a cost per string that grows with ``n_hi``, scaled from
+    the measured 12 bits of ``hi`` to ``n − ⌊n/2⌋``)."""
+    shape = stream.layout(n_bits)
+    return stream.expected_passes(n_bits) * 2**n_bits / pass_rate() * max(shape.n_hi, 1) / 12
+
+
+def check_stream(n_bits: int, engine, what: str, history_bytes: int = 0, qubo=None) -> None:
+    """Refuse, before any work, a window the streaming engine cannot search: more than 62 bits, a
+    ``qubo`` whose costs could overflow float64, a memory limit below ``stream.stream_bytes`` (plus
+    the search's history), or an expected time (``estimate_seconds``) beyond ``engine.time_budget``
+    (``engine``: ``Streaming``, bare or depolarized)."""
+    import numpy as np  # host-side checks only
+
+    if n_bits > 62:
+        raise ValueError(f"{what}: {n_bits} bits is more than the 62 an index can hold")
+    if qubo is not None:
+        try:
+            scale = float(sum(np.abs(np.asarray(part, np.float64)).sum() for part in qubo))
+        except jax.errors.TracerArrayConversionError:
+            scale = 0.0  # traced: nothing to check here
+        if not scale < 1e300:
+            raise ValueError(f"{what}: the QUBO's entries sum to {scale:.3g} in absolute value, so its costs "
+                             "could overflow float64; rescale it")
+    need, limit = stream.stream_bytes(n_bits) + history_bytes, memory_limit_bytes()
+    if need > limit:
+        raise ValueError(f"{what}: streaming a window of {n_bits} bits needs {format_bytes(need)} (the stream's "
+                         f"tables, row counts and one block, and the search's history); the memory limit is "
+                         f"{format_bytes(limit)} (half the RAM, or {MEMORY_VARIABLE}). Raise the limit or use fewer bits")
+    budget = unwrap_streaming(engine).time_budget
+    if budget is not None:
+        seconds = estimate_seconds(n_bits)
+        if seconds > budget:
+            raise ValueError(f"{what}: streaming a window of {n_bits} bits is expected to take about {seconds:.3g} s "
+                             f"here ({stream.expected_passes(n_bits):.1f} passes over 2**{n_bits} strings at "
+                             f"{pass_rate():.3g} strings/s), more than time_budget={budget:g} s. "
+                             "Use fewer bits or a larger time_budget")
+
+
+def unwrap_streaming(engine):
+    """The ``Streaming`` engine inside any ``Depolarized`` layers (``TypeError`` if there is none)."""
+    while hasattr(engine, "inner"):
+        engine = engine.inner
+    if not isinstance(engine, Streaming):
+        raise TypeError(f"expected the streaming engine, got {engine!r}")
+    return engine

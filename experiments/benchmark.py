@@ -20,6 +20,9 @@ is the median of several repetitions after compilation.  Sections:
 6d. a cart-pole rollout window with the masked scan against the exact-length loop;
 6e. the soft closed loop's forward + backward pass against its forward pass (target ≤ 5×);
 7. the Aer time per instance of the gate-level verification suite;
+7b. the gate-level GroverMin (``LazyTabulated(circuits.lazy_source())``: Aer for the visited
+    ``(τ, r)`` only, memoized) per run on 8-bit windows, beside the eager table's estimated cost
+    and qiskit-optimization's ``GroverOptimizer`` (when installed);
 8. each full study (``quantgraph study NAME``) from an empty folder (target < 30 min each
    for ``precision`` and ``queries``); ``--skip-studies`` leaves this section out.
 """
@@ -27,6 +30,7 @@ is the median of several repetitions after compilation.  Sections:
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import math
 import os
 import platform
@@ -492,6 +496,108 @@ def bench_verify() -> list[str]:
     return rows
 
 
+GATE_LEVEL_SCALES = (2**6, 2**8)   # integer coefficients up to 64 and 256: 65 and 148 thresholds
+
+
+def gate_level_windows() -> list[tuple[str, object]]:
+    """The 8-bit windows of the gate-level comparison: the double integrator at ``t = 0`` with
+    ``M = 4``, ``N_c = 2``, scaled to integers (``circuits.to_integer``) so that qiskit-optimization's
+    ``GroverOptimizer`` (a ``QuadraticProgram``) takes the same costs."""
+    from quantgraph import circuits
+    from quantgraph.window.qubo import window_qubo
+
+    problem = qg.double_integrator_problem(bits=4)
+    qubo = window_qubo(problem, problem.x0, 0, 2)
+    return [(f"double integrator t=0, M=4, N_c=2, integers ≤ {scale}",
+             circuits.to_integer(qubo, max_coefficient=scale)) for scale in GATE_LEVEL_SCALES]
+
+
+def grover_optimizer_run(window, seed: int) -> tuple[float, float]:
+    """(seconds, best value) of one qiskit-optimization ``GroverOptimizer`` run on the integer
+    ``window`` (default ``num_iterations=3``, ``StatevectorSampler``, value register wide enough
+    for ``L − τ`` at every threshold it can reach)."""
+    from qiskit.primitives import StatevectorSampler
+    from qiskit_optimization import QuadraticProgram
+    from qiskit_optimization.algorithms import GroverOptimizer
+    from qiskit_optimization.utils import algorithm_globals
+
+    from quantgraph import circuits
+
+    n = window.n_bits
+    program = QuadraticProgram()
+    for j in range(n):
+        program.binary_var(f"x{j}")
+    program.minimize(constant=int(window.w), linear=[int(v) for v in window.v],
+                     quadratic={(f"x{i}", f"x{j}"): int(window.U[i, j])
+                                for i in range(n) for j in range(i + 1, n) if window.U[i, j]})
+    low, _ = window.bounds()
+    value_qubits = max(circuits.value_register_width(window, tau) for tau in (0, low))
+    algorithm_globals.random_seed = seed
+    optimizer = GroverOptimizer(value_qubits, sampler=StatevectorSampler(seed=seed))
+    start = time.perf_counter()
+    result = optimizer.solve(program)
+    return time.perf_counter() - start, float(result.fval)
+
+
+def bench_gate_level(runs: int = 3, peer_runs: int = 3, noise=(None, (1e-4, 1e-3))) -> list[str]:
+    """The gate-level GroverMin (``LazyTabulated(circuits.lazy_source(noise))``: Aer density-matrix
+    distributions of the visited ``(τ, r)`` only, memoized) on ``gate_level_windows``: wall per run,
+    the first on an empty cache (compiled: a warm-up run, then ``clear``), the next ``runs − 1`` on
+    other seeds with the cache kept, and the first seed again; Aer runs and iterations of the first
+    run; beside the eager table (every threshold × 16 rotations, estimated from one threshold's
+    Aer run) and qiskit-optimization's ``GroverOptimizer`` when it is installed."""
+    from quantgraph import circuits
+    from quantgraph.search.engines import LazyTabulated
+
+    rows = ["| window (8 bits) | noise (p₁, p₂) | eager table: thresholds, est. (s) | lazy: first run, empty "
+            "cache (s) | lazy: later runs, other seeds, median (s) | lazy: first seed again (s) | Aer runs / "
+            "iterations, first run | found min (lazy) | GroverOptimizer per run, median (s) | found min (peer) |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
+    peer = importlib.util.find_spec("qiskit_optimization") is not None
+    for name, window in gate_level_windows():
+        costs = window.costs().astype(np.float64)
+        best = float(costs.min())
+        thresholds = np.unique(costs).size + 1   # every cost and +inf (a cold start)
+        peer_cell = "not installed", "–"
+        if peer and peer_runs:
+            results = [grover_optimizer_run(window, seed) for seed in range(peer_runs)]
+            peer_cell = (f"{np.median([t for t, _ in results]):.1f}",
+                         f"{sum(v == best for _, v in results)}/{peer_runs}")
+        for rates in noise:
+            model = None if rates is None else circuits.depolarizing_noise(*rates)
+            start = time.perf_counter()   # two thresholds' full tables (the median's and +inf's)
+            circuits.tabulate(costs, np.full(costs.size, np.median(costs)), noise_model=model)
+            eager = (time.perf_counter() - start) / 2 * thresholds
+            cache = circuits.DistributionCache()
+            config = GasConfig(engine=LazyTabulated(circuits.lazy_source(model, cache=cache), max_bits=8))
+            search = lambda seed: jax.block_until_ready(qg.grover_min(costs, jax.random.key(seed), config=config))
+            search(0)
+            cache.clear()
+            times, found = [], []
+            for seed in range(runs):
+                start = time.perf_counter()
+                result = search(seed)
+                times.append(time.perf_counter() - start)
+                found.append(float(result.cost) == best)
+                if seed == 0:
+                    first_aer = f"{cache.simulations} / {cache.iterations}"
+            start = time.perf_counter()
+            search(0)
+            again = time.perf_counter() - start
+            later = f"{np.median(times[1:]):.2f}" if runs > 1 else "–"
+            label = "none" if rates is None else f"{rates[0]:g}, {rates[1]:g}"
+            rows.append(f"| {name} | {label} | {thresholds}, {eager:.0f} | {times[0]:.2f} | {later} | {again:.3f} | "
+                        f"{first_aer} | {sum(found)}/{runs} | {peer_cell[0] if rates is None else '–'} | "
+                        f"{peer_cell[1] if rates is None else '–'} |")
+    rows += ["", f"Lazy: {runs} seeds per row on one cache; the eager table is what `engine=\"tabulated\"` "
+             "simulates before its search starts (`circuits.tabulate`: every threshold × 16 rotations), "
+             "estimated from two thresholds' Aer runs. GroverOptimizer: qiskit-optimization's defaults "
+             f"(`num_iterations=3`), `StatevectorSampler`, {peer_runs} seeds"
+             + ("" if peer else " (qiskit-optimization is not installed here: `pip install qiskit-optimization`)")
+             + "."]
+    return rows
+
+
 def bench_studies() -> list[str]:
     """Wall time of every full study, run from an empty folder in a fresh process."""
     import tempfile
@@ -526,7 +632,8 @@ def previous_studies(report: Path) -> list[str]:
 
 
 SECTION_KEYS = ("all_costs", "write_path", "iteration", "gas", "statistics", "closed_loops", "batch_x0", "batched_search",
-                "streaming", "rollout", "soft", "verify", "studies")
+                "streaming", "rollout", "soft", "verify", "gate_level",
+                "studies")
 
 
 def sections_to_run(bandwidth: float, fresh: float):
@@ -545,6 +652,8 @@ def sections_to_run(bandwidth: float, fresh: float):
             ("rollout", "Rollout windows: masked scan vs exact-length loop", bench_rollout_loop),
             ("soft", "Soft closed loop: forward + backward vs forward (target ≤ 5×)", bench_soft_gradient),
             ("verify", "Gate-level verification on Aer (`quantgraph verify`)", bench_verify),
+            ("gate_level", "Gate-level GroverMin (Aer, lazy) vs qiskit-optimization's GroverOptimizer, 8-bit windows",
+             bench_gate_level),
             ("studies", "Full studies from an empty folder (target < 30 min each)", bench_studies))
 
 

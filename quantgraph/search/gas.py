@@ -35,7 +35,7 @@ from quantgraph._checks import check_int, check_key, check_number, check_window_
 from quantgraph.model.encoding import bits_from_index
 from quantgraph.search import grover
 from quantgraph.search.chunked import CHUNK, chunked_fidelity, chunked_grover_min, unwrap
-from quantgraph.search.engines import ENGINES, Analytic, Counting, Depolarized, Engine, Streaming, Tabulated
+from quantgraph.search.engines import ENGINES, Analytic, Counting, Depolarized, Engine, LazyTabulated, Streaming, Tabulated
 from quantgraph.search.engines.counting import CostTable
 from quantgraph.search.engines.streaming import QuboStream, check_stream
 from quantgraph.search.results import RESULTS
@@ -60,7 +60,8 @@ class GasConfig:
     Args:
       engine: ``"analytic"``, ``"counting"`` (exact like ``"analytic"``, no sort: for batches),
         ``"statevector"``, ``"tabulated"`` or any ``search.engines.Engine`` instance (the protocol
-        is in ``engines/base.py``).
+        is in ``engines/base.py``; ``LazyTabulated(circuits.lazy_source(noise))``: gate level, only
+        the visited ``(τ, r)`` simulated).
       growth: ``λ ≥ 1.01``, a number or one of ``"paper"`` (2), ``"bbht"`` (6/5),
         ``"durr_hoyer"`` (8/7), for ``m ← min(λ m, √N)``; or any schedule object
         (``search.schedules``: ``grow(m, cap)``, ``rounds_to_cap(cap)``).
@@ -97,8 +98,9 @@ class GasConfig:
         if not is_schedule(growth):
             object.__setattr__(self, "growth", check_number("growth", growth, MIN_GROWTH - 1e-6))
         object.__setattr__(self, "fidelity", check_number("fidelity", self.fidelity, 0, 1, low_open=True))
-        if isinstance(self.base_engine, Tabulated) and self.fidelity != 1.0:
-            raise ValueError("fidelity must be 1 with engine='tabulated': the tables carry their own noise")
+        if isinstance(self.base_engine, (Tabulated, LazyTabulated)) and self.fidelity != 1.0:
+            raise ValueError(f"fidelity must be 1 with engine={self.base_engine.name!r}: the tabulated "
+                             "distributions carry their own noise")
         if not (is_stop_rule(self.stop) or (isinstance(self.stop, str) and self.stop in STOP_RULES)):
             raise ValueError(f"stop must be one of {STOP_RULES} or a stopping rule (search.schedules), "
                              f"got {self.stop!r}")

@@ -349,6 +349,12 @@ def tabulated_sample(table: Tabulated, key, threshold, rotations) -> jax.Array:
     """Inverse-CDF draw from the tabulated distribution of ``(τ, r)``."""
     k = jnp.clip(jnp.searchsorted(table.thresholds, threshold, side="left"), 0, table.thresholds.shape[0] - 1)
     r = jnp.minimum(rotations, table.probs.shape[1] - 1)
-    cdf = jnp.cumsum(table.probs[k, r])
+    return inverse_cdf_sample(table.probs[k, r], key)
+
+
+def inverse_cdf_sample(probs: jax.Array, key) -> jax.Array:
+    """The index ``s`` with ``C[s−1] ≤ u·C[N−1] < C[s]`` for ``C = cumsum(probs)`` ``(N,)`` and
+    ``u ~ U[0, 1)`` drawn on ``key`` (the tabulated engines' draw)."""
+    cdf = jnp.cumsum(probs)
     x = jax.random.uniform(key) * cdf[-1]
-    return jnp.minimum(jnp.searchsorted(cdf, x, side="right"), table.costs.shape[0] - 1).astype(jnp.int64)
+    return jnp.minimum(jnp.searchsorted(cdf, x, side="right"), probs.shape[0] - 1).astype(jnp.int64)

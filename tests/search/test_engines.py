@@ -164,6 +164,78 @@ def test_a_tabulated_source_drives_the_closed_loop_like_the_statevector_engine()
     assert Tabulated(max_bits=np.int64(4)).max_bits == 4 and Tabulated().bytes_per_string == 16
 
 
+def _numpy_distribution(costs, threshold, rotations):
+    """One ``(τ, r)``'s outcome distribution by the numpy statevector of ``_numpy_tables`` (the same operations)."""
+    costs = np.asarray(costs)
+    n_total = costs.shape[0]
+    sign, psi = np.where(costs < threshold, -1.0, 1.0), np.full(n_total, n_total**-0.5)
+    for _ in range(rotations):
+        psi = sign * psi
+        psi = 2.0 * psi.mean() - psi
+    return psi**2
+
+
+def test_a_lazy_source_is_asked_per_visited_pair_and_draws_the_tabulated_engine_strings():
+    """``LazyTabulated(source)`` asks the host for the distribution of each round's ``(τ, r)`` only and
+    draws as the tabulated engine does: with the same distributions, the closed loop (one key and a
+    batch) and a warm-started search match ``Tabulated(source=...)`` field for field, and the source
+    was asked once per round with ``r < ⌈√N⌉``."""
+    from quantgraph.search.engines import LazyTabulated, Tabulated
+
+    asked = []
+
+    def source(costs, threshold, rotations):
+        asked.append((costs.shape[0], threshold, rotations))
+        return _numpy_distribution(costs, threshold, rotations)
+
+    problem = qg.double_integrator_problem(horizon=5)
+    keys = jax.random.split(jax.random.key(3), 2)
+    runs = {}
+    for name, engine in (("eager", Tabulated(source=_numpy_tables, max_bits=4)),
+                         ("lazy", LazyTabulated(source, max_bits=4))):
+        config = qg.QuantGraphConfig(global_bits=2, control_horizon=2, gas=qg.GasConfig(engine=engine))
+        runs[name] = (qg.solve(problem, keys[0], config), qg.solve_batch(problem, keys, config))
+    for one, other in zip(runs["eager"], runs["lazy"]):
+        for field in ("plans", "thresholds", "queries", "rounds", "status", "cost"):
+            np.testing.assert_array_equal(getattr(one, field), getattr(other, field), err_msg=field)
+    single, batch = runs["lazy"]
+    assert len(asked) == int(np.sum(single.rounds)) + int(np.sum(batch.rounds))
+    assert all(n == 16 and 0 <= r < 4 for n, _, r in asked)
+
+    costs = np.random.default_rng(0).integers(0, 9, 32).astype(float)
+    costs[[3, 17]] = np.inf
+    start = 4.5    # between two costs: marks {L <= 4}, the tabulated row of 5
+    eager = qg.search.engines.tabulated.padded_table(_numpy_tables, costs)
+    for key in jax.random.split(jax.random.key(7), 4):
+        a = qg.grover_min(costs, key, start, qg.GasConfig(engine="tabulated"), tabulated=eager)
+        b = qg.grover_min(costs, key, start, qg.GasConfig(engine=LazyTabulated(source, max_bits=5)))
+        for field in a._fields:
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+
+
+def test_lazy_tabulated_refuses_bad_input_and_bad_distributions():
+    from quantgraph.search.engines import LazyTabulated
+
+    good = LazyTabulated(_numpy_distribution, max_bits=4)
+    with pytest.raises(TypeError, match="source must be a function"):
+        LazyTabulated("aer")
+    with pytest.raises(ValueError, match="max_bits must be >= 1 and <= 12"):
+        LazyTabulated(_numpy_distribution, max_bits=13)
+    with pytest.raises(ValueError, match="at most max_bits=4 bits, got 5"):
+        qg.grover_min(np.arange(32.0), jax.random.key(0), config=qg.GasConfig(engine=good))
+    with pytest.raises(ValueError, match="only with it"):
+        qg.grover_min(np.arange(16.0), jax.random.key(0), config=qg.GasConfig(engine=good),
+                      tabulated=_numpy_tables(np.arange(16.0)))
+    with pytest.raises(ValueError, match="fidelity must be 1 with engine='lazy-tabulated'"):
+        qg.GasConfig(engine=good, fidelity=0.9)
+    for spoil, match in ((lambda p: p[:-1], "shape \\(15,\\); a window of N=16 strings needs \\(16,\\)"),
+                         (lambda p: 2 * p, "sum to 1"), (lambda p: p - 0.01, ">= 0"),
+                         (lambda p: p * np.nan, "finite")):
+        bad = LazyTabulated(lambda c, t, r, spoil=spoil: spoil(_numpy_distribution(c, t, r)), max_bits=4)
+        with pytest.raises(jax.errors.JaxRuntimeError, match=match):
+            jax.block_until_ready(qg.grover_min(np.arange(16.0), jax.random.key(0), config=qg.GasConfig(engine=bad)))
+
+
 def test_configs_with_built_in_rules_and_policies_pickle():
     """Named module-level functions (no lambdas): configs travel to worker processes."""
     import pickle

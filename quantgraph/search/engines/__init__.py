@@ -3,8 +3,10 @@
 ``analytic`` (exact, ``O(log N)`` per measurement), ``counting`` (exact, no sort: a
 counting pass per improvement, rounds in chunks), ``statevector`` (``O(N·r)``),
 ``streaming`` (exact, for QUBO windows past memory: the counting engine's process with the
-costs recomputed pass by pass, ``window.stream``), ``tabulated`` (given distributions, or a host ``source`` that tabulates each
-window, e.g. Aer under gate noise) and ``noise.Depolarized`` (global
+costs recomputed pass by pass, ``window.stream``), ``tabulated`` (given distributions, or a host
+``source`` that tabulates each window, e.g. Aer under gate noise), ``lazy.LazyTabulated`` (a host
+``source`` asked only for the ``(τ, r)`` a search visits, e.g. Aer memoized across runs:
+``circuits.lazy_source``) and ``noise.Depolarized`` (global
 depolarizing noise around any engine).  ``GasConfig(engine=...)`` takes a
 name from ``ENGINES`` or any ``Engine`` instance.
 """
@@ -12,6 +14,7 @@ name from ``ENGINES`` or any ``Engine`` instance.
 from quantgraph.search.engines.analytic import Analytic
 from quantgraph.search.engines.base import Engine
 from quantgraph.search.engines.counting import Counting
+from quantgraph.search.engines.lazy import LazyTabulated
 from quantgraph.search.engines.noise import Depolarized
 from quantgraph.search.engines.statevector import Statevector
 from quantgraph.search.engines.streaming import Streaming
@@ -20,4 +23,5 @@ from quantgraph.search.engines.tabulated import Tabulated
 ENGINES = {"analytic": Analytic(), "counting": Counting(), "statevector": Statevector(), "tabulated": Tabulated(),
            "streaming": Streaming()}
 
-__all__ = ["Engine", "Analytic", "Counting", "Statevector", "Streaming", "Tabulated", "Depolarized", "ENGINES"]
+__all__ = ["Engine", "Analytic", "Counting", "Statevector", "Streaming", "Tabulated", "LazyTabulated",
+           "Depolarized", "ENGINES"]

@@ -13,7 +13,8 @@ start threshold reads the right row.  Through ``source`` the tables are padded t
 the static shape ``(N + 2, ⌈√N⌉, N)`` (``N + 2`` thresholds at most: every cost,
 the start threshold, ``+inf``), so windows of at most ``max_bits`` bits are allowed.
 An error in ``source`` or in its table surfaces from the callback as JAX's runtime
-error carrying the original message.
+error carrying the original message.  ``lazy.LazyTabulated`` draws the same strings
+from distributions asked for only at the ``(τ, r)`` a search visits.
 """
 
 from __future__ import annotations

@@ -162,10 +162,15 @@ def _cmd_run(args) -> int:
         raise ValueError(f"--local-lookahead {args.local_lookahead} needs a local stage, and the cart pole's "
                          "paper configuration has none")
     options = {name: getattr(args, name) for name in TRAJECTORY_OPTIONS}
-    if args.max_queries is not None:
+    if args.bits is not None:
+        if args.problem != "double-integrator":
+            raise ValueError(f"--bits applies to the double integrator only, not to {args.problem} (the cart "
+                             "pole's bits are the paper's 5 then 7; its windows roll out through a state box)")
+        options["global_bits"] = args.bits
+    if args.max_queries is not None or args.engine is not None:
         from quantgraph.search.gas import GasConfig
 
-        options["gas"] = GasConfig(max_queries=args.max_queries)
+        options["gas"] = GasConfig(engine=args.engine or "analytic", max_queries=args.max_queries)
     if args.problem != "static-graph":
         options["window_terminal"] = args.window_terminal
     progress = sys.stderr.isatty() and not args.json
@@ -260,6 +265,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-window-terminal", dest="window_terminal", action="store_false",
                      help="windows charge running costs only (the scripts), not the terminal cost at their "
                           "end (the text, default)")
+    run.add_argument("--bits", type=positive_int, default=None, metavar="M",
+                     help="the double integrator's global-stage bits per input (default 6, the paper's): windows "
+                          "of 2·M bits; those whose costs do not fit in memory stream (M = 16: 32 bits)")
+    run.add_argument("--engine", choices=("analytic", "counting", "streaming", "statevector"), default=None,
+                     help="GroverMin's engine (default analytic; windows that do not fit stream by themselves)")
     run.add_argument("--max-queries", type=positive_float, default=None, metavar="Q",
                      help="GroverMin's query budget per search (default: Dürr–Høyer's 22.5·√N + 1.4·lg²N); windows "
                           "whose search ran out of it are counted under 'window_status' and 'failed_windows'")

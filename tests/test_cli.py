@@ -36,6 +36,21 @@ def test_double_integrator_json_and_figure(tmp_path):
     assert json.loads((tmp_path / "double-integrator.json").read_text())["cost_mean"] == out["cost_mean"]
 
 
+def test_double_integrator_streams_wide_windows_from_the_command_line():
+    """--bits sets the global stage's M; --engine streaming streams every window, and a window too
+    large for QUANTGRAPH_MAX_BYTES streams by itself (the summary counts them)."""
+    proc = _cli("run", "double-integrator", "--json", "--seeds", "2", "--bits", "5", "--engine", "streaming")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["engine"] == "streaming" and out["streamed_windows"] == 2 * 11 and out["window_optimal_fraction"] > 0.8
+    limited = subprocess.run([sys.executable, "-m", "quantgraph.cli", "run", "double-integrator", "--json", "--seeds",
+                              "1", "--bits", "8"], capture_output=True, text=True, timeout=600,
+                             env={**__import__("os").environ, "QUANTGRAPH_MAX_BYTES": "2600000"})
+    assert limited.returncode == 0, limited.stderr
+    out = json.loads(limited.stdout)
+    assert out["engine"] == "analytic" and out["streamed_windows"] == 11
+
+
 def test_bad_model_exits_2_and_names_the_models():
     proc = _cli("run", "cart-pole", "--model", "pendulum")
     assert proc.returncode == 2
@@ -90,7 +105,8 @@ def test_help_explains_every_option():
     proc = _cli("run", "--help")
     assert proc.returncode == 0
     for option in ("--seeds", "--policy", "--out", "--json", "static-graph", "cart-pole", "shifted", "--dt",
-                   "--horizon", "--model", "--local-lookahead", "--no-window-terminal", "--prediction-horizon"):
+                   "--horizon", "--model", "--local-lookahead", "--no-window-terminal", "--prediction-horizon",
+                   "--bits", "--engine"):
         assert option in proc.stdout
 
 
@@ -107,6 +123,9 @@ def test_help_explains_every_option():
     ("run", "double-integrator", "--model", "rod"),
     ("run", "static-graph", "--no-window-terminal"),
     ("run", "cart-pole", "--local-lookahead", "next-stage"),
+    ("run", "cart-pole", "--bits", "8"),
+    ("run", "double-integrator", "--bits", "0"),
+    ("run", "double-integrator", "--engine", "quantum"),
 ])
 def test_bad_input_exits_2_with_one_line(args):
     proc = _cli(*args)

@@ -112,6 +112,7 @@ def _closed_loop_summary(name, sol, seeds, config, extra=None, cart_pole=False) 
         "fallback_fraction": float(np.mean(sol.fallback)),
         "feasible_fraction": float(np.mean(sol.feasible)),
         "window_status": status_counts(sol.status),
+        "engine": config.gas.search_engine.name, "streamed_windows": int(np.sum(sol.streamed)),
         "failed_windows": int(np.sum(failed_windows(sol.status, config.gas.stop))),
     }
     summary.update(extra or {})
@@ -121,11 +122,13 @@ def _closed_loop_summary(name, sol, seeds, config, extra=None, cart_pole=False) 
 
 def double_integrator_setup(dt: float = 0.1, horizon: int = 12, policy: str = "shifted", gas=GasConfig(),
                             prediction_horizon=None, local_lookahead: str = "terminal",
-                            window_terminal: bool = True, last_stage_terminal_weight: bool = False):
-    """The paper's double-integrator problem and solver config (DESIGN.md §3), with the readings."""
+                            window_terminal: bool = True, last_stage_terminal_weight: bool = False,
+                            global_bits: int = 6):
+    """The paper's double-integrator problem and solver config (DESIGN.md §3), with the readings
+    (``global_bits``: the global stage's ``M``, the paper's 6; windows of ``2·M`` bits)."""
     problem = double_integrator_problem(dt=dt, horizon=horizon,
                                         last_stage_terminal_weight=last_stage_terminal_weight)
-    config = QuantGraphConfig(local_bits=10, global_bits=6, control_horizon=2, policy=policy, gas=gas,
+    config = QuantGraphConfig(local_bits=10, global_bits=global_bits, control_horizon=2, policy=policy, gas=gas,
                               prediction_horizon=prediction_horizon, local_lookahead=local_lookahead,
                               window_terminal=window_terminal)
     return problem, config
@@ -133,10 +136,11 @@ def double_integrator_setup(dt: float = 0.1, horizon: int = 12, policy: str = "s
 
 def run_double_integrator(seeds: int = 10, policy: str = "shifted", progress=None, gas=GasConfig(),
                           prediction_horizon=None, local_lookahead: str = "terminal", window_terminal: bool = True,
-                          dt: float = 0.1, horizon: int = 12, last_stage_terminal_weight: bool = False):
+                          dt: float = 0.1, horizon: int = 12, last_stage_terminal_weight: bool = False,
+                          global_bits: int = 6):
     """Paper config (DESIGN.md §3) over ``seeds`` keys: summary and LS/GS trajectories."""
     problem, config = double_integrator_setup(dt, horizon, policy, gas, prediction_horizon, local_lookahead,
-                                              window_terminal, last_stage_terminal_weight)
+                                              window_terminal, last_stage_terminal_weight, global_bits)
     sol = solve_seeds(problem, config, seeds, progress)
     summary = double_integrator_summary(sol, config, dt=dt, horizon=horizon, local_lookahead=local_lookahead,
                                         last_stage_terminal_weight=last_stage_terminal_weight)

@@ -26,19 +26,11 @@ import jax
 import jax.numpy as jnp
 
 from quantgraph.search.engines import counting
-from quantgraph.search.engines.noise import Depolarized
+from quantgraph.search.engines.noise import unwrap
 from quantgraph.search.engines.streaming import Streaming
 from quantgraph.search.results import RESULTS
 
 CHUNK = 16  # rounds simulated per loop step (8 and 32 measured slower under vmap)
-
-
-def unwrap(engine):
-    """The engine inside any ``Depolarized`` layers and their fidelities' product."""
-    fidelity = 1.0
-    while isinstance(engine, Depolarized):
-        fidelity, engine = fidelity * engine.fidelity, engine.inner
-    return engine, fidelity
 
 
 def chunked_fidelity(engine) -> float | None:

@@ -34,10 +34,11 @@ import jax.numpy as jnp
 from quantgraph._checks import check_int, check_key, check_number, check_window_size, memory_limit_bytes
 from quantgraph.model.encoding import bits_from_index
 from quantgraph.search import grover
-from quantgraph.search.chunked import CHUNK, chunked_fidelity, chunked_grover_min, unwrap
+from quantgraph.search.chunked import CHUNK, chunked_fidelity, chunked_grover_min
+from quantgraph.search.engines.noise import unwrap
 from quantgraph.search.engines import ENGINES, Analytic, Counting, Depolarized, Engine, LazyTabulated, Streaming, Tabulated
 from quantgraph.search.engines.counting import CostTable
-from quantgraph.search.engines.streaming import QuboStream, check_stream
+from quantgraph.search.engines.streaming import AUTO_TIME_BUDGET, QuboStream, check_stream
 from quantgraph.search.results import RESULTS
 from quantgraph.search.schedules import NAMED, STOP_OBJECTS, Geometric, is_schedule, is_stop_rule
 from quantgraph.window.qubo import Qubo, all_costs, make_qubo
@@ -311,14 +312,16 @@ def streams(n_bits: int, config: GasConfig) -> bool:
 
 
 def streaming_config(config: GasConfig) -> GasConfig:
-    """``config`` with its engine replaced by the streaming engine (its fidelity kept)."""
+    """``config`` with its engine replaced by the streaming engine (its fidelity kept): picked by
+    itself, it refuses windows expected to take over ``AUTO_TIME_BUDGET`` seconds (a chosen
+    ``Streaming(time_budget=None)`` runs any)."""
     inner, _ = unwrap(config.search_engine)
     if isinstance(inner, Streaming):
         return config
     if isinstance(config.engine, Depolarized):
         raise ValueError("a window that must stream takes its noise as GasConfig(fidelity=...), "
                          "not an engine wrapped in Depolarized by hand")
-    return dataclasses.replace(config, engine="streaming")
+    return dataclasses.replace(config, engine=Streaming(time_budget=AUTO_TIME_BUDGET))
 
 
 @partial(jax.jit, static_argnums=(3,))
@@ -357,7 +360,7 @@ def stream_search(source: QuboStream, key, threshold, config: GasConfig) -> GasR
     fidelity = chunked_fidelity(config.search_engine)
     if fidelity is None or not isinstance(unwrap(config.search_engine)[0], Streaming):
         raise TypeError(f"a streamed window needs the streaming engine, got {config.search_engine.name}")
-    result = chunked_grover_min(source, key, threshold, config, fidelity, jnp.bool_(False))
+    result = chunked_grover_min(source, key, threshold, config, fidelity, source.any_nan())
     return result._replace(streamed=jnp.bool_(True))
 
 

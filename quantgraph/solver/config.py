@@ -14,7 +14,7 @@ import dataclasses
 
 from quantgraph._checks import check_int, check_window_size
 from quantgraph.model.problem import TrajectoryProblem
-from quantgraph.search.engines import Tabulated
+from quantgraph.search.engines import Streaming, Tabulated
 from quantgraph.search.engines.streaming import check_stream
 from quantgraph.search.gas import GasConfig, streaming_config, streams
 from quantgraph.solver.policies import POLICY_OBJECTS, is_policy
@@ -120,9 +120,13 @@ def check_config(problem: TrajectoryProblem, config: QuantGraphConfig) -> None:
         n_bits, what = bits * problem.n_inputs * n_c, f"global stage (M={bits}, N_c={n_c})"
         if streams(n_bits, config.gas):
             if not qubo_windows(problem):
-                raise ValueError(f"{what}: a window of {n_bits} bits must stream (engines.Streaming), and only QUBO "
-                                 "windows stream: an LTI system with quadratic costs and no state box. This problem's "
-                                 "windows are rolled out; use fewer bits")
+                if isinstance(engine, Streaming):
+                    raise ValueError(f"{what}: engine='streaming' streams QUBO windows only (an LTI system with "
+                                     "quadratic costs and no state box); this problem's windows are rolled out: "
+                                     "use engine='counting' (the same strings) or 'analytic'")
+                raise ValueError(f"{what}: a window of {n_bits} bits does not fit in memory and only QUBO windows "
+                                 "stream (an LTI system with quadratic costs and no state box); this problem's "
+                                 "windows are rolled out: use fewer bits")
             check_stream(n_bits, streaming_config(config.gas).search_engine, what,
                          config.gas.history_bytes(2**n_bits))
         else:

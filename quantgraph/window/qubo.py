@@ -100,6 +100,8 @@ def all_costs(qubo: Qubo, dtype=jnp.float64, out: jax.Array | None = None) -> ja
     if out is None:
         costs = _all_costs(qubo, name)
     else:
+        if isinstance(out, jax.core.Tracer):
+            raise ValueError("out= donates a concrete buffer; inside jit use all_costs_traced (XLA reuses buffers)")
         if not isinstance(out, jax.Array) or out.shape != (2**qubo.n_bits,) or out.dtype != np.dtype(name):
             raise ValueError(f"out must be a JAX array of shape ({2**qubo.n_bits},) and dtype {name} (it is donated), "
                              f"got {type(out).__name__} {getattr(out, 'shape', '')} {getattr(out, 'dtype', '')}")

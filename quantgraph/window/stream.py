@@ -12,7 +12,8 @@ entries are integers (every partial sum is then exact).
 
 Strings are grouped in *rows* of ``2^w`` consecutive indices inside one ``hi`` (``w ≤ n_lo``,
 at most ``2^22`` rows); a pass walks the ``hi`` values in blocks of about ``2^20`` strings
-and returns one count per row, the only array that grows with ``n`` (``4·2^n/2^w`` bytes).
+and returns one count per row, the only arrays that grow with ``n`` (``stream_bytes``), for
+``n ≤ 44`` (past it rows must widen beyond ``2^22`` strings: the engine refuses it).
 """
 
 from __future__ import annotations
@@ -73,11 +74,13 @@ def layout(n_bits: int) -> Layout:
 
 def stream_bytes(n_bits: int) -> int:
     """Peak bytes a streamed search of ``n`` bits holds: the tables ``a_lo, a_hi, G``
-    (``8·(2^{n_lo}(n_hi + 1) + 2^{n_hi})``), per row a count, its cumulative sum and a row
-    list (``4 + 8 + 8`` bytes), and one block's costs, mask and temporaries (``32`` bytes per string)."""
+    (``8·(2^{n_lo}(n_hi + 1) + 2^{n_hi})``); per row (``64`` bytes) the old and the new counts and
+    cumulative sums, the unmarked complement of a draw, the list of non-empty rows and its
+    padded copy; and one block's costs, mask and temporaries (``32`` bytes per string).  Checked
+    against XLA's memory analysis of the compiled search (tests)."""
     shape = layout(n_bits)
     tables = 8 * (2**shape.n_lo * (shape.n_hi + 1) + 2**shape.n_hi)
-    rows = 20 * shape.n_rows
+    rows = 64 * shape.n_rows
     block = 32 * max(shape.block_hi * 2**shape.n_lo, shape.group_rows * shape.width)
     return tables + rows + block
 
@@ -114,7 +117,7 @@ def _costs(tables: Tables, hi: jax.Array, lo: jax.Array) -> jax.Array:
     total = tables.a_lo[lo] + tables.a_hi[hi]
     for i in range(tables.G.shape[0]):
         total = total + jnp.where((hi >> i) & 1 == 1, tables.G[i][lo], 0.0)
-    return total
+    return jnp.where(jnp.isnan(total), jnp.inf, total)  # never marked, as NaN costs in memory
 
 
 def row_costs(tables: Tables, rows: jax.Array) -> jax.Array:

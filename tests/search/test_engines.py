@@ -55,8 +55,8 @@ def test_a_toy_engine_and_schedule_run_the_solver_and_every_measurement_is_their
 
 def test_the_built_in_engines_are_objects_behind_one_protocol():
     assert set(ENGINES) == {"analytic", "counting", "statevector", "streaming", "tabulated"}
-    for name, engine in ENGINES.items():  # the streaming engine's memory is not per string
-        assert isinstance(engine, Engine) and (engine.bytes_per_string > 0) == (name != "streaming")
+    for engine in ENGINES.values():
+        assert isinstance(engine, Engine) and engine.bytes_per_string > 0
     noisy = qg.GasConfig(fidelity=0.9).search_engine
     assert noisy.inner is ENGINES["analytic"] and noisy.vmap_bits == ENGINES["analytic"].vmap_bits
     assert qg.GasConfig(growth="paper").schedule == Geometric(2.0)

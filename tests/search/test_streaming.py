@@ -43,14 +43,14 @@ CONFIGS = {
 }
 
 
-@pytest.mark.parametrize("name, restrict", [(name, streaming.RESTRICT) for name in CONFIGS]
-                         + [("default", 0.0), ("default", 1.01)])
+@pytest.mark.parametrize("name, restrict", [(name, None) for name in CONFIGS] + [("default", 0.0), ("default", 1.01)])
 def test_streaming_measures_the_counting_engines_strings(rng, monkeypatch, name, restrict):
     """With the same key and costs, every field of every search equals the counting engine's bit for
     bit: with the default switch to restricted passes, with full passes only, restricted only."""
-    monkeypatch.setattr(streaming, "RESTRICT", restrict)
+    if restrict is not None:
+        monkeypatch.setattr(streaming, "restrict_fraction", lambda shape: restrict)
     config, start = CONFIGS[name]
-    for n, integer in ((11, True), (12, False)) + (((20, False),) if restrict == streaming.RESTRICT and name == "default" else ()):
+    for n, integer in ((11, True), (12, False)) + (((20, False),) if restrict is None and name == "default" else ()):
         qubo = random_qubo(rng, n, integer)
         costs = np.asarray(jax.jit(lambda q: stream.stream_costs(stream.stream_tables(q)))(qubo))
         threshold = float(np.median(costs)) if start == "median" else jnp.inf
@@ -96,6 +96,49 @@ def test_streaming_marked_counts_equal_brute_force(rng):
             np.testing.assert_array_equal(np.asarray(now.cumulative), np.cumsum((costs < tau).reshape(
                 now.cumulative.shape[0], -1).sum(axis=1)))
             previous = now
+
+
+@pytest.mark.parametrize("n", [1, 3, 9])
+def test_streamed_draws_enumerate_the_marked_and_unmarked_sets_in_index_order(rng, n):
+    """The k-th marked (unmarked) string of a stream, k = 0, 1, …, is the k-th index of
+    ``costs < τ`` (of its complement) by numpy, with its cost, at every threshold of a tie-heavy QUBO."""
+    qubo = random_qubo(rng, n)
+    costs = brute_costs = np.asarray(qg.all_costs(qubo))
+    source = streaming.QuboStream.of(qubo)
+    marked_set = jax.jit(lambda tau: source.marked_set(tau))
+    draw = jax.jit(source.draw, static_argnames="inside")
+    ranks = jnp.arange(costs.size)
+    for tau in np.concatenate([np.unique(costs), [np.inf, -np.inf]]):
+        marked = marked_set(tau)
+        for want, flag in ((np.flatnonzero(costs < tau), True), (np.flatnonzero(~(costs < tau)), False)):
+            index, cost = (np.asarray(part)[:want.size] for part in draw(marked, ranks, inside=flag))
+            np.testing.assert_array_equal(index, want)
+            np.testing.assert_array_equal(cost, brute_costs[want])
+
+
+def test_streamed_nan_costs_are_flagged_and_never_marked():
+    """A traced QUBO with a NaN entry: the status is nan_costs and no NaN string is the result or
+    recorded, as with the costs in memory (NaN read as +inf)."""
+    qubo = qg.Qubo(jnp.zeros((5, 5)), jnp.array([1.0, jnp.nan, -1.0, 0.0, 2.0]), jnp.float64(0.0))
+    got = streamed(qubo, GasConfig(engine="streaming"), keys=KEYS[:20])
+    costs = np.asarray(jax.jit(lambda q: stream.stream_costs(stream.stream_tables(q)))(qubo))
+    with_nan = np.where(np.isinf(costs), np.nan, costs)
+    want = in_memory(with_nan, GasConfig(engine="counting"), keys=KEYS[:20])
+    for field in want._fields:
+        if field != "streamed":
+            np.testing.assert_array_equal(getattr(got, field), getattr(want, field), err_msg=field)
+    assert np.all(got.status == int(qg.search.results.RESULTS.nan_costs))
+
+
+@pytest.mark.parametrize("n", [22, 26])
+def test_stream_bytes_bounds_the_compiled_search(n):
+    """``stream_bytes + history_bytes`` ≥ XLA's temporaries and outputs of the compiled search."""
+    qubo = qg.make_qubo(jnp.zeros((n, n)), jnp.zeros(n), 0.0)
+    config = GasConfig(engine="streaming")
+    compiled = jax.jit(lambda q, k: grover_min_stream_traced(q, k, jnp.inf, config)).lower(qubo, KEYS[0]).compile()
+    analysis = compiled.memory_analysis()
+    used = analysis.temp_size_in_bytes + analysis.output_size_in_bytes
+    assert used <= stream.stream_bytes(n) + config.history_bytes(2**n)
 
 
 def test_grover_min_streams_a_qubo_that_does_not_fit(rng, monkeypatch):
@@ -151,7 +194,13 @@ def test_streaming_refuses_before_any_work(rng, monkeypatch):
     huge = qg.make_qubo(np.full((20, 20), 1e299), np.zeros(20), 0.0)
     with pytest.raises(ValueError, match="could overflow"):
         qg.grover_min(huge, KEYS[0], config=GasConfig(engine="streaming"))
-    with pytest.raises(ValueError, match="62 an index can hold"):
-        streaming.check_stream(63, Streaming(), "grover_min")
+    with pytest.raises(ValueError, match="more than the streaming engine's 44"):
+        streaming.check_stream(45, Streaming(), "grover_min")
+    assert Streaming(time_budget=np.int64(3)).time_budget == 3
+    with pytest.raises(ValueError, match="time_budget"):
+        Streaming(time_budget=True)
+    # picked by itself, a window must be expected to finish within AUTO_TIME_BUDGET
+    with pytest.raises(ValueError, match=r"expected to take about .*engine=Streaming\(time_budget=None\)"):
+        qg.solve(qg.double_integrator_problem(), KEYS[0], qg.QuantGraphConfig(global_bits=20))
     with pytest.raises(TypeError, match="streaming engine"):
         GasConfig(engine="streaming").base_engine.prepare(jnp.zeros(4))

@@ -46,8 +46,12 @@ def test_streamed_closed_loop_equals_the_counting_engines(monkeypatch):
 def test_streamed_windows_refuse_what_they_cannot_do(monkeypatch):
     streaming = qg.QuantGraphConfig(global_bits=3, gas=GasConfig(engine="streaming"))
     pole = qg.cart_pole_problem(horizon=8, bits=3)  # a state box: rolled-out windows, no QUBO
-    with pytest.raises(ValueError, match="only QUBO windows stream"):
+    with pytest.raises(ValueError, match="streams QUBO windows only .* use engine='counting'"):
         qg.solve(pole, KEYS[0], streaming)
+    monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", str(2**16))
+    with pytest.raises(ValueError, match="does not fit in memory and only QUBO windows stream"):
+        qg.solve(qg.cart_pole_problem(horizon=8, bits=6), KEYS[0], qg.QuantGraphConfig(global_bits=6))
+    monkeypatch.delenv("QUANTGRAPH_MAX_BYTES")
     monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", "2600000")  # 16-bit windows stream
     with pytest.raises(ValueError, match="is streamed"):
         qg.solve(qg.double_integrator_problem(), KEYS[0], qg.QuantGraphConfig(global_bits=8),

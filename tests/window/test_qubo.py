@@ -352,5 +352,7 @@ def test_all_costs_into_a_donated_buffer(rng):
             qg.all_costs(qubo, out=bad)
     with pytest.raises(ValueError, match="donated already"):
         qg.all_costs(qubo, out=buffer)
+    with pytest.raises(ValueError, match="inside jit use all_costs_traced"):
+        jax.jit(lambda b: qg.all_costs(qubo, out=b))(jnp.zeros(2**10))
     np.testing.assert_array_equal(np.asarray(qg.all_costs(qubo, "float32", out=jnp.zeros(2**10, jnp.float32))),
                                   np.asarray(qg.all_costs(qubo, "float32")))

@@ -46,14 +46,13 @@ def marked_set(costs: jax.Array, threshold) -> MarkedSet:
     """One counting pass: the row counts of ``costs < τ`` and their prefix sums."""
     threshold = jnp.asarray(threshold, jnp.float64)  # compared in float64, as in draw
     counts = jnp.sum(_rows(costs) < threshold, axis=1, dtype=jnp.int32)
-    return MarkedSet(threshold, jnp.cumsum(counts))
+    return MarkedSet(threshold, jnp.cumsum(counts, dtype=jnp.int64))  # t may pass 2**31
 
 
 def draw(costs: jax.Array, marked: MarkedSet, ranks: jax.Array, inside: bool) -> jax.Array:
     """Indices of the strings of rank ``ranks`` (any shape, each in ``[0, t)`` for ``inside``, else
     in ``[0, N − t)``) among the marked (``inside``) or unmarked strings, in index order."""
-    rows = _rows(costs)
-    return draw_from_rows(marked, rows.shape[1], lambda row: rows[row], ranks, inside)[0]
+    return CostTable(costs).draw(marked, ranks, inside)[0]
 
 
 def draw_from_rows(marked: MarkedSet, width: int, row_costs, ranks: jax.Array, inside: bool):

@@ -16,6 +16,14 @@ import jax.numpy as jnp
 from quantgraph.search.engines.base import Engine
 
 
+def unwrap(engine):
+    """The engine inside any ``Depolarized`` layers and their fidelities' product."""
+    fidelity = 1.0
+    while isinstance(engine, Depolarized):
+        fidelity, engine = fidelity * engine.fidelity, engine.inner
+    return engine, fidelity
+
+
 @dataclasses.dataclass(frozen=True)
 class Depolarized(Engine):
     """``inner`` under global depolarizing noise of fidelity ``0 < f ≤ 1`` per iteration."""

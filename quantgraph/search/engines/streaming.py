@@ -5,9 +5,9 @@ only through the marked set's row counts (one pass per improvement) and the cost
 the rows its draws fall in.  Here both are recomputed from the QUBO
 (``window.stream``): a pass walks the window block by block and keeps one count per
 row, and a draw recomputes its one row.  Once the marked strings lie in fewer than
-``RESTRICT`` of the rows, a pass recomputes only the rows that held marked strings at
+``restrict_fraction`` of the rows, a pass recomputes only the rows that held marked strings at
 the previous threshold (the marked set only shrinks).  Memory is ``window.stream.stream_bytes``
-(0.12 GiB at 32 bits, 0.28 GiB at 40, under 1 GiB to 44), not ``2^n``.  With the same key and the
+(0.29 GiB at 32 bits, 0.45 GiB at 40, 1.1 GiB at 44, the most it streams), not ``2^n``.  With the same key and the
 same costs (``window.stream.stream_costs``) it measures the counting engine's strings,
 bit for bit; its outcome distribution is the analytic engine's.
 """
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import time
 from typing import NamedTuple
 
@@ -25,9 +26,18 @@ import jax.numpy as jnp
 from quantgraph._checks import format_bytes, memory_limit_bytes, MEMORY_VARIABLE
 from quantgraph.search.engines.base import Engine
 from quantgraph.search.engines.counting import MarkedSet, draw_from_rows
+from quantgraph.search.engines.noise import unwrap
 from quantgraph.window import stream
 
-RESTRICT = 0.4   # restricted passes once fewer than this fraction of rows hold marked strings
+MAX_STREAM_BITS = 44   # past it the layout's rows outgrow 2**22 and a row's count int32
+AUTO_TIME_BUDGET = 600.0   # seconds a window picked to stream by itself may be expected to take
+
+
+def restrict_fraction(shape: stream.Layout) -> float:
+    """Restricted passes once fewer than this fraction of rows hold marked strings: a restricted
+    pass gathers its rows, about twice a full pass's cost per string on rows of 2^8 and more
+    (break-even near 0.4, measured at 30 bits), far more on narrow rows (0.1)."""
+    return 0.4 if shape.row_bits >= 8 else 0.1
 
 
 class QuboStream(NamedTuple):
@@ -52,7 +62,7 @@ class QuboStream(NamedTuple):
             counts = stream.count_rows(self.tables, threshold)
         else:
             counts = jnp.diff(previous.cumulative, prepend=0)
-            few = jnp.sum(counts > 0) < RESTRICT * counts.shape[0]
+            few = jnp.sum(counts > 0) < restrict_fraction(self.tables.layout) * counts.shape[0]
             counts = jax.lax.cond(few, lambda: stream.count_rows_within(self.tables, threshold, counts),
                                   lambda: stream.count_rows(self.tables, threshold))
         return MarkedSet(threshold, jnp.cumsum(counts, dtype=jnp.int64))
@@ -63,6 +73,15 @@ class QuboStream(NamedTuple):
 
     def costs_at(self, index: jax.Array) -> jax.Array:
         return stream.costs_at(self.tables, index)
+
+    def any_nan(self) -> jax.Array:
+        """Whether a cost is NaN (never marked, as in memory): a NaN in the tables (every entry
+        is a term of some string's cost), or ``+inf`` and ``−inf`` terms that may meet in one."""
+        parts = jax.tree.leaves(self.tables)
+        nan = jnp.any(jnp.stack([jnp.any(jnp.isnan(p)) for p in parts]))
+        plus = jnp.any(jnp.stack([jnp.any(p == jnp.inf) for p in parts]))
+        minus = jnp.any(jnp.stack([jnp.any(p == -jnp.inf) for p in parts]))
+        return nan | (plus & minus)
 
     def argmin(self) -> tuple[jax.Array, jax.Array]:
         return stream.stream_min(self.tables)
@@ -80,12 +99,13 @@ class Streaming(Engine):
     time_budget: float | None = None
 
     name = "streaming"
-    bytes_per_string = 0    # memory is stream.stream_bytes(n), not per string
-    vmap_bits = 0           # one window after another: a pass per improvement, never run twice
+    bytes_per_string = 24   # on a cost vector in memory (the counting engine's); a stream: stream.stream_bytes
+    vmap_bits = 0           # batches run one window after another: under vmap both branches of a cond run,
+                            # a pass every chunk of rounds instead of one per improvement
 
     def __post_init__(self):
         if self.time_budget is not None:
-            if isinstance(self.time_budget, bool) or not isinstance(self.time_budget, (int, float)) \
+            if isinstance(self.time_budget, bool) or not isinstance(self.time_budget, numbers.Real) \
                     or not math.isfinite(self.time_budget) or self.time_budget <= 0:
                 raise ValueError(f"time_budget must be a positive number of seconds or None, "
                                  f"got {self.time_budget!r}")
@@ -126,8 +146,9 @@ def check_stream(n_bits: int, engine, what: str, history_bytes: int = 0, qubo=No
     (``engine``: ``Streaming``, bare or depolarized)."""
     import numpy as np  # host-side checks only
 
-    if n_bits > 62:
-        raise ValueError(f"{what}: {n_bits} bits is more than the 62 an index can hold")
+    if n_bits > MAX_STREAM_BITS:
+        raise ValueError(f"{what}: a window of {n_bits} bits is more than the streaming engine's "
+                         f"{MAX_STREAM_BITS} (past it a row's count outgrows int32; a search would take years)")
     if qubo is not None:
         try:
             scale = float(sum(np.abs(np.asarray(part, np.float64)).sum() for part in qubo))
@@ -141,20 +162,14 @@ def check_stream(n_bits: int, engine, what: str, history_bytes: int = 0, qubo=No
         raise ValueError(f"{what}: streaming a window of {n_bits} bits needs {format_bytes(need)} (the stream's "
                          f"tables, row counts and one block, and the search's history); the memory limit is "
                          f"{format_bytes(limit)} (half the RAM, or {MEMORY_VARIABLE}). Raise the limit or use fewer bits")
-    budget = unwrap_streaming(engine).time_budget
+    inner, _ = unwrap(engine)
+    if not isinstance(inner, Streaming):
+        raise TypeError(f"expected the streaming engine, got {engine!r}")
+    budget = inner.time_budget
     if budget is not None:
         seconds = estimate_seconds(n_bits)
         if seconds > budget:
             raise ValueError(f"{what}: streaming a window of {n_bits} bits is expected to take about {seconds:.3g} s "
                              f"here ({stream.expected_passes(n_bits):.1f} passes over 2**{n_bits} strings at "
                              f"{pass_rate():.3g} strings/s), more than time_budget={budget:g} s. "
-                             "Use fewer bits or a larger time_budget")
-
-
-def unwrap_streaming(engine):
-    """The ``Streaming`` engine inside any ``Depolarized`` layers (``TypeError`` if there is none)."""
-    while hasattr(engine, "inner"):
-        engine = engine.inner
-    if not isinstance(engine, Streaming):
-        raise TypeError(f"expected the streaming engine, got {engine!r}")
-    return engine
+                             "Use fewer bits, or GasConfig(engine=Streaming(time_budget=None)) to run it anyway")

@@ -112,7 +112,9 @@ def _closed_loop_summary(name, sol, seeds, config, extra=None, cart_pole=False) 
         "fallback_fraction": float(np.mean(sol.fallback)),
         "feasible_fraction": float(np.mean(sol.feasible)),
         "window_status": status_counts(sol.status),
-        "engine": config.gas.search_engine.name, "streamed_windows": int(np.sum(sol.streamed)),
+        "engine": config.gas.search_engine.name,
+        # (a study's records rebuilt from its results file carry no streamed flags: null)
+        "streamed_windows": None if getattr(sol, "streamed", None) is None else int(np.sum(sol.streamed)),
         "failed_windows": int(np.sum(failed_windows(sol.status, config.gas.stop))),
     }
     summary.update(extra or {})

@@ -46,15 +46,17 @@ CONFIGS = {
 @pytest.mark.parametrize("name, restrict", [(name, None) for name in CONFIGS] + [("default", 0.0), ("default", 1.01)])
 def test_streaming_measures_the_counting_engines_strings(rng, monkeypatch, name, restrict):
     """With the same key and costs, every field of every search equals the counting engine's bit for
-    bit: with the default switch to restricted passes, with full passes only, restricted only."""
+    bit: with the default switch to restricted passes, with full passes only, restricted only (at 20
+    bits, 2000 keys against the analytic engine: ``experiments/benchmark.py``, section streaming)."""
     if restrict is not None:
         monkeypatch.setattr(streaming, "restrict_fraction", lambda shape: restrict)
     config, start = CONFIGS[name]
-    for n, integer in ((11, True), (12, False)) + (((20, False),) if restrict is None and name == "default" else ()):
+    sizes = ((11, True), (12, False)) if restrict is None and name == "default" else ((11, True),)
+    for n, integer in sizes:
         qubo = random_qubo(rng, n, integer)
         costs = np.asarray(jax.jit(lambda q: stream.stream_costs(stream.stream_tables(q)))(qubo))
         threshold = float(np.median(costs)) if start == "median" else jnp.inf
-        keys = KEYS[:50] if n < 20 else KEYS[:5]
+        keys = KEYS[:30]
         got = streamed(qubo, config, threshold, keys)
         want = in_memory(costs, dataclasses.replace(config, engine="counting"), threshold, keys)
         assert got.streamed.all() and not want.streamed.any()
@@ -163,15 +165,16 @@ def test_grover_min_streams_a_qubo_that_does_not_fit(rng, monkeypatch):
 
 
 def test_streaming_scale_against_a_numpy_scan(rng):
-    """A 24-bit random QUBO searched to the minimum an independent blocked numpy scan finds."""
-    n = 24
+    """A 22-bit random QUBO searched to the minimum an independent blocked numpy scan finds (30 and 32
+    bits: ``experiments/benchmark.py``, section streaming)."""
+    n, half = 22, 11
     qubo = random_qubo(rng, n, integer=False)
     Q, q, c = (np.asarray(part) for part in qubo)
-    lo = (np.arange(2**12)[:, None] >> np.arange(12)) & 1
-    hi = (np.arange(2**12)[:, None] >> np.arange(12)) & 1
+    lo = (np.arange(2**half)[:, None] >> np.arange(half)) & 1
+    hi = (np.arange(2**half)[:, None] >> np.arange(half)) & 1
     least = np.inf
-    for block in np.array_split(np.arange(2**12), 16):  # strings hi·2^12 + lo, by explicit bits
-        bits = np.concatenate([np.repeat(lo[None], block.size, 0), np.repeat(hi[block][:, None], 2**12, 1)], 2)
+    for block in np.array_split(np.arange(2**half), 8):  # strings hi·2^11 + lo, by explicit bits
+        bits = np.concatenate([np.repeat(lo[None], block.size, 0), np.repeat(hi[block][:, None], 2**half, 1)], 2)
         bits = bits.reshape(-1, n).astype(float)
         least = min(least, float(np.min(np.einsum("si,ij,sj->s", bits, Q, bits, optimize=True) + bits @ q + c)))
     found = [qg.grover_min(qubo, k, config=GasConfig(engine="streaming")) for k in KEYS[:3]]

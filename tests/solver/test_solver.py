@@ -148,7 +148,7 @@ def test_sharded_batch_is_identical_to_one_device(tmp_path):
     (lambda: qg.solve(qg.double_integrator_problem(), jax.random.key(0),
                       qg.QuantGraphConfig(global_bits=(6, 6))), "global_bits has 2 entries"),
     (lambda: qg.solve(qg.double_integrator_problem(), jax.random.key(0),
-                      qg.QuantGraphConfig(global_bits=20, control_horizon=3)), "needs"),
+                      qg.QuantGraphConfig(global_bits=20, control_horizon=3)), "more than the streaming engine's 44"),
     (lambda: qg.local_stage(qg.double_integrator_problem(), jax.random.key(0), qg.QuantGraphConfig()),
      "no local stage"),
     (lambda: qg.solve(qg.double_integrator_problem(), jax.random.key(0), search="random"), "search must be"),

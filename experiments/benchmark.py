@@ -24,7 +24,7 @@ is the median of several repetitions after compilation.  Sections:
     ``(τ, r)`` only, memoized) per run on 8-bit windows, beside the eager table's estimated cost
     and qiskit-optimization's ``GroverOptimizer`` (when installed);
 8. each full study (``quantgraph study NAME``) from an empty folder (target < 30 min each
-   for ``precision`` and ``queries``); ``--skip-studies`` leaves this section out.
+   for ``precision`` and ``queries``); ``--skip-studies`` carries it over from the last report.
 """
 
 from __future__ import annotations
@@ -262,7 +262,7 @@ def stream_run(n: int) -> dict:
 
 def bench_streaming() -> list[str]:
     """Streamed windows of 30 and 32 bits, each in a fresh process (its peak RSS), against an
-    independent numpy scan; and at 20 bits, 2000 keys against the analytic engine."""
+    independent numpy scan; and at 16 and 20 bits, 2000 keys against the analytic engine."""
     import json
 
     from scipy import stats
@@ -285,29 +285,31 @@ def bench_streaming() -> list[str]:
         rows.append(f"| {n} | {run['wall']:.1f} | < {target} | {estimate_seconds(n):.0f} | {found} | {least:.6f} | "
                     f"{scan:.0f} | {run['queries'] / 2 ** (n / 2):.2f} | {run['rounds']} | "
                     f"{run['peak_rss'] / 2**30:.2f} GiB | {stream_bytes(n) / 2**30:.2f} GiB + JAX |")
-    n, keys = 20, jax.random.split(jax.random.key(20), 2000)
-    qubo = random_qubo(n, 2020)
     from quantgraph.window import stream
 
-    costs = jax.jit(lambda q: stream.stream_costs(stream.stream_tables(q)))(qubo)
-    run = lambda search: jax.tree.map(np.asarray, jax.jit(search)(keys))
-    start = time.perf_counter()
-    streamed = run(lambda ks: jax.lax.map(lambda k: qg.search.gas.grover_min_stream_traced(
-        qubo, k, jnp.inf, GasConfig(engine="streaming")), ks))
-    t_stream = time.perf_counter() - start
-    start = time.perf_counter()
-    # one key after another too: vmapped, the analytic engine's counting passes above its pivot
-    # table run for every key at once, (keys, 2^20) in memory
-    analytic = run(lambda ks: jax.lax.map(lambda k: grover_min_traced(costs, k, jnp.inf, GasConfig()), ks))
-    t_analytic = time.perf_counter() - start
-    lowest = float(jnp.min(costs))
-    hits = [float(np.mean(r.cost == lowest)) for r in (analytic, streamed)]
-    p_q = stats.ks_2samp(analytic.queries, streamed.queries).pvalue
-    p_r = stats.ks_2samp(analytic.rounds, streamed.rounds).pvalue
-    rows += ["", f"At n = 20 (2000 keys, the same costs): success {hits[1]:.4f} streamed against {hits[0]:.4f} "
-             f"analytic; two-sample KS p-values, queries {p_q:.2f}, rounds {p_r:.2f} (equal at the 1 % level: "
-             f"{min(p_q, p_r) > 0.01}). Wall for all 2000 keys, compilation included: streamed {t_stream:.0f} s "
-             f"and analytic {t_analytic:.0f} s, each one key after another.",
+    rows.append("")
+    for n in (16, 20):  # 12 bits are in the tests (tests/search/test_streaming.py)
+        keys = jax.random.split(jax.random.key(n), 2000)
+        qubo = random_qubo(n, 2000 + n)
+        costs = jax.jit(lambda q: stream.stream_costs(stream.stream_tables(q)))(qubo)
+        run = lambda search: jax.tree.map(np.asarray, jax.jit(search)(keys))
+        start = time.perf_counter()
+        streamed = run(lambda ks: jax.lax.map(lambda k: qg.search.gas.grover_min_stream_traced(
+            qubo, k, jnp.inf, GasConfig(engine="streaming")), ks))
+        t_stream = time.perf_counter() - start
+        start = time.perf_counter()
+        # one key after another too: vmapped, the analytic engine's counting passes above its pivot
+        # table run for every key at once, (keys, 2^n) in memory
+        analytic = run(lambda ks: jax.lax.map(lambda k: grover_min_traced(costs, k, jnp.inf, GasConfig()), ks))
+        t_analytic = time.perf_counter() - start
+        lowest = float(jnp.min(costs))
+        hits = [float(np.mean(r.cost == lowest)) for r in (analytic, streamed)]
+        p_q = stats.ks_2samp(analytic.queries, streamed.queries).pvalue
+        p_r = stats.ks_2samp(analytic.rounds, streamed.rounds).pvalue
+        rows.append(f"At n = {n} (2000 keys, the same costs): success {hits[1]:.4f} streamed against {hits[0]:.4f} "
+                    f"analytic; two-sample KS p-values, queries {p_q:.2f}, rounds {p_r:.2f} (equal at the 1 % level: "
+                    f"{min(p_q, p_r) > 0.01}). Wall for all 2000 keys, compilation included: streamed "
+                    f"{t_stream:.0f} s and analytic {t_analytic:.0f} s, each one key after another.")
              "", "Each large run is a fresh process (`benchmark.py --stream-run N`): its wall includes "
              "compilation and its peak RSS the JAX runtime. The estimate is the one `Streaming(time_budget=...)` "
              "checks against (`engines.streaming.estimate_seconds`)."]
@@ -353,14 +355,18 @@ def bench_closed_loops(seeds: int = 10) -> list[str]:
     return rows
 
 
+def batch_x0_problem(n_states: int):
+    """The paper's double integrator, ``n_states`` initial states (seed 0) and a key for each."""
+    x0 = np.random.default_rng(0).uniform([-1.0, -2.0], [1.0, 2.0], (n_states, 2))
+    return qg.double_integrator_problem(), x0, jax.random.split(jax.random.key(0), n_states)
+
+
 def batch_x0_rows(n_states: int = 64) -> list[str]:
     """Table rows: the paper's double integrator (default config) from ``n_states`` initial
     states, one ``solve_batch(..., x0=...)`` against a Python loop of jitted single ``solve``
     calls, both compiled first, medians; and whether every field agrees bit for bit.  Under
     GroverMin (``"gas"``) and the exhaustive search, on every JAX device this process has."""
-    problem = qg.double_integrator_problem()
-    x0 = np.random.default_rng(0).uniform([-1.0, -2.0], [1.0, 2.0], (n_states, 2))
-    keys = jax.random.split(jax.random.key(0), n_states)
+    problem, x0, keys = batch_x0_problem(n_states)
     singles = [qg.double_integrator_problem(x0=x) for x in x0]
     rows = []
     for search, engine in (("gas", "analytic"), ("gas", "counting"), ("exhaustive", "analytic")):
@@ -388,9 +394,8 @@ def bench_batch_x0(n_states: int = 64) -> list[str]:
     rows = ["| search | JAX devices | initial states | solve_batch(x0=…) (s) | loop of jitted solve (s) | "
             "speed-up | bit for bit |", "|---|---|---|---|---|---|---|", *batch_x0_rows(n_states),
             *(line for line in sharded if line.startswith("|"))]
-    problem, config = qg.double_integrator_problem(), qg.QuantGraphConfig()
-    x0 = np.random.default_rng(0).uniform([-1.0, -2.0], [1.0, 2.0], (n_states, 2))
-    rounds = np.asarray(qg.solve_batch(problem, jax.random.split(jax.random.key(0), n_states), config, x0=x0).rounds)
+    problem, x0, keys = batch_x0_problem(n_states)
+    rounds = np.asarray(qg.solve_batch(problem, keys, qg.QuantGraphConfig(), x0=x0).rounds)
     return rows + [
         "", f"Target ≥ 3× under GroverMin on this {cores}-core machine, the same engine in the batch and the "
         "loop: see the rows above (the loop runs on one device in both). With the analytic engine a batched "
@@ -616,21 +621,6 @@ def bench_studies() -> list[str]:
     return rows
 
 
-def previous_studies(report: Path) -> list[str]:
-    """The studies section of an earlier ``report``, kept verbatim under a note (``--skip-studies``
-    does not rerun them); nothing if there is none."""
-    if not report.exists():
-        return []
-    lines = report.read_text().splitlines()
-    start = next((i for i, line in enumerate(lines) if line.startswith("## Full studies")), None)
-    if start is None:
-        return []
-    stop = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
-    return [lines[start], "", "*Not rerun by this `--skip-studies` run: carried over from the previous report, "
-            "with the commits each row names.*", *(line for line in lines[start + 1:stop]
-                                                   if not line.startswith("*Not rerun by"))]
-
-
 SECTION_KEYS = ("all_costs", "write_path", "iteration", "gas", "statistics", "closed_loops", "batch_x0", "batched_search",
                 "streaming", "rollout", "soft", "verify", "gate_level",
                 "studies")
@@ -659,7 +649,7 @@ def sections_to_run(bandwidth: float, fresh: float):
 
 def previous_sections(report: Path) -> dict[str, list[str]]:
     """Every section of an earlier ``report`` by title, its lines under a note naming the commit
-    that measured them (``--only`` carries them over)."""
+    that measured them (``--only`` and ``--skip-studies`` carry them over)."""
     if not report.exists():
         return {}
     lines = report.read_text().splitlines()
@@ -670,7 +660,7 @@ def previous_sections(report: Path) -> dict[str, list[str]]:
         if line.startswith("## "):
             title = line[3:]
             out[title] = []
-        elif title is not None and not line.startswith("*Carried over"):
+        elif title is not None and not line.startswith(("*Carried over", "*Not rerun by")):
             out[title].append(line)
     for title, rows in out.items():
         while rows and not rows[0].strip():
@@ -697,7 +687,7 @@ def machine() -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md", help="report file")
-    parser.add_argument("--skip-studies", action="store_true", help="leave out the full studies (about 10 min)")
+    parser.add_argument("--skip-studies", action="store_true", help="do not rerun the full studies (about 40 min): carry them over from --out")
     parser.add_argument("--batch-x0-rows", type=int, metavar="B", help=argparse.SUPPRESS)
     parser.add_argument("--stream-run", type=int, metavar="N", help=argparse.SUPPRESS)
     parser.add_argument("--only", metavar="NAMES", help="rerun only these sections (comma-separated keys: "
@@ -723,9 +713,7 @@ def main(argv=None) -> int:
         parser.error(f"--only takes section keys from {', '.join(SECTION_KEYS)}, got {args.only!r}")
     previous = previous_sections(args.out)
     for key, title, fn in sections_to_run(bandwidth, fresh):
-        if key == "studies" and args.skip_studies and only is None:
-            continue
-        if only is not None and key not in only:
+        if key not in only if only is not None else (key == "studies" and args.skip_studies):
             same = [old for old in previous if old.split(" (")[0] == title.split(" (")[0]]
             if same:
                 sections.append((same[0], previous[same[0]]))
@@ -746,8 +734,6 @@ def main(argv=None) -> int:
             ""]
     for title, rows in sections:
         text += [f"## {title}", "", *rows, ""]
-    if args.skip_studies and only is None:
-        text += previous_studies(args.out)
     text += ["## Why the misses", "", NOTES.strip(), ""]
     write_text_atomic(args.out, "\n".join(text))
     print(f"\nwrote {args.out}")

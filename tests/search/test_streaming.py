@@ -65,11 +65,10 @@ def test_streaming_measures_the_counting_engines_strings(rng, monkeypatch, name,
                 np.testing.assert_array_equal(getattr(got, field), getattr(want, field), err_msg=field)
 
 
-@pytest.mark.parametrize("n", [12, 16])
-def test_streaming_has_the_analytic_distribution(rng, n):
+def test_streaming_has_the_analytic_distribution(rng, n=12):
     """Two-sample tests at the 1 % level over 2000 keys against the analytic engine on the same
-    costs: success (the true minimum), queries, rounds; the cost reported is the string's.  (At 20
-    bits the benchmark runs it: ``experiments/benchmark.py``, section streaming.)"""
+    costs: success (the true minimum), queries, rounds; the cost reported is the string's.  (At 16
+    and 20 bits the benchmark runs it: ``experiments/benchmark.py``, section streaming.)"""
     keys = KEYS
     qubo = random_qubo(rng, n, integer=n == 12)
     costs = np.asarray(jax.jit(lambda q: stream.stream_costs(stream.stream_tables(q)))(qubo))

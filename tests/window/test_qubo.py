@@ -13,8 +13,8 @@ from quantgraph.window.rollout import window_costs_traced
 from quantgraph.window.spec import Window
 from conftest import numpy_window_costs, random_spd
 
-PER_SHAPE = 8          # problems stacked and vmapped per shape
-N_SHAPES = 26          # 26 * 8 = 208 random LTI problems
+PER_SHAPE = 16         # problems stacked and vmapped per shape (a compilation each shape)
+N_SHAPES = 13          # 13 * 16 = 208 random LTI problems
 
 
 def _shapes(rng):

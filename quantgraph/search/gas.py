@@ -299,16 +299,17 @@ def grover_min(costs, key, threshold=jnp.inf, config: GasConfig = GasConfig(),
     return _grover_min(costs, key, threshold, config, tabulated)
 
 
-def streams(n_bits: int, config: GasConfig) -> bool:
+def streams(n_bits: int, config: GasConfig, limit: int | None = None) -> bool:
     """Whether a QUBO window of ``n`` bits is streamed: ``engine="streaming"``, or an exact ideal
     engine (``"analytic"``/``"counting"``, depolarized or not) whose ``2^n`` costs and tables do
-    not fit in memory (``_checks.memory_limit_bytes``)."""
+    not fit in ``limit`` bytes (``None``: ``_checks.memory_limit_bytes()``, read now)."""
     inner, _ = unwrap(config.search_engine)
     if isinstance(inner, Streaming):
         return True
     if not isinstance(inner, (Analytic, Counting)) or n_bits > 62:
         return False
-    return 2**n_bits * config.search_engine.bytes_per_string > memory_limit_bytes()
+    limit = memory_limit_bytes() if limit is None else limit
+    return 2**n_bits * config.search_engine.bytes_per_string > limit
 
 
 def streaming_config(config: GasConfig) -> GasConfig:

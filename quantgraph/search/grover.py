@@ -135,15 +135,23 @@ def _ideal_probabilities(costs, threshold, rotations, engine):
         return statevector(costs, threshold, rotations) ** 2
     if engine != "analytic":
         raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
-    n_total = costs.shape[0]
-    marked = costs < threshold
+    return outcome_mixture(costs < threshold, rotations)
+
+
+def outcome_mixture(marked: jax.Array, rotations) -> jax.Array:
+    """The measured string's distribution, ``(N,)``, after ``r`` rotations of an oracle that
+    marks ``m(s)`` (``0``/``1`` for the exact oracle, in ``[0, 1]`` for a tempered one)::
+
+        P(s) = p·m(s)/t + (1 − p)·(1 − m(s))/(N − t),   p = sin²((2r+1)θ),  sin²θ = t/N,  t = Σ m(s);
+
+    uniform when ``t = 0`` or ``t = N`` (the oracle is then the identity up to phase)."""
+    marked = jnp.asarray(marked, jnp.float64)
+    n_total = marked.shape[0]
     t = jnp.sum(marked)
-    p = marked_probability(t, n_total, rotations)
-    p_marked = jnp.where(t > 0, p / jnp.maximum(t, 1), 0.0)
-    p_unmarked = jnp.where(t < n_total, (1.0 - p) / jnp.maximum(n_total - t, 1), 0.0)
-    uniform = jnp.full(n_total, 1.0 / n_total)
-    out = jnp.where(marked, p_marked, p_unmarked)
-    return jnp.where((t == 0) | (t == n_total), uniform, out)
+    p = jnp.sin((2 * rotations + 1) * jnp.arcsin(jnp.sqrt(jnp.clip(t / n_total, 0.0, 1.0)))) ** 2
+    inside = p * marked / jnp.where(t > 0, t, 1.0)
+    outside = (1.0 - p) * (1.0 - marked) / jnp.where(t < n_total, n_total - t, 1.0)
+    return jnp.where((t > 0) & (t < n_total), inside + outside, jnp.full(n_total, 1.0 / n_total))
 
 
 class AnalyticTable(NamedTuple):

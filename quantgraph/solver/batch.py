@@ -31,12 +31,12 @@ def _widths(problem: TrajectoryProblem, config: QuantGraphConfig) -> list[int]:
     return widths
 
 
-def one_key_at_a_time(problem: TrajectoryProblem, config: QuantGraphConfig) -> bool:
-    """Whether a batch runs its keys one after another (``lax.map``): a window is wider
-    than the engine's ``vmap_bits``."""
+def one_key_at_a_time(problem: TrajectoryProblem, config: QuantGraphConfig, memory_limit: int | None = None) -> bool:
+    """Whether a batch runs its keys one after another (``lax.map``): a window is streamed
+    (under ``memory_limit``, ``search.gas.streams``) or wider than the engine's ``vmap_bits``."""
     limit = config.gas.search_engine.vmap_bits
     n_windows = len(config.window.starts(problem.horizon))
-    streamed = any(streams_window(problem, config, bits * problem.n_inputs * config.control_horizon)
+    streamed = any(streams_window(problem, config, bits * problem.n_inputs * config.control_horizon, memory_limit)
                    for bits in config.bits_per_window(n_windows))
     return streamed or (limit is not None and max(_widths(problem, config)) > limit)
 
@@ -116,7 +116,7 @@ def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = Qua
             part = jax.tree.map(lambda a: jnp.concatenate([a, jnp.repeat(a[:1], size - filled, axis=0)]), part)
         part_keys, part_x0, part_problem = part
         sol = _solve_batch(problem if part_problem is None else part_problem, part_keys, config, search, check,
-                           x0=part_x0, temperature=temperature, mesh=mesh)
+                           x0=part_x0, temperature=temperature, mesh=mesh, memory_limit=memory_limit_bytes())
         parts.append(sol if filled == size else jax.tree.map(lambda a: a[:filled], sol))
     solution = parts[0] if len(parts) == 1 else jax.tree.map(lambda *a: jnp.concatenate(a), *parts)
     if throw:
@@ -246,20 +246,21 @@ def _chunk_size(problem: TrajectoryProblem, config: QuantGraphConfig, n: int, de
     return per_device * devices
 
 
-@partial(jax.jit, static_argnums=(2, 3, 4), static_argnames=("mesh",))
-def _solve_batch(problem, keys, config, search, check, x0=None, temperature=None, mesh=None):
+@partial(jax.jit, static_argnums=(2, 3, 4), static_argnames=("mesh", "memory_limit"))
+def _solve_batch(problem, keys, config, search, check, x0=None, temperature=None, mesh=None, memory_limit=None):
     """The compiled batch: ``problem`` single or batched (``x0.ndim == 2``), ``keys`` ``(B,)``,
-    ``x0`` ``None`` or ``(B, n_x)``; split over ``mesh`` when one is given."""
+    ``x0`` ``None`` or ``(B, n_x)``; split over ``mesh`` when one is given; windows stream
+    above ``memory_limit`` bytes (static: the compiled batch is keyed by it)."""
     batched = problem.x0.ndim == 2
     element = first_element(problem) if batched else problem
-    sequential = search == "gas" and one_key_at_a_time(element, config)
+    sequential = search == "gas" and one_key_at_a_time(element, config, memory_limit)
 
     def run(problem, keys, x0, temperature):
         def one(inputs):
             own_problem, key, start = inputs
             element = problem if own_problem is None else own_problem
             element = element if start is None else element.with_initial_state(start)
-            return solve_traced(element, key, config, search, check, temperature)
+            return solve_traced(element, key, config, search, check, temperature, memory_limit)
 
         inputs = (problem if batched else None, keys, x0)
         return jax.lax.map(one, inputs) if sequential else jax.vmap(one)(inputs)

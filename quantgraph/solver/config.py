@@ -141,9 +141,11 @@ def qubo_windows(problem: TrajectoryProblem) -> bool:
     return problem.is_lti_quadratic and problem.state_bounds is None
 
 
-def streams_window(problem: TrajectoryProblem, config: QuantGraphConfig, n_bits: int) -> bool:
-    """Whether a global window of ``n`` bits is streamed (``search.gas.streams``; QUBO windows only)."""
-    return qubo_windows(problem) and streams(n_bits, config.gas)
+def streams_window(problem: TrajectoryProblem, config: QuantGraphConfig, n_bits: int,
+                   limit: int | None = None) -> bool:
+    """Whether a global window of ``n`` bits is streamed (``search.gas.streams`` under the memory
+    ``limit``; QUBO windows only)."""
+    return qubo_windows(problem) and streams(n_bits, config.gas, limit)
 
 
 SEARCHES = ("gas", "exhaustive", "soft", "straight-through")

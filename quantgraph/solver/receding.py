@@ -29,9 +29,10 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from quantgraph._checks import check_key
+from quantgraph._checks import check_key, memory_limit_bytes
 from quantgraph.model.problem import TrajectoryProblem, trajectory_cost, trajectory_feasible
 from quantgraph.model.systems import rollout
+from quantgraph.search.engines.counting import CostTable
 from quantgraph.search.engines.streaming import QuboStream
 from quantgraph.search.gas import grover_min_traced, stream_search, streaming_config
 from quantgraph.search.results import RESULTS
@@ -83,21 +84,24 @@ def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraph
     check_config(problem, config)
     check_search(search, check, throw, config)
     temperature = check_temperature(search, temperature)
-    solution = _solve(problem, check_key(key), config, search, check, temperature)
+    solution = _solve(problem, check_key(key), config, search, check, temperature, memory_limit_bytes())
     if throw:
         raise_on_failure(solution, config.gas.stop)
     return solution
 
 
-@partial(jax.jit, static_argnums=(2, 3, 4))
-def _solve(problem, key, config, search, check, temperature):
-    return solve_traced(problem, key, config, search, check, temperature)
+@partial(jax.jit, static_argnums=(2, 3, 4, 6))
+def _solve(problem, key, config, search, check, temperature, memory_limit):
+    return solve_traced(problem, key, config, search, check, temperature, memory_limit)
 
 
 def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas",
-                 check: bool = True, temperature=None) -> Solution:
+                 check: bool = True, temperature=None, memory_limit: int | None = None) -> Solution:
     """``solve`` without checks, for ``jit``/``vmap``/``grad`` (a soft search's windows are
-    rematerialised in the backward pass: memory grows with the windows' states, not ``W·2^n``)."""
+    rematerialised in the backward pass: memory grows with the windows' states, not ``W·2^n``).
+    ``memory_limit``: the bytes above which a window streams (``search.gas.streams``); ``None``
+    reads ``_checks.memory_limit_bytes()`` when traced, so a caller under ``jit`` whose limit
+    may change should pass it as a static argument."""
     window = config.window
     n_c = window.control_horizon
     horizon = problem.horizon
@@ -120,7 +124,8 @@ def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas",
     outputs = []
     for bits, start, stop in _segments(config.bits_per_window(n_windows)):
         segment = problem.with_bits(bits)
-        body = partial(_window_step, segment, config, search, check, window.longest(horizon, start), temperature)
+        body = partial(_window_step, segment, config, search, check, window.longest(horizon, start), temperature,
+                       memory_limit)
         if search in SOFT_SEARCHES:
             body = jax.checkpoint(body)
         ts = jnp.arange(start, stop)
@@ -149,28 +154,25 @@ def _segments(bits: tuple[int, ...]):
             start = i
 
 
-def _window_step(problem, config, search, check, steps, temperature, carry, inputs):
+def _window_step(problem, config, search, check, steps, temperature, memory_limit, carry, inputs):
     x, tau, incumbent, has_incumbent = carry
     t, key = inputs
     grid = problem.grid
     n_c = config.control_horizon
     soft = search in SOFT_SEARCHES
-    streamed = streams_window(problem, config, config.window.bits(grid))
+    streamed = streams_window(problem, config, config.window.bits(grid), memory_limit)
     if streamed and soft:
         raise ValueError(f"search={search!r} weighs every string of a window at once, and a window of "
                          f"{config.window.bits(grid)} bits is streamed (it does not fit, or engine='streaming'): "
                          "use fewer bits or search='gas'")
     if streamed:  # the window's costs recomputed from its QUBO pass by pass (engines.streaming)
         source = QuboStream.of(window_qubo_traced(problem, x, t, config.window))
-        cost_at = source.costs_at
-        if check or search == "exhaustive":
-            best, least = source.argmin()
     else:
         costs = global_window_costs(problem, x, t, config.window, steps, differentiable=soft)
-        cost_at = lambda index: costs[index]
-        if check or search == "exhaustive":
-            best = jnp.argmin(costs)
-            least = costs[best]
+        source = CostTable(costs)
+    cost_at = source.costs_at
+    if check or search == "exhaustive":
+        best, least = source.argmin()
     window_min = least if check else jnp.float64(jnp.nan)
     if soft:
         return _soft_window_step(problem, n_c, search, temperature, costs, window_min, carry)

@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from quantgraph._checks import check_number, is_concrete
+from quantgraph.search.grover import outcome_mixture
 
 SOFT_SEARCHES = ("soft", "straight-through")
 UNDERFLOW = 800.0  # exp(-800) is 0 in float64 (it underflows below the subnormals)
@@ -77,17 +78,11 @@ def grover_outcome_weights(costs: jax.Array, threshold, rotations, temperature=N
     costs = jnp.asarray(costs, jnp.float64)
     finite = jnp.isfinite(costs)
     if temperature is None:
-        marked = (costs < threshold).astype(jnp.float64)
+        marked = costs < threshold
     else:
         margin = jnp.where(finite, threshold - jnp.where(finite, costs, 0.0), -jnp.inf)
         marked = jnp.where(finite, jax.nn.sigmoid(margin / temperature), 0.0)
-    n_total = costs.shape[0]
-    t = jnp.sum(marked)
-    p = jnp.sin((2 * rotations + 1) * jnp.arcsin(jnp.sqrt(jnp.clip(t / n_total, 0.0, 1.0)))) ** 2
-    inside = p * marked / jnp.where(t > 0, t, 1.0)
-    outside = (1.0 - p) * (1.0 - marked) / jnp.where(t < n_total, n_total - t, 1.0)
-    uniform = jnp.full(n_total, 1.0 / n_total)
-    return jnp.where((t > 0) & (t < n_total), inside + outside, uniform)
+    return outcome_mixture(marked, rotations)
 
 
 def soft_decision(costs: jax.Array, plans: jax.Array, temperature, straight_through: bool):

@@ -43,6 +43,20 @@ def test_streamed_closed_loop_equals_the_counting_engines(monkeypatch):
     assert np.mean(np.asarray(auto.window_optimal)) > 0.8
 
 
+def test_a_changed_memory_limit_recompiles(monkeypatch):
+    """The memory limit decides at compile time whether a window streams, so solve and
+    solve_batch key their compiled loops by it: lowering it after a run streams the next."""
+    problem = qg.double_integrator_problem(horizon=4)
+    config = qg.QuantGraphConfig(global_bits=6)  # 12-bit windows: 192 KiB of analytic table each
+    for run in (lambda: qg.solve(problem, KEYS[2], config), lambda: qg.solve_batch(problem, KEYS[:2], config)):
+        monkeypatch.delenv("QUANTGRAPH_MAX_BYTES", raising=False)
+        assert not np.asarray(run().streamed).any()
+        monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", "190000")  # the stream and history need 176 kB
+        assert np.asarray(run().streamed).all()
+        monkeypatch.delenv("QUANTGRAPH_MAX_BYTES")
+        assert not np.asarray(run().streamed).any()
+
+
 def test_streamed_windows_refuse_what_they_cannot_do(monkeypatch):
     streaming = qg.QuantGraphConfig(global_bits=3, gas=GasConfig(engine="streaming"))
     pole = qg.cart_pole_problem(horizon=8, bits=3)  # a state box: rolled-out windows, no QUBO

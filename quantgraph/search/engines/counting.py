@@ -57,14 +57,22 @@ def draw(costs: jax.Array, marked: MarkedSet, ranks: jax.Array, inside: bool) ->
 
 def draw_from_rows(marked: MarkedSet, width: int, row_costs, ranks: jax.Array, inside: bool):
     """``draw`` for strings grouped in rows of ``width``, ``row_costs(rows)`` giving each row's
-    costs (``rows.shape + (width,)``): the indices drawn and their costs."""
+    costs (``rows.shape + (width,)``): the indices drawn and their costs.  ``O(log rows + width)``
+    per rank: a binary search over the cumulative counts (the unmarked ones computed at its probes)."""
     cumulative = marked.cumulative
-    if not inside:
-        cumulative = jnp.arange(1, cumulative.shape[0] + 1, dtype=cumulative.dtype) * width - cumulative
+    n_rows = cumulative.shape[0]
     ranks = ranks.astype(cumulative.dtype)
-    row = jnp.minimum(jnp.searchsorted(cumulative, ranks, side="right", method="scan_unrolled"),
-                      cumulative.shape[0] - 1)
-    before = jnp.where(row > 0, cumulative[jnp.maximum(row - 1, 0)], 0)
+
+    def through(row):  # strings of the drawn kind in rows 0 … row
+        return cumulative[row] if inside else (row + 1) * width - cumulative[row]
+
+    low, high = jnp.zeros_like(ranks), jnp.full_like(ranks, n_rows - 1)
+    for _ in range(max(n_rows - 1, 1).bit_length()):  # the first row whose count through it exceeds the rank
+        middle = (low + high) // 2
+        right = through(middle) <= ranks
+        low, high = jnp.where(right, middle + 1, low), jnp.where(right, high, middle)
+    row = low
+    before = jnp.where(row > 0, through(jnp.maximum(row - 1, 0)), 0)
     costs = row_costs(row)
     hit = costs < marked.threshold
     hit = hit if inside else ~hit
@@ -87,6 +95,17 @@ class CostTable(NamedTuple):
     def draw(self, marked: MarkedSet, ranks: jax.Array, inside: bool):
         rows = _rows(self.costs)
         return draw_from_rows(marked, rows.shape[1], lambda row: rows[row], ranks, inside)
+
+    def costs_at(self, index: jax.Array) -> jax.Array:
+        return self.costs[index]
+
+    def any_nan(self) -> jax.Array:
+        return jnp.any(jnp.isnan(self.costs))
+
+    def argmin(self) -> tuple[jax.Array, jax.Array]:
+        """The first index of the least cost and that cost (a NaN, if any, is the least)."""
+        best = jnp.argmin(self.costs)
+        return best, self.costs[best]
 
 
 @dataclasses.dataclass(frozen=True)

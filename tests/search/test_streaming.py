@@ -94,8 +94,10 @@ def test_streaming_marked_counts_equal_brute_force(rng):
         for tau in taus:
             now = marked(tau, previous)
             assert int(now.count) == int(first(tau).count) == int(np.sum(costs < tau))
-            np.testing.assert_array_equal(np.asarray(now.cumulative), np.cumsum((costs < tau).reshape(
-                now.cumulative.shape[0], -1).sum(axis=1)))
+            rows = (costs < tau).reshape(now.counts.shape[0], -1).sum(axis=1)
+            np.testing.assert_array_equal(np.asarray(now.counts), rows)
+            np.testing.assert_array_equal(np.asarray(now.cumulative),
+                                          np.cumsum(rows.reshape(now.cumulative.shape[0], -1).sum(axis=1)))
             previous = now
 
 

@@ -2,10 +2,11 @@
 
 The analytic process depends on the costs only through ``t = #{L < τ}`` and
 through uniform draws inside the marked and the unmarked set.  This engine
-keeps, per threshold, the cumulative counts of marked strings over rows of
-``ROW`` strings (one counting pass, done once per improvement); the ``k``-th
-marked (or unmarked) string in index order is then a binary search over the
-rows and a scan of one row.  GroverMin runs it in chunks of rounds between
+keeps, per threshold, a tree of counts of marked strings: per row of ``ROW``
+strings, per block of rows, prefix sums per group of blocks (one counting pass,
+done once per improvement); the ``k``-th marked (or unmarked) string in index
+order is then a binary search over the groups, two picks among ``FAN``
+children and a scan of one row.  GroverMin runs it in chunks of rounds between
 improvements (``search.chunked``), so a batch under ``vmap`` pays one counting
 pass per improvement, not a sort per window or a pass per round.  Its outcome
 distribution is the analytic engine's exactly; the strings it draws for the
@@ -23,19 +24,33 @@ import jax.numpy as jnp
 
 from quantgraph.search.engines.base import Engine
 
-ROW = 16  # strings per row of the cumulative counts
+ROW = 16  # strings per row of the counts
+FAN = 16  # rows per block, blocks per group: a draw picks one of at most FAN children per level
 
 
 class MarkedSet(NamedTuple):
-    """``{s : L(s) < τ}`` as cumulative counts over rows: ``cumulative[i]`` marked strings in rows ``0 … i``."""
+    """``{s : L(s) < τ}`` as a tree of counts: ``counts[i]`` marked strings in row ``i``, ``blocks[j]``
+    in block ``j`` (``FAN`` rows), ``cumulative[g]`` in groups ``0 … g`` (``FAN`` blocks each; fewer
+    where the window has fewer rows).  Everything but the short group sums is a plain reduction:
+    XLA:CPU's cumulative sums cost more per element than the counting pass itself."""
 
     threshold: jax.Array
-    cumulative: jax.Array
+    counts: jax.Array       # (rows,) int32
+    blocks: jax.Array       # (rows / block_rows,) int64
+    cumulative: jax.Array   # (groups,) int64: t may pass 2**31
 
     @property
     def count(self) -> jax.Array:
         """``t``."""
-        return self.cumulative[-1].astype(jnp.int64)
+        return self.cumulative[-1]
+
+    @classmethod
+    def of(cls, threshold, counts: jax.Array) -> "MarkedSet":
+        """The marked set whose rows hold ``counts`` strings below ``threshold``."""
+        block_rows = min(FAN, counts.shape[0])
+        blocks = jnp.sum(counts.reshape(-1, block_rows), axis=1, dtype=jnp.int64)
+        groups = jnp.sum(blocks.reshape(-1, min(FAN, blocks.shape[0])), axis=1)
+        return cls(jnp.asarray(threshold, jnp.float64), counts, blocks, jnp.cumsum(groups))
 
 
 def _rows(costs):
@@ -43,10 +58,9 @@ def _rows(costs):
 
 
 def marked_set(costs: jax.Array, threshold) -> MarkedSet:
-    """One counting pass: the row counts of ``costs < τ`` and their prefix sums."""
+    """One counting pass: the row counts of ``costs < τ`` and their block and group sums."""
     threshold = jnp.asarray(threshold, jnp.float64)  # compared in float64, as in draw
-    counts = jnp.sum(_rows(costs) < threshold, axis=1, dtype=jnp.int32)
-    return MarkedSet(threshold, jnp.cumsum(counts, dtype=jnp.int64))  # t may pass 2**31
+    return MarkedSet.of(threshold, jnp.sum(_rows(costs) < threshold, axis=1, dtype=jnp.int32))
 
 
 def draw(costs: jax.Array, marked: MarkedSet, ranks: jax.Array, inside: bool) -> jax.Array:
@@ -55,28 +69,62 @@ def draw(costs: jax.Array, marked: MarkedSet, ranks: jax.Array, inside: bool) ->
     return CostTable(costs).draw(marked, ranks, inside)[0]
 
 
-def draw_from_rows(marked: MarkedSet, width: int, row_costs, ranks: jax.Array, inside: bool):
-    """``draw`` for strings grouped in rows of ``width``, ``row_costs(rows)`` giving each row's
-    costs (``rows.shape + (width,)``): the indices drawn and their costs.  ``O(log rows + width)``
-    per rank: a binary search over the cumulative counts (the unmarked ones computed at its probes)."""
-    cumulative = marked.cumulative
-    n_rows = cumulative.shape[0]
-    ranks = ranks.astype(cumulative.dtype)
-
-    def through(row):  # strings of the drawn kind in rows 0 … row
-        return cumulative[row] if inside else (row + 1) * width - cumulative[row]
-
-    low, high = jnp.zeros_like(ranks), jnp.full_like(ranks, n_rows - 1)
-    for _ in range(max(n_rows - 1, 1).bit_length()):  # the first row whose count through it exceeds the rank
+def _first_exceeding(through, n: int, ranks):
+    """The first ``i < n`` with ``through(i) > rank`` (``through`` nondecreasing; ``n − 1`` if none):
+    a binary search, ``⌈log₂ n⌉`` probes per rank."""
+    low, high = jnp.zeros_like(ranks), jnp.full_like(ranks, n - 1)
+    for _ in range(max(n - 1, 1).bit_length()):
         middle = (low + high) // 2
         right = through(middle) <= ranks
         low, high = jnp.where(right, middle + 1, low), jnp.where(right, high, middle)
-    row = low
-    before = jnp.where(row > 0, through(jnp.maximum(row - 1, 0)), 0)
+    return low
+
+
+def _prefix(children: jax.Array) -> jax.Array:
+    """Inclusive prefix sums over the last axis: a product with a triangle of ones where that
+    axis is short (exact in float64 below 2^53; XLA:CPU's cumulative sum is slow), else cumsum."""
+    width = children.shape[-1]
+    if width > 4 * FAN:
+        return jnp.cumsum(children, axis=-1)
+    triangle = jnp.triu(jnp.ones((width, width), jnp.float64))
+    return children.astype(jnp.float64) @ triangle
+
+
+def _pick(children: jax.Array, ranks: jax.Array):
+    """The child holding each rank (``children`` ``(…, F)`` counts, ranks below their sum) and the
+    rank inside it."""
+    prefix = _prefix(children)
+    child = jnp.minimum(jnp.sum(prefix <= ranks[..., None], axis=-1), children.shape[-1] - 1)
+    before = jnp.sum(jnp.where(jnp.arange(children.shape[-1]) < child[..., None], children, 0), axis=-1)
+    return child, ranks - before
+
+
+def draw_from_rows(marked: MarkedSet, width: int, row_costs, ranks: jax.Array, inside: bool):
+    """``draw`` for strings grouped in rows of ``width``, ``row_costs(rows)`` giving each row's
+    costs (``rows.shape + (width,)``): the indices drawn and their costs.  Per rank: a binary search
+    over the group sums (the unmarked ones computed at its probes), then one of ``FAN`` blocks, one
+    of ``FAN`` rows, and a scan of the row: ``O(log groups + FAN + width)``, no cumulative sum."""
+    counts, blocks, cumulative = marked.counts, marked.blocks, marked.cumulative
+    block_rows = counts.shape[0] // blocks.shape[0]
+    group_blocks = blocks.shape[0] // cumulative.shape[0]
+    per_group = group_blocks * block_rows * width
+    ranks = ranks.astype(jnp.int64)
+
+    def through(g):  # strings of the drawn kind in groups 0 … g
+        return cumulative[g] if inside else (g + 1) * per_group - cumulative[g]
+
+    group = _first_exceeding(through, cumulative.shape[0], ranks)
+    rank = ranks - jnp.where(group > 0, through(jnp.maximum(group - 1, 0)), 0)
+    children = blocks.reshape(-1, group_blocks)[group]
+    block, rank = _pick(children if inside else block_rows * width - children, rank)
+    block = group * group_blocks + block
+    children = counts.reshape(-1, block_rows)[block].astype(jnp.int64)
+    row, rank = _pick(children if inside else width - children, rank)
+    row = block * block_rows + row
     costs = row_costs(row)
     hit = costs < marked.threshold
     hit = hit if inside else ~hit
-    column = jnp.argmax(jnp.cumsum(hit, axis=-1) == (ranks - before + 1)[..., None], axis=-1)
+    column = jnp.minimum(jnp.sum(_prefix(hit.astype(jnp.int32)) <= rank[..., None], axis=-1), width - 1)
     return row.astype(jnp.int64) * width + column, jnp.take_along_axis(costs, column[..., None], axis=-1)[..., 0]
 
 

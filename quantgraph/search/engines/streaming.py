@@ -61,11 +61,11 @@ class QuboStream(NamedTuple):
         if previous is None:
             counts = stream.count_rows(self.tables, threshold)
         else:
-            counts = jnp.diff(previous.cumulative, prepend=0)
+            counts = previous.counts
             few = jnp.sum(counts > 0) < restrict_fraction(self.tables.layout) * counts.shape[0]
             counts = jax.lax.cond(few, lambda: stream.count_rows_within(self.tables, threshold, counts),
                                   lambda: stream.count_rows(self.tables, threshold))
-        return MarkedSet(threshold, jnp.cumsum(counts, dtype=jnp.int64))
+        return MarkedSet.of(threshold, counts)
 
     def draw(self, marked: MarkedSet, ranks: jax.Array, inside: bool):
         return draw_from_rows(marked, self.tables.layout.width, lambda rows: stream.row_costs(self.tables, rows),

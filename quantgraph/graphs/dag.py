@@ -9,10 +9,13 @@ exactly one string; a choice past a node's out-degree, a dead end or a walk
 that has not reached the target after ``L`` steps costs ``+inf`` (never
 marked).
 
+**Compact encoding** (``graphs.compact``, the default): the paths numbered by
+the counting bijection, a window of ``⌈log₂ P⌉`` bits for ``P`` paths.
+
 **QuantGraph on a graph.**  Local stage: from ``source``, GroverMin over the
 current node's out-edges (those whose head can still reach the target) picks
 the cheapest, greedily, up to the target; its path cost is ``τ₀``.  Global
-stage: GroverMin over all ``2^(L·b)`` strings from ``τ₀``; if nothing beats
+stage: GroverMin over every string of the encoding from ``τ₀``; if nothing beats
 ``τ₀`` the local path is kept.  ``pruned_fraction`` is the share of paths
 that cost more than ``τ₀``: the threshold removes them from the marked set
 (the local path itself, at ``τ₀``, is the incumbent).
@@ -22,7 +25,9 @@ The exact baseline is dynamic programming in topological order.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
+import functools
 import math
 from functools import partial
 from typing import Hashable, NamedTuple
@@ -32,6 +37,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from quantgraph._checks import check_key, check_number, check_window_size
+from quantgraph._extras import require
+from quantgraph.graphs.compact import compact_costs, compact_encoding, decode_compact
 from quantgraph.model.encoding import fields_from_index
 from quantgraph.search.gas import GasConfig, grover_min
 from quantgraph.search.results import RESULTS, SolveError
@@ -51,7 +58,8 @@ class WeightedDAG:
 
     @classmethod
     def from_edges(cls, edges) -> "WeightedDAG":
-        """Build from ``[(u, v, w), ...]``; node names are strings or ints."""
+        """Build from ``[(u, v, w), ...]``; node names are any hashable values but bools (strings,
+        ints, tuples such as a grid's ``(i, j)``)."""
         edges = list(edges)
         if not edges:
             raise ValueError("edges must not be empty")
@@ -64,12 +72,16 @@ class WeightedDAG:
             except (TypeError, ValueError):
                 raise ValueError(f"each edge must be (tail, head, weight), got {item!r}") from None
             for name in (u, v):
-                if isinstance(name, bool) or not isinstance(name, (str, int, np.integer)):
-                    raise TypeError(f"node names must be strings or ints, got {name!r}")
+                if isinstance(name, (bool, np.bool_, float, np.floating)) or not _hashable(name):
+                    raise TypeError(f"node names must be hashable: strings, ints or tuples of them, "
+                                    f"got {name!r}")
                 if name not in seen:
                     seen[name] = len(names)
                     names.append(name)
             w = check_number(f"the weight of edge {u!r}->{v!r}", w)
+            if w < 0:
+                raise ValueError(f"the weight of edge {u!r}->{v!r} is {w!r}: weights must be >= 0 (a path's "
+                                 "cost is the sum of its weights, compared with the local stage's τ₀)")
             if u == v:
                 raise ValueError(f"edge {u!r}->{v!r} is a self-loop; a DAG has none")
             triples.append((seen[u], seen[v], w))
@@ -84,30 +96,107 @@ class WeightedDAG:
         nodes = tuple(names[i] for i in order)
         return cls(nodes, tuple((rank[a], rank[b], w) for a, b, w in triples))
 
+    @classmethod
+    def from_networkx(cls, graph, weight: str = "weight") -> "WeightedDAG":
+        """From a ``networkx.DiGraph`` (node names kept, each edge's ``weight`` attribute; an edge
+        without it weighs 1, as in networkx's own shortest-path functions)."""
+        nx = require("networkx", "graphs", "WeightedDAG.from_networkx")
+        if not isinstance(graph, nx.DiGraph) or graph.is_multigraph():
+            raise TypeError(f"graph must be a networkx.DiGraph (directed, no parallel edges), got "
+                            f"{type(graph).__name__}")
+        if not isinstance(weight, str):
+            raise TypeError(f"weight must be the name of an edge attribute, got {weight!r}")
+        return cls.from_edges((u, v, data.get(weight, 1.0)) for u, v, data in graph.edges(data=True))
+
+    def to_networkx(self, weight: str = "weight"):
+        """A ``networkx.DiGraph`` with these nodes and edges (the weight as ``weight``)."""
+        nx = require("networkx", "graphs", "WeightedDAG.to_networkx")
+        out = nx.DiGraph()
+        out.add_nodes_from(self.nodes)
+        out.add_weighted_edges_from(((self.nodes[a], self.nodes[b], w) for a, b, w in self.edges), weight=weight)
+        return out
+
+    @classmethod
+    def from_scipy(cls, matrix, nodes=None) -> "WeightedDAG":
+        """From a square weight matrix (``scipy.sparse`` or dense numpy): entry ``(i, j)`` is the edge
+        ``i → j``, explicit zeros of a sparse matrix included (zero weight); a dense matrix's zeros
+        are no edge.  ``nodes``: the names of rows ``0 … n−1`` (default their indices)."""
+        sparse = require("scipy.sparse", "graphs", "WeightedDAG.from_scipy")
+        if sparse.issparse(matrix):
+            coo = sparse.coo_array(matrix)
+            rows, cols, data = coo.row, coo.col, coo.data
+            shape = coo.shape
+        else:
+            dense = np.asarray(matrix)
+            if dense.ndim != 2 or not np.issubdtype(dense.dtype, np.number):
+                raise TypeError(f"matrix must be a square numeric matrix, got {type(matrix).__name__} "
+                                f"of shape {dense.shape}")
+            rows, cols = np.nonzero(dense)
+            data, shape = dense[rows, cols], dense.shape
+        if len(shape) != 2 or shape[0] != shape[1]:
+            raise ValueError(f"matrix must be square (n × n), got shape {tuple(shape)}")
+        names = list(range(shape[0])) if nodes is None else list(nodes)
+        if len(names) != shape[0]:
+            raise ValueError(f"nodes must name the {shape[0]} rows, got {len(names)} names")
+        dag = cls.from_edges((names[i], names[j], float(w)) for i, j, w in zip(rows.tolist(), cols.tolist(), data))
+        return dag
+
+    def to_scipy(self):
+        """``(matrix, nodes)``: a ``scipy.sparse.csr_array`` of the weights (zeros stored) in
+        ``self.nodes`` order."""
+        sparse = require("scipy.sparse", "graphs", "WeightedDAG.to_scipy")
+        a, b, w = (np.asarray(c) for c in zip(*self.edges))
+        n = len(self.nodes)
+        return sparse.csr_array((w.astype(float), (a, b)), shape=(n, n)), list(self.nodes)
+
+    @functools.cached_property
+    def _positions(self) -> dict:
+        return {name: i for i, name in enumerate(self.nodes)}
+
+    @functools.cached_property
+    def _heads(self) -> list[list[tuple[int, float]]]:
+        heads = [[] for _ in self.nodes]
+        for a, b, w in self.edges:
+            heads[a].append((b, w))
+        return heads
+
     def index(self, name: Hashable) -> int:
         try:
-            return self.nodes.index(name)
-        except ValueError:
-            raise ValueError(f"node {name!r} is not in the graph (nodes: {list(self.nodes)})") from None
+            return self._positions[name]
+        except (KeyError, TypeError):
+            shown = list(self.nodes[:20]) + (["…"] if len(self.nodes) > 20 else [])
+            raise ValueError(f"node {name!r} is not in the graph (nodes: {shown})") from None
 
     def out_edges(self, node: int) -> list[tuple[int, float]]:
-        return [(b, w) for a, b, w in self.edges if a == node]
+        """``(head, weight)`` of ``node``'s out-edges, in their given order."""
+        return self._heads[node]
+
+
+def _hashable(name) -> bool:
+    try:
+        hash(name)
+    except TypeError:
+        return False
+    return True
 
 
 def _topological_order(n: int, pairs) -> list[int] | None:
+    """Kahn's order (first in, first out; out-edges in their given order), ``O(n + E)``;
+    ``None`` if there is a cycle."""
+    heads = [[] for _ in range(n)]
     indeg = [0] * n
-    for _, b in pairs:
+    for a, b in pairs:
+        heads[a].append(b)
         indeg[b] += 1
-    ready = [i for i in range(n) if indeg[i] == 0]
+    ready = collections.deque(i for i in range(n) if indeg[i] == 0)
     order = []
     while ready:
-        i = ready.pop(0)
+        i = ready.popleft()
         order.append(i)
-        for a, b in pairs:
-            if a == i:
-                indeg[b] -= 1
-                if indeg[b] == 0:
-                    ready.append(b)
+        for b in heads[i]:
+            indeg[b] -= 1
+            if indeg[b] == 0:
+                ready.append(b)
     return order if len(order) == n else None
 
 
@@ -220,7 +309,7 @@ class GraphSolution(NamedTuple):
     """QuantGraph on a graph: the path found and what the local stage contributed.
 
     ``paths``: every ``source → target`` path as ``(names, cost)`` in string
-    order; ``queries``/``rounds``: of the global search; ``local_queries``:
+    order (``None`` past ``PATHS_LISTED`` paths); ``queries``/``rounds``: of the global search; ``local_queries``:
     of all local searches; ``optimal``: ``cost`` equals the DP optimum;
     ``status``: the global search's ``RESULTS`` code (``infeasible`` when no
     path reaches the target); ``local_status``: the first local search's code
@@ -237,24 +326,37 @@ class GraphSolution(NamedTuple):
     local_queries: int
     improved: bool
     optimal: bool
-    paths: list
+    paths: list | None
     status: int = int(RESULTS.successful)
     local_status: int = int(RESULTS.successful)
 
 
+ENCODINGS = ("compact", "per-step")
+PATHS_LISTED = 2**12   # GraphSolution.paths lists every path up to this many
+
+
 def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasConfig(),
-                local: bool = True, throw: bool = False) -> GraphSolution:
+                local: bool = True, throw: bool = False, encoding: str = "compact") -> GraphSolution:
     """Min-cost ``source → target`` path by QuantGraph (local greedy stage + global GAS);
     ``throw=True`` raises ``SolveError`` when the global search did not succeed
-    (``GraphSolution.status``; a spent budget counts only without ``stop="budget"``)."""
+    (``GraphSolution.status``; a spent budget counts only without ``stop="budget"``).
+    ``encoding``: ``"compact"`` (``⌈log₂ P⌉`` bits for ``P`` paths, ``graphs.compact``) or
+    ``"per-step"`` (the paper's layered view, ``L·⌈log₂ d_max⌉`` bits: its Table I)."""
     if not isinstance(graph, WeightedDAG):
         raise TypeError(f"graph must be a WeightedDAG, got {type(graph).__name__}")
+    if encoding not in ENCODINGS:
+        raise ValueError(f"encoding must be one of {ENCODINGS}, got {encoding!r}")
     for name, flag in (("local", local), ("throw", throw)):
         if not isinstance(flag, (bool, np.bool_)):
             raise TypeError(f"{name} must be True or False, got {flag!r}")
     local, throw = bool(local), bool(throw)
     key = check_key(key)
     enc = path_encoding(graph, source, target)
+    if encoding == "compact":
+        compact = compact_encoding(graph, source, target)
+        costs, decode = compact_costs(compact), partial(decode_compact, compact)
+    else:
+        costs, decode = path_costs(enc), partial(decode_path, enc)
     reach = _reaches(graph, enc.target)
     key_local, key_global = jax.random.split(key)
 
@@ -279,16 +381,16 @@ def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasCon
             local_nodes.append(node)
         local_cost = total
 
-    costs = path_costs(enc)
     res = grover_min(costs, key_global, threshold=local_cost, config=gas)
     improved = bool(res.improved)
     if improved or not local:
-        nodes, cost = decode_path(enc, int(res.index)), float(res.cost)
+        nodes, cost = decode(int(res.index)), float(res.cost)
     else:
         nodes, cost = local_nodes, local_cost
     values = np.asarray(costs)
     valid = np.flatnonzero(np.isfinite(values))
-    paths = [([graph.nodes[i] for i in decode_path(enc, s)], float(values[s])) for s in valid]
+    paths = ([([graph.nodes[i] for i in decode(s)], float(values[s])) for s in valid]
+             if valid.size <= PATHS_LISTED else None)
     pruned = float(np.mean(values[valid] > local_cost)) if local else 0.0
     _, optimum = dag_shortest_path(graph, source, target)
     status = int(res.status) if math.isfinite(cost) else int(RESULTS.infeasible)

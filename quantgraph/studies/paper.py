@@ -223,7 +223,7 @@ def run_static_graph(seeds: int = 10, progress=None, gas=GasConfig()):
     graph = paper_static_graph()
     records = []
     for k in paper_keys(range(seeds)):
-        records.append(graph_record(solve_graph(graph, "a", "h", k, gas=gas)))
+        records.append(graph_record(solve_graph(graph, "a", "h", k, gas=gas, encoding="per-step")))
         if progress:
             progress()
     return static_graph_summary(records), {}

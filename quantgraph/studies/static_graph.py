@@ -26,7 +26,7 @@ def _grid(quick: bool, seeds: int | None = None) -> list[dict]:
 
 def _evaluate(config: dict, seeds: list) -> list[dict]:
     graph = paper_static_graph()
-    return [graph_record(solve_graph(graph, "a", "h", key)) for key in paper_keys(seeds)]
+    return [graph_record(solve_graph(graph, "a", "h", key, encoding="per-step")) for key in paper_keys(seeds)]
 
 
 FIELDS = {"path": "text", "cost": "number", "local_path": "text", "local_cost": "number",

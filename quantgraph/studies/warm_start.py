@@ -38,7 +38,8 @@ def _warm_evaluate(config: dict, seeds: list) -> list[dict]:
         graph = paper_static_graph()
         out = []
         for s in seeds:
-            sol = solve_graph(graph, "a", "h", jax.random.key(int(s)), local=config["local"])
+            sol = solve_graph(graph, "a", "h", jax.random.key(int(s)), local=config["local"],
+                              encoding="per-step")
             out.append({"cost": sol.cost, "queries": sol.queries, "rounds": sol.rounds,
                         "local_queries": sol.local_queries, "optimal": bool(sol.optimal),
                         "pruned_fraction": sol.pruned_fraction})

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import quantgraph as qg
+from quantgraph.graphs.compact import compact_costs, compact_encoding, decode_compact
 from quantgraph.graphs.dag import decode_path, path_costs, path_encoding
 
 
@@ -27,8 +28,9 @@ def _all_paths(edges, source, target):
     return found
 
 
-def test_paper_static_graph_reproduces_table_one():
-    sol = qg.solve_graph(qg.paper_static_graph(), "a", "h", jax.random.key(0))
+@pytest.mark.parametrize("encoding", ["per-step", "compact"])
+def test_paper_static_graph_reproduces_table_one(encoding):
+    sol = qg.solve_graph(qg.paper_static_graph(), "a", "h", jax.random.key(0), encoding=encoding)
     costs = sorted(c for _, c in sol.paths)
     assert costs == [18, 22, 23, 29, 34]
     table = {tuple(p): c for p, c in sol.paths}
@@ -99,7 +101,8 @@ def test_decode_path_inverts_the_walk():
     ([("a", "b", float("nan"))], "finite"),
     ([("a", "b", 1), ("a", "b", 2)], "given twice"),
     ([("a", "b")], "tail, head, weight"),
-    ([(1.5, "b", 1)], "strings or ints"),
+    ([(1.5, "b", 1)], "hashable"),
+    ([("a", "b", -1.0)], "must be >= 0"),
 ])
 def test_bad_graphs(edges, match):
     with pytest.raises((ValueError, TypeError), match=match):
@@ -129,3 +132,117 @@ def test_graph_solutions_carry_result_codes_and_throw_raises():
     assert qg.solve_graph(graph, "a", "h", jax.random.key(0), gas=budget, throw=True).status == RESULTS.budget_spent
     with pytest.raises(TypeError, match="throw must be True or False"):
         qg.solve_graph(graph, "a", "h", jax.random.key(0), throw="yes")
+
+
+def _sparse_dag(rng, n, most_paths=2**16):
+    """A random DAG on ``n`` nodes (names mixed ints, strings and tuples) from node 0 to node n−1,
+    every node on some path, with at most ``most_paths`` paths: one edge forward of 1–3 nodes each,
+    a second with a probability set by ``n``."""
+    names = [i if i % 3 == 0 else (f"v{i}" if i % 3 == 1 else (i, "t")) for i in range(n)]
+    while True:
+        extra = min(1.0, 30.0 / n)
+        edges = {}
+        for i in range(n - 1):
+            heads = {min(n - 1, i + int(rng.integers(1, 4)))}
+            if rng.random() < extra:
+                heads.add(min(n - 1, i + int(rng.integers(1, 6))))
+            for j in heads:
+                edges[(i, j)] = float(rng.integers(0, 20))
+        listed = [(names[i], names[j], w) for (i, j), w in edges.items()]
+        graph = qg.WeightedDAG.from_edges(listed)
+        if compact_encoding(graph, names[0], names[-1]).n_paths <= most_paths:
+            return listed, names[0], names[-1]
+
+
+def test_compact_encoding_is_a_bijection_onto_the_paths(rng):
+    """On 200 random DAGs: the strings below P decode to the DFS paths, each once, with their costs
+    (host decode on all, the vectorised JAX walk on every tenth), and nothing at or above P."""
+    for case in range(200):
+        edges, s, t = _random_dag(rng, int(rng.integers(3, 14))) if case % 2 else _sparse_dag(rng, 12)
+        truth = _all_paths(edges, s, t)
+        if not truth:
+            continue
+        graph = qg.WeightedDAG.from_edges(edges)
+        enc = compact_encoding(graph, s, t)
+        assert enc.n_paths == len(truth) and 2 ** (enc.n_bits - 1) < max(enc.n_paths, 2) <= 2**enc.n_bits
+        decoded = [tuple(graph.nodes[v] for v in decode_compact(enc, i)) for i in range(enc.n_paths)]
+        assert sorted(decoded, key=repr) == sorted((p for p, _ in truth), key=repr)
+        assert decode_compact(enc, enc.n_paths) is None and decode_compact(enc, -1) is None
+        if case % 10 == 0:
+            costs = np.asarray(compact_costs(enc))
+            by_path = dict(truth)
+            np.testing.assert_allclose(costs[:enc.n_paths], [by_path[p] for p in decoded], rtol=0, atol=1e-12)
+            assert np.isinf(costs[enc.n_paths:]).all()
+
+
+def test_compact_solve_graph_equals_dynamic_programming_on_6_to_40_nodes(rng):
+    """solve_graph (compact, the default) against DP on 120 random DAGs of 6–40 nodes: at most 1 % of
+    searches miss the optimum (GroverMin's measured failure rate is below 0.5 % at these sizes),
+    and the path reported always costs what it says."""
+    misses, runs = 0, 120
+    for case in range(runs):
+        edges, s, t = _sparse_dag(rng, int(rng.integers(6, 41)))
+        graph = qg.WeightedDAG.from_edges(edges)
+        _, truth = qg.dag_shortest_path(graph, s, t)
+        sol = qg.solve_graph(graph, s, t, jax.random.key(case))
+        weights = {(u, v): w for u, v, w in edges}
+        assert sol.path[0] == s and sol.path[-1] == t
+        assert sum(weights[a, b] for a, b in zip(sol.path, sol.path[1:])) == sol.cost >= truth
+        misses += sol.cost != truth
+    assert misses <= runs // 100, misses
+
+
+def test_networkx_and_scipy_round_trips(rng):
+    nx = pytest.importorskip("networkx")
+    sparse = pytest.importorskip("scipy.sparse")
+    for _ in range(20):
+        edges, s, t = _sparse_dag(rng, int(rng.integers(4, 30)))
+        graph = qg.WeightedDAG.from_edges(edges)
+        as_nx = graph.to_networkx()
+        assert isinstance(as_nx, nx.DiGraph) and set(as_nx.nodes) == set(graph.nodes)
+        assert {(u, v, d["weight"]) for u, v, d in as_nx.edges(data=True)} == set(edges)
+        back = qg.WeightedDAG.from_networkx(as_nx)
+        assert set(back.nodes) == set(graph.nodes)
+        assert {(back.nodes[a], back.nodes[b], w) for a, b, w in back.edges} == set(edges)
+        assert qg.dag_shortest_path(back, s, t)[1] == nx.dijkstra_path_length(as_nx, s, t)
+        matrix, nodes = graph.to_scipy()
+        assert sparse.issparse(matrix) and nodes == list(graph.nodes)
+        again = qg.WeightedDAG.from_scipy(matrix, nodes)
+        assert set(again.nodes) == set(graph.nodes)   # zero weights kept by the sparse matrix
+        assert {(again.nodes[a], again.nodes[b], w) for a, b, w in again.edges} == set(edges)
+    relabelled = nx.DiGraph()
+    relabelled.add_edge("x", "y", cost=2.5)
+    relabelled.add_edge("y", "z")   # no attribute: weight 1, as networkx's shortest paths read it
+    dag = qg.WeightedDAG.from_networkx(relabelled, weight="cost")
+    assert qg.dag_shortest_path(dag, "x", "z") == (["x", "y", "z"], 3.5)
+    dense = np.array([[0, 2.0, 0], [0, 0, 3.0], [0, 0, 0]])   # a dense matrix's zeros are no edge
+    assert qg.dag_shortest_path(qg.WeightedDAG.from_scipy(dense), 0, 2) == ([0, 1, 2], 5.0)
+
+
+def test_bad_graphs_from_the_ecosystem():
+    nx = pytest.importorskip("networkx")
+    sparse = pytest.importorskip("scipy.sparse")
+    with pytest.raises(TypeError, match="networkx.DiGraph"):
+        qg.WeightedDAG.from_networkx(nx.path_graph(3))
+    with pytest.raises(TypeError, match="no parallel edges"):
+        qg.WeightedDAG.from_networkx(nx.MultiDiGraph([(0, 1), (0, 1)]))
+    with pytest.raises(ValueError, match="cycle"):
+        qg.WeightedDAG.from_networkx(nx.DiGraph([(0, 1), (1, 2), (2, 0)]))
+    with pytest.raises(ValueError, match="must be >= 0"):
+        qg.WeightedDAG.from_networkx(nx.DiGraph([(0, 1, {"weight": -1.0})]))
+    with pytest.raises(ValueError, match="finite"):
+        qg.WeightedDAG.from_scipy(np.array([[0, np.inf], [0, 0]]))
+    with pytest.raises(ValueError, match="square"):
+        qg.WeightedDAG.from_scipy(sparse.csr_array(np.ones((2, 3))))
+    with pytest.raises(ValueError, match="name the 2 rows"):
+        qg.WeightedDAG.from_scipy(np.array([[0, 1.0], [0, 0]]), nodes=["a"])
+    with pytest.raises(TypeError, match="hashable"):
+        qg.WeightedDAG.from_edges([(["a"], "b", 1.0)])
+    graph = qg.WeightedDAG.from_edges([("a", "b", 1.0), ("c", "d", 1.0)])
+    for encoding in ("compact", "per-step"):
+        with pytest.raises(ValueError, match="no path"):
+            qg.solve_graph(graph, "a", "d", jax.random.key(0), encoding=encoding)
+        with pytest.raises(ValueError, match="must differ"):
+            qg.solve_graph(graph, "a", "a", jax.random.key(0), encoding=encoding)
+    with pytest.raises(ValueError, match="encoding must be one of"):
+        qg.solve_graph(graph, "a", "b", jax.random.key(0), encoding="layered")

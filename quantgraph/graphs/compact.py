@@ -1,0 +1,164 @@
+"""The compact path encoding: a DAG's source→target paths numbered by the counting bijection.
+
+Let ``π(v)`` be the number of paths from ``v`` to the target (``π(target) = 1``,
+``π(v) = Σ_{v→w} π(w)`` in reverse topological order) and ``P = π(source)``.
+Path ``i ∈ [0, P)`` is decoded from the source: at node ``v`` with out-edges
+``v→w_0, v→w_1, …`` in their given order, take the edge ``c`` with
+``o_c ≤ i < o_c + π(w_c)``, ``o_c = Σ_{c'<c} π(w_{c'})``, set ``i ← i − o_c``
+and go on from ``w_c`` until the target.  Every ``i < P`` is exactly one path
+and every path one ``i``, so a window of ``⌈log₂ P⌉`` bits holds all paths;
+strings at or above ``P`` cost ``+inf`` and are never marked.  The per-step
+encoding (``dag.path_encoding``, the paper's layered view) needs
+``L·⌈log₂ d_max⌉`` bits for the same paths.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from quantgraph._checks import check_window_size
+
+MAX_PATHS = 2**62       # path indices are int64
+CHUNK = 2**16           # strings decoded at once
+BYTES_PER_STRING = 16   # the cost and its index (the walk's temporaries are per chunk)
+
+
+class CompactEncoding(NamedTuple):
+    """Tables of the compact encoding, per node ``v`` and out-edge slot ``c`` (``-1``/``0``/``inf``
+    padding): ``successor[v, c]``, ``weight[v, c]``, ``via[v, c] = π(w_c)`` (0 where the head cannot
+    reach the target) and ``offset[v, c] = Σ_{c'<c} via[v, c']``; ``n_paths = P``; ``steps``: the
+    most edges on a source→target path."""
+
+    successor: np.ndarray
+    weight: np.ndarray
+    via: np.ndarray
+    offset: np.ndarray
+    n_paths: int
+    steps: int
+    source: int
+    target: int
+
+    @property
+    def n_bits(self) -> int:
+        """``⌈log₂ P⌉`` (at least 1)."""
+        return max(1, (self.n_paths - 1).bit_length())
+
+
+def compact_encoding(graph, source, target) -> CompactEncoding:
+    """The counting-bijection encoding of every ``source → target`` path of a ``WeightedDAG``."""
+    s, g = graph.index(source), graph.index(target)
+    if s == g:
+        raise ValueError("source and target must differ")
+    n = len(graph.nodes)
+    heads = [graph.out_edges(v) for v in range(n)]
+    paths = [0] * n            # π(v), exact Python integers
+    paths[g] = 1
+    for v in range(n - 1, -1, -1):   # nodes are in topological order
+        if v != g:
+            paths[v] = sum(paths[b] for b, _ in heads[v])
+    if paths[s] == 0:
+        raise ValueError(f"there is no path from {source!r} to {target!r}")
+    if paths[s] > MAX_PATHS:
+        raise ValueError(f"{source!r} → {target!r} has {paths[s]} paths, more than 2**62: too many to number "
+                         "in one window")
+    reached = _reachable(heads, s)
+    degree = max(1, max(len(h) for h in heads))
+    successor = np.full((n, degree), -1, np.int64)
+    weight = np.full((n, degree), np.inf)
+    via = np.zeros((n, degree), np.int64)
+    for v in range(n):
+        if v == g or not reached[v]:
+            continue   # the walk stops at the target and never visits the rest
+        for c, (b, w) in enumerate(heads[v]):
+            successor[v, c], weight[v, c], via[v, c] = b, w, paths[b]
+    offset = np.cumsum(via, axis=1) - via
+    longest = [-math.inf] * n
+    longest[s] = 0
+    for a, b, _ in sorted(graph.edges, key=lambda e: e[0]):
+        if paths[b] and longest[a] + 1 > longest[b]:
+            longest[b] = longest[a] + 1
+    return CompactEncoding(successor, weight, via, offset, paths[s], int(longest[g]), s, g)
+
+
+def _reachable(heads, source: int) -> list[bool]:
+    seen, stack = [False] * len(heads), [source]
+    seen[source] = True
+    while stack:
+        for b, _ in heads[stack.pop()]:
+            if not seen[b]:
+                seen[b] = True
+                stack.append(b)
+    return seen
+
+
+def compact_costs(encoding: CompactEncoding) -> jax.Array:
+    """Every string's path cost, ``(2^n,)`` with ``n = ⌈log₂ P⌉``; ``+inf`` at and above ``P``
+    (decoded ``CHUNK`` strings at a time)."""
+    check_window_size(encoding.n_bits, BYTES_PER_STRING, "compact path costs",
+                      "The graph has too many source→target paths for one window")
+    steps = -(-encoding.steps // 4) * 4   # a walk stays at the target: longer scans share compilations
+    return _all_costs(*_tables(encoding), encoding.n_paths, encoding.source, encoding.target,
+                      encoding.n_bits, steps)
+
+
+def decode_compact(encoding: CompactEncoding, index: int) -> list[int] | None:
+    """The node indices of path ``index``, or ``None`` at or above ``P``."""
+    index = int(index)
+    if not 0 <= index < encoding.n_paths:
+        return None
+    node, rest, path = encoding.source, index, [encoding.source]
+    while node != encoding.target:
+        c = _slot(encoding.offset[node], encoding.via[node], rest)
+        rest -= int(encoding.offset[node, c])
+        node = int(encoding.successor[node, c])
+        path.append(node)
+    return path
+
+
+def _slot(offset, via, rest):
+    """The out-edge slot whose paths hold ``rest``: ``offset ≤ rest < offset + via``."""
+    return int(np.argmax((offset <= rest) & (rest < offset + via)))
+
+
+def _tables(encoding: CompactEncoding):
+    """The tables padded to powers of two (nodes, slots), so that graphs of similar size share one
+    compiled walk; padding is never visited (``via = 0``)."""
+    nodes, slots = encoding.successor.shape
+    shape = (1 << max(nodes - 1, 1).bit_length(), 1 << max(slots - 1, 1).bit_length())
+    pad = lambda a, fill: np.pad(a, [(0, shape[0] - nodes), (0, shape[1] - slots)], constant_values=fill)
+    return (jnp.asarray(pad(encoding.successor, -1)), jnp.asarray(pad(encoding.weight, np.inf)),
+            jnp.asarray(pad(encoding.via, 0)), jnp.asarray(pad(encoding.offset, np.iinfo(np.int64).max)))
+
+
+@partial(jax.jit, static_argnums=(7, 8))
+def _all_costs(successor, weight, via, offset, n_paths, source, target, n_bits, steps):
+    size = min(CHUNK, 2**n_bits)
+    chunks = jnp.arange(2**n_bits, dtype=jnp.int64).reshape(-1, size)
+    walk = lambda index: path_walk(successor, weight, via, offset, index, n_paths, source, target, steps)[0]
+    return jax.lax.map(walk, chunks).reshape(-1)
+
+
+def path_walk(successor, weight, via, offset, index, n_paths, source, target, steps: int):
+    """Costs and end nodes of the strings ``index`` (vectorised: every string walks ``steps`` edges
+    at most, staying at the target once there; ``+inf`` at and above ``P``)."""
+
+    def step(carry, _):
+        node, rest, total = carry
+        moving = node != target
+        row = jnp.maximum(node, 0)
+        low = offset[row]
+        slot = jnp.argmax((low <= rest[:, None]) & (rest[:, None] < low + via[row]), axis=1)
+        rest = jnp.where(moving, rest - offset[row, slot], rest)
+        total = jnp.where(moving, total + weight[row, slot], total)
+        return (jnp.where(moving, successor[row, slot], node), rest, total), None
+
+    valid = index < n_paths
+    start = (jnp.full(index.shape, source, jnp.int64), jnp.where(valid, index, 0), jnp.zeros(index.shape))
+    (node, _, total), _ = jax.lax.scan(step, start, None, length=steps)
+    return jnp.where(valid & (node == target), total, jnp.inf), node

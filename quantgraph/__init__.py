@@ -35,8 +35,9 @@ from quantgraph.solver.results import LocalResult, Solution  # noqa: E402
 from quantgraph.solver.local import local_stage  # noqa: E402
 from quantgraph.solver.receding import solve  # noqa: E402
 from quantgraph.solver.batch import solve_batch  # noqa: E402
-from quantgraph.graphs.dag import (GraphSolution, WeightedDAG, dag_shortest_path, paper_static_graph,  # noqa: E402
-                                   solve_graph)
+from quantgraph.graphs.dag import (GraphSolution, WeightedDAG, WeightedDigraph, dag_shortest_path,  # noqa: E402
+                                   paper_static_graph, solve_graph)
+from quantgraph.graphs.receding import GraphWalk, dijkstra, landmark_heuristic  # noqa: E402
 
 # circuits/ (Qiskit, Aer), references/continuous (CasADi) and studies/plotting (matplotlib)
 # import their libraries themselves: `from quantgraph import circuits`.
@@ -54,6 +55,7 @@ __all__ = [
     "GasConfig", "GasResult", "grover_min", "durr_hoyer_bound",
     "QuantGraphConfig", "LocalResult", "Solution", "local_stage", "solve", "solve_batch",
     "trajectory_cost",
-    "WeightedDAG", "GraphSolution", "solve_graph", "dag_shortest_path", "paper_static_graph",
+    "WeightedDAG", "WeightedDigraph", "GraphSolution", "GraphWalk", "solve_graph", "dag_shortest_path",
+    "dijkstra", "landmark_heuristic", "paper_static_graph",
     "double_integrator_problem", "cart_pole_problem", "cart_pole_bits",
 ]

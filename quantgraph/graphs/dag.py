@@ -46,61 +46,28 @@ from quantgraph.solver.results import failed_windows
 
 
 @dataclasses.dataclass(frozen=True)
-class WeightedDAG:
-    """A directed acyclic graph with real edge weights.
+class WeightedDigraph:
+    """A directed graph with non-negative edge weights, cycles allowed (``graphs.receding``).
 
-    ``nodes`` in topological order; ``edges`` as ``(tail, head, weight)`` index
-    triples in the order given (which fixes each node's choice numbering).
+    ``nodes`` in order of first appearance; ``edges`` as ``(tail, head, weight)``
+    index triples in the order given (which fixes each node's choice numbering).
     """
 
     nodes: tuple
     edges: tuple
 
     @classmethod
-    def from_edges(cls, edges) -> "WeightedDAG":
-        """Build from ``[(u, v, w), ...]``; node names are any hashable values but bools (strings,
-        ints, tuples such as a grid's ``(i, j)``)."""
-        edges = list(edges)
-        if not edges:
-            raise ValueError("edges must not be empty")
-        names: list = []
-        seen: dict = {}
-        triples = []
-        for item in edges:
-            try:
-                u, v, w = item
-            except (TypeError, ValueError):
-                raise ValueError(f"each edge must be (tail, head, weight), got {item!r}") from None
-            for name in (u, v):
-                if isinstance(name, (bool, np.bool_, float, np.floating)) or not _hashable(name):
-                    raise TypeError(f"node names must be hashable: strings, ints or tuples of them, "
-                                    f"got {name!r}")
-                if name not in seen:
-                    seen[name] = len(names)
-                    names.append(name)
-            w = check_number(f"the weight of edge {u!r}->{v!r}", w)
-            if w < 0:
-                raise ValueError(f"the weight of edge {u!r}->{v!r} is {w!r}: weights must be >= 0 (a path's "
-                                 "cost is the sum of its weights, compared with the local stage's τ₀)")
-            if u == v:
-                raise ValueError(f"edge {u!r}->{v!r} is a self-loop; a DAG has none")
-            triples.append((seen[u], seen[v], w))
-        pairs = [(a, b) for a, b, _ in triples]
-        if len(set(pairs)) != len(pairs):
-            dup = next(p for p in pairs if pairs.count(p) > 1)
-            raise ValueError(f"edge {names[dup[0]]!r}->{names[dup[1]]!r} is given twice")
-        order = _topological_order(len(names), pairs)
-        if order is None:
-            raise ValueError("the edges contain a cycle; a WeightedDAG must be acyclic")
-        rank = {old: new for new, old in enumerate(order)}
-        nodes = tuple(names[i] for i in order)
-        return cls(nodes, tuple((rank[a], rank[b], w) for a, b, w in triples))
+    def from_edges(cls, edges):
+        """Build from ``[(u, v, w), ...]``; node names are any hashable values but bools and floats
+        (strings, ints, tuples such as a grid's ``(i, j)``)."""
+        names, triples = _parse_edges(edges, cls.__name__)
+        return cls(tuple(names), tuple(triples))
 
     @classmethod
-    def from_networkx(cls, graph, weight: str = "weight") -> "WeightedDAG":
+    def from_networkx(cls, graph, weight: str = "weight"):
         """From a ``networkx.DiGraph`` (node names kept, each edge's ``weight`` attribute; an edge
         without it weighs 1, as in networkx's own shortest-path functions)."""
-        nx = require("networkx", "graphs", "WeightedDAG.from_networkx")
+        nx = require("networkx", "graphs", f"{cls.__name__}.from_networkx")
         if not isinstance(graph, nx.DiGraph) or graph.is_multigraph():
             raise TypeError(f"graph must be a networkx.DiGraph (directed, no parallel edges), got "
                             f"{type(graph).__name__}")
@@ -110,18 +77,18 @@ class WeightedDAG:
 
     def to_networkx(self, weight: str = "weight"):
         """A ``networkx.DiGraph`` with these nodes and edges (the weight as ``weight``)."""
-        nx = require("networkx", "graphs", "WeightedDAG.to_networkx")
+        nx = require("networkx", "graphs", "to_networkx")
         out = nx.DiGraph()
         out.add_nodes_from(self.nodes)
         out.add_weighted_edges_from(((self.nodes[a], self.nodes[b], w) for a, b, w in self.edges), weight=weight)
         return out
 
     @classmethod
-    def from_scipy(cls, matrix, nodes=None) -> "WeightedDAG":
+    def from_scipy(cls, matrix, nodes=None):
         """From a square weight matrix (``scipy.sparse`` or dense numpy): entry ``(i, j)`` is the edge
         ``i → j``, explicit zeros of a sparse matrix included (zero weight); a dense matrix's zeros
         are no edge.  ``nodes``: the names of rows ``0 … n−1`` (default their indices)."""
-        sparse = require("scipy.sparse", "graphs", "WeightedDAG.from_scipy")
+        sparse = require("scipy.sparse", "graphs", f"{cls.__name__}.from_scipy")
         if sparse.issparse(matrix):
             coo = sparse.coo_array(matrix)
             rows, cols, data = coo.row, coo.col, coo.data
@@ -144,7 +111,7 @@ class WeightedDAG:
     def to_scipy(self):
         """``(matrix, nodes)``: a ``scipy.sparse.csr_array`` of the weights (zeros stored) in
         ``self.nodes`` order."""
-        sparse = require("scipy.sparse", "graphs", "WeightedDAG.to_scipy")
+        sparse = require("scipy.sparse", "graphs", "to_scipy")
         a, b, w = (np.asarray(c) for c in zip(*self.edges))
         n = len(self.nodes)
         return sparse.csr_array((w.astype(float), (a, b)), shape=(n, n)), list(self.nodes)
@@ -170,6 +137,57 @@ class WeightedDAG:
     def out_edges(self, node: int) -> list[tuple[int, float]]:
         """``(head, weight)`` of ``node``'s out-edges, in their given order."""
         return self._heads[node]
+
+
+@dataclasses.dataclass(frozen=True)
+class WeightedDAG(WeightedDigraph):
+    """A directed acyclic graph: ``nodes`` in topological order (Kahn's, first in first out),
+    ``edges`` in the order given.  The monolithic search (every path in one window) needs one."""
+
+    @classmethod
+    def from_edges(cls, edges) -> "WeightedDAG":
+        names, triples = _parse_edges(edges, cls.__name__)
+        order = _topological_order(len(names), [(a, b) for a, b, _ in triples])
+        if order is None:
+            raise ValueError("the edges contain a cycle; a WeightedDAG must be acyclic "
+                             "(a WeightedDigraph takes cycles, with solve_graph(..., mode='receding'))")
+        rank = {old: new for new, old in enumerate(order)}
+        nodes = tuple(names[i] for i in order)
+        return cls(nodes, tuple((rank[a], rank[b], w) for a, b, w in triples))
+
+
+def _parse_edges(edges, kind: str):
+    """Names in order of first appearance and ``(tail, head, weight)`` index triples, checked."""
+    edges = list(edges)
+    if not edges:
+        raise ValueError("edges must not be empty")
+    names: list = []
+    seen: dict = {}
+    triples = []
+    for item in edges:
+        try:
+            u, v, w = item
+        except (TypeError, ValueError):
+            raise ValueError(f"each edge must be (tail, head, weight), got {item!r}") from None
+        for name in (u, v):
+            if isinstance(name, (bool, np.bool_, float, np.floating)) or not _hashable(name):
+                raise TypeError(f"node names must be hashable: strings, ints or tuples of them, "
+                                f"got {name!r}")
+            if name not in seen:
+                seen[name] = len(names)
+                names.append(name)
+        w = check_number(f"the weight of edge {u!r}->{v!r}", w)
+        if w < 0:
+            raise ValueError(f"the weight of edge {u!r}->{v!r} is {w!r}: weights must be >= 0 (a path's "
+                             "cost is the sum of its weights, compared with the local stage's τ₀)")
+        if u == v:
+            raise ValueError(f"edge {u!r}->{v!r} is a self-loop; a {kind} has none (it never shortens a path)")
+        triples.append((seen[u], seen[v], w))
+    pairs = [(a, b) for a, b, _ in triples]
+    if len(set(pairs)) != len(pairs):
+        dup = next(p for p in pairs if pairs.count(p) > 1)
+        raise ValueError(f"edge {names[dup[0]]!r}->{names[dup[1]]!r} is given twice")
+    return names, triples
 
 
 def _hashable(name) -> bool:
@@ -335,17 +353,34 @@ ENCODINGS = ("compact", "per-step")
 PATHS_LISTED = 2**12   # GraphSolution.paths lists every path up to this many
 
 
+MODES = ("monolithic", "receding")
+
+
 def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasConfig(),
-                local: bool = True, throw: bool = False, encoding: str = "compact") -> GraphSolution:
-    """Min-cost ``source → target`` path by QuantGraph (local greedy stage + global GAS);
-    ``throw=True`` raises ``SolveError`` when the global search did not succeed
-    (``GraphSolution.status``; a spent budget counts only without ``stop="budget"``).
-    ``encoding``: ``"compact"`` (``⌈log₂ P⌉`` bits for ``P`` paths, ``graphs.compact``) or
-    ``"per-step"`` (the paper's layered view, ``L·⌈log₂ d_max⌉`` bits: its Table I)."""
+                local: bool = True, throw: bool = False, encoding: str = "compact", mode: str = "monolithic",
+                control_horizon: int = 2, heuristic=None):
+    """Min-cost ``source → target`` path by QuantGraph.
+
+    ``mode="monolithic"`` (a ``WeightedDAG``): local greedy stage, then one GroverMin over every
+    path (a ``GraphSolution``); ``encoding``: ``"compact"`` (``⌈log₂ P⌉`` bits for ``P`` paths,
+    ``graphs.compact``) or ``"per-step"`` (the paper's layered view, ``L·⌈log₂ d_max⌉`` bits: its
+    Table I).  ``mode="receding"`` (a ``WeightedDigraph`` or ``WeightedDAG``, cycles allowed): one
+    window of the continuations of up to ``control_horizon`` edges per step, scored with the tail
+    estimate ``heuristic`` (``graphs.receding``; a ``GraphWalk``).  ``throw=True`` raises
+    ``SolveError`` when a search did not succeed (a spent budget counts only without
+    ``stop="budget"``) or the walk dead-ended."""
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    if mode == "receding":
+        return _solve_receding(graph, source, target, key, gas, local, throw, encoding, control_horizon, heuristic)
     if not isinstance(graph, WeightedDAG):
-        raise TypeError(f"graph must be a WeightedDAG, got {type(graph).__name__}")
+        raise TypeError(f"graph must be a WeightedDAG for mode='monolithic' (every path in one window), got "
+                        f"{type(graph).__name__}: use mode='receding' for a graph with cycles")
     if encoding not in ENCODINGS:
         raise ValueError(f"encoding must be one of {ENCODINGS}, got {encoding!r}")
+    if (control_horizon, heuristic) != (2, None):
+        raise ValueError("control_horizon and heuristic belong to mode='receding'; the monolithic search "
+                         "takes every path in one window")
     for name, flag in (("local", local), ("throw", throw)):
         if not isinstance(flag, (bool, np.bool_)):
             raise TypeError(f"{name} must be True or False, got {flag!r}")
@@ -402,6 +437,22 @@ def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasCon
         pruned_fraction=pruned, queries=int(res.queries), rounds=int(res.rounds),
         local_queries=local_queries, improved=improved, optimal=math.isclose(cost, optimum),
         paths=paths, status=status, local_status=local_status)
+
+
+def _solve_receding(graph, source, target, key, gas, local, throw, encoding, control_horizon, heuristic):
+    from quantgraph.graphs.receding import receding_walk
+
+    if not isinstance(graph, WeightedDigraph):
+        raise TypeError(f"graph must be a WeightedDigraph or WeightedDAG, got {type(graph).__name__}")
+    if encoding != "compact":
+        raise ValueError("encoding belongs to mode='monolithic'; a receding window numbers its continuations")
+    for name, flag in (("local", local), ("throw", throw)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise TypeError(f"{name} must be True or False, got {flag!r}")
+    walk = receding_walk(graph, source, target, key, control_horizon, heuristic, gas, bool(local))
+    if throw and (not walk.reached or failed_windows(np.asarray([walk.status]), gas.stop).any()):
+        raise SolveError(RESULTS(walk.status), f"the receding walk {source!r} → {target!r}")
+    return walk
 
 
 def paper_static_graph() -> WeightedDAG:

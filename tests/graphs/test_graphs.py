@@ -246,3 +246,91 @@ def test_bad_graphs_from_the_ecosystem():
             qg.solve_graph(graph, "a", "a", jax.random.key(0), encoding=encoding)
     with pytest.raises(ValueError, match="encoding must be one of"):
         qg.solve_graph(graph, "a", "b", jax.random.key(0), encoding="layered")
+
+
+def _random_digraph(rng, n, p=0.25):
+    """A random digraph with cycles and positive weights (names ints), every node reaching every other."""
+    edges = {}
+    for i in range(n):
+        for j in range(n):
+            if i != j and rng.random() < p:
+                edges[(i, j)] = float(rng.integers(1, 10))
+    for i in range(n - 1):   # a ring keeps every node connected to every other
+        edges.setdefault((i, i + 1), float(rng.integers(1, 10)))
+    edges.setdefault((n - 1, 0), 1.0)
+    return [(a, b, w) for (a, b), w in edges.items()]
+
+
+def test_receding_mode_with_the_exact_cost_to_go_is_dijkstra(rng):
+    """h = the exact cost-to-go (Dijkstra on the reversed graph): the walk's cost is the optimum at
+    every control horizon, on digraphs with cycles (positive weights) and on DAGs (zero weights
+    too); the path is simple and costs what it says."""
+    for case in range(12):
+        edges = _random_digraph(rng, int(rng.integers(5, 25))) if case % 3 else _sparse_dag(rng, 20)[0]
+        graph = qg.WeightedDigraph.from_edges(edges)
+        s, t = edges[0][0], (edges[-1][1] if case % 3 == 0 else max(graph.nodes, key=repr))
+        if s == t:
+            continue
+        exact, _ = qg.dijkstra(graph, graph.index(t), reverse=True)
+        weights = {(u, v): w for u, v, w in edges}
+        for n_c in (1, 2, 3):
+            walk = qg.solve_graph(graph, s, t, jax.random.key(case), mode="receding", control_horizon=n_c,
+                                  heuristic=exact)
+            assert walk.reached and walk.cost == pytest.approx(walk.optimum, abs=1e-9) and walk.gap == pytest.approx(0)
+            assert walk.path[0] == s and walk.path[-1] == t and len(set(walk.path)) == len(walk.path)
+            assert sum(weights[a, b] for a, b in zip(walk.path, walk.path[1:])) == pytest.approx(walk.cost)
+            assert walk.windows >= 1 and walk.queries > 0 and walk.edges_scanned > 0 and walk.dijkstra_relaxed > 0
+
+
+def test_receding_mode_reaches_the_target_with_any_heuristic(rng):
+    """With h = 0 or ALT, every control horizon: the walk reaches the target of every connected
+    instance (depth first, stepping back from dead ends), and ALT never overestimates."""
+    for case in range(8):
+        edges = _random_digraph(rng, int(rng.integers(8, 30)), p=0.1)
+        graph = qg.WeightedDigraph.from_edges(edges)
+        t = graph.nodes[-1]
+        exact, _ = qg.dijkstra(graph, graph.index(t), reverse=True)
+        alt = qg.landmark_heuristic(graph, t, landmarks=3, seed=case)
+        assert (alt <= exact + 1e-9).all() and alt[graph.index(t)] == 0
+        for heuristic in (None, "alt"):
+            for n_c in (1, 2):
+                walk = qg.solve_graph(graph, graph.nodes[0], t, jax.random.key(case), mode="receding",
+                                      control_horizon=n_c, heuristic=heuristic)
+                assert walk.reached and walk.path[-1] == t and walk.cost >= walk.optimum - 1e-9
+                assert walk.steps >= len(walk.path) - 1 and len(set(walk.path)) == len(walk.path)
+
+
+def test_dijkstra_equals_networkx():
+    nx = pytest.importorskip("networkx")
+    rng = np.random.default_rng(3)
+    graph = qg.WeightedDigraph.from_edges(_random_digraph(rng, 40, p=0.1))
+    dist, relaxed = qg.dijkstra(graph, 0)
+    want = nx.single_source_dijkstra_path_length(graph.to_networkx(), graph.nodes[0])
+    assert relaxed == len(graph.edges)   # every edge of reachable nodes relaxed once
+    for name, d in want.items():
+        assert dist[graph.index(name)] == pytest.approx(d)
+
+
+def test_receding_mode_refuses_what_it_cannot_do():
+    cyclic = qg.WeightedDigraph.from_edges([("a", "b", 1.0), ("b", "a", 1.0), ("b", "c", 2.0), ("d", "a", 1.0)])
+    key = jax.random.key(0)
+    with pytest.raises(TypeError, match="use mode='receding'"):
+        qg.solve_graph(cyclic, "a", "c", key)
+    with pytest.raises(ValueError, match="no path"):
+        qg.solve_graph(cyclic, "a", "d", key, mode="receding")
+    with pytest.raises(ValueError, match="control_horizon"):
+        qg.solve_graph(cyclic, "a", "c", key, mode="receding", control_horizon=0)
+    with pytest.raises(ValueError, match="one value per node"):
+        qg.solve_graph(cyclic, "a", "c", key, mode="receding", heuristic=[0.0, 1.0])
+    with pytest.raises(ValueError, match=">= 0 at every node"):
+        qg.solve_graph(cyclic, "a", "c", key, mode="receding", heuristic=lambda name: -1.0)
+    with pytest.raises(ValueError, match="heuristic must be None, 'alt'"):
+        qg.solve_graph(cyclic, "a", "c", key, mode="receding", heuristic="euclid")
+    with pytest.raises(ValueError, match="mode must be one of"):
+        qg.solve_graph(cyclic, "a", "c", key, mode="astar")
+    with pytest.raises(ValueError, match="belong to mode='receding'"):
+        qg.solve_graph(qg.paper_static_graph(), "a", "h", key, control_horizon=3)
+    with pytest.raises(ValueError, match="encoding belongs to mode='monolithic'"):
+        qg.solve_graph(cyclic, "a", "c", key, mode="receding", encoding="per-step")
+    walk = qg.solve_graph(cyclic, "a", "c", key, mode="receding", control_horizon=4)
+    assert walk.reached and walk.path == ["a", "b", "c"] and walk.cost == 3.0 == walk.optimum

@@ -1,0 +1,257 @@
+"""The receding-horizon graph mode: one GroverMin window per step of the walk, one edge taken.
+
+At the current node ``v`` the window holds every *continuation*
+``v → w_1 → … → w_k``: ``k = N_c`` edges, or fewer when it ends at the target,
+no node twice.  A continuation scores ``Σ w + h(w_k)`` with ``h(target) = 0``;
+the strings number the continuations in depth-first order (out-edges in their
+given order) and the strings past them cost ``+inf``.  GroverMin picks one; the
+walk takes its first edge and the next window starts there.
+
+Visited nodes (the rule for cycles): a window's continuations avoid every
+node the walk has entered, so the walk is a simple path.  At a dead end (no
+continuation left) the walk steps back one edge and the dead node stays
+excluded: a depth-first search whose every advance is a GroverMin window.  Each
+node is entered at most once, so the walk ends after at most ``2n`` moves, and
+it reaches the target whenever the target is reachable from the source (a
+continuation exists exactly when some simple path avoiding the excluded nodes
+has ``N_c`` edges or ends at the target).  The path reported is the walk's
+final stack, a simple path; ``steps`` counts its moves, back-steps included.
+
+Threshold (the trajectory solver's ``"shifted"`` policy): the incumbent is the
+first continuation that begins with the previous window's choice less its first
+edge; GroverMin starts from its score and, finding nothing better, keeps it.  The
+first window's incumbent comes from the **local stage**, the greedy walk of
+one-edge windows (the paper's one-step searches), whose path cost is ``τ₀``.
+
+``h``: 0 by default (then the window's scores are only its edges), a user's
+function of a node's name (e.g. a Euclidean distance on geometric graphs), an
+array in node order, or ``"alt"``: the landmark lower bound
+``max_ℓ max(d(v, ℓ) − d(t, ℓ), d(ℓ, t) − d(ℓ, v))`` (triangle inequality; exact
+distances ``d`` from and to a few landmarks by Dijkstra).  With ``h`` the exact
+cost-to-go the walk follows a shortest path (tested) when every cycle costs more
+than zero (a DAG, or positive weights): the best continuation then never needs
+a node already entered.  Ties along a zero-cost cycle may lead the walk into
+its own visited set and cost optimality, never the target.
+
+Classical work is counted in edges: ``edges_scanned`` by the windows'
+enumeration, against ``dijkstra``'s ``relaxed`` (every edge it relaxes).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from typing import NamedTuple
+
+import jax
+import numpy as np
+
+from quantgraph._checks import check_int, check_key
+from quantgraph.search.gas import GasConfig, grover_min
+from quantgraph.search.results import RESULTS
+
+MAX_CONTINUATIONS = 2**20   # strings of one window
+
+
+class GraphWalk(NamedTuple):
+    """The receding-horizon walk: ``path`` (names, loops cut) and its ``cost``; ``reached`` the target;
+    ``steps``: moves, back-steps from dead ends included;
+    ``optimum``: Dijkstra's cost (``gap = cost − optimum``); ``queries``: oracle queries of every
+    window; ``windows``: GroverMin searches; ``edges_scanned``: edges visited enumerating the windows;
+    ``dijkstra_relaxed``: edges Dijkstra relaxed for the optimum; the local stage's ``local_path``,
+    ``local_cost`` (``τ₀``, ``inf`` if it dead-ended) and ``local_queries``; ``status``: the first
+    window code that is not ``successful`` (``infeasible`` at a dead end)."""
+
+    path: list
+    cost: float
+    reached: bool
+    steps: int
+    optimum: float
+    gap: float
+    queries: int
+    windows: int
+    edges_scanned: int
+    dijkstra_relaxed: int
+    local_path: list
+    local_cost: float
+    local_queries: int
+    status: int
+
+
+def dijkstra(graph, source: int, reverse: bool = False) -> tuple[np.ndarray, int]:
+    """Distances from node ``source`` (to it, along reversed edges, with ``reverse``) and the number
+    of edges relaxed: a binary heap, ``O(E log n)``."""
+    heads = _reversed(graph) if reverse else [graph.out_edges(v) for v in range(len(graph.nodes))]
+    dist = np.full(len(graph.nodes), np.inf)
+    dist[source] = 0.0
+    heap, relaxed, done = [(0.0, source)], 0, np.zeros(len(graph.nodes), bool)
+    while heap:
+        d, v = heapq.heappop(heap)
+        if done[v]:
+            continue
+        done[v] = True
+        for w, weight in heads[v]:
+            relaxed += 1
+            if d + weight < dist[w]:
+                dist[w] = d + weight
+                heapq.heappush(heap, (d + weight, w))
+    return dist, relaxed
+
+
+def _reversed(graph) -> list[list[tuple[int, float]]]:
+    back = [[] for _ in graph.nodes]
+    for a, b, w in graph.edges:
+        back[b].append((a, w))
+    return back
+
+
+def landmark_heuristic(graph, target, landmarks: int = 4, seed: int = 0) -> np.ndarray:
+    """ALT's lower bound on the cost to ``target`` for every node (node order), from ``landmarks``
+    nodes picked farthest-first (the first at random, ``seed``)."""
+    landmarks = check_int("landmarks", landmarks, 1, len(graph.nodes))
+    g = graph.index(target)
+    rng = np.random.default_rng(seed)
+    chosen = [int(rng.integers(len(graph.nodes)))]
+    spread = dijkstra(graph, chosen[0])[0]
+    bound = np.zeros(len(graph.nodes))
+    for k in range(landmarks):
+        ell = chosen[-1]
+        from_ell, to_ell = dijkstra(graph, ell)[0], dijkstra(graph, ell, reverse=True)[0]
+        with np.errstate(invalid="ignore"):
+            terms = np.stack([to_ell - to_ell[g], from_ell[g] - from_ell])   # d(v,ℓ) − d(t,ℓ), d(ℓ,t) − d(ℓ,v)
+        terms = np.where(np.isfinite(terms), terms, 0.0)
+        bound = np.maximum(bound, terms.max(axis=0))
+        if k + 1 < landmarks:
+            spread = np.minimum(spread, from_ell)
+            far = np.where(np.isfinite(spread), spread, -1.0)
+            chosen.append(int(np.argmax(far)))
+    bound[g] = 0.0
+    return bound
+
+
+def _heuristic(graph, target: int, heuristic) -> np.ndarray:
+    n = len(graph.nodes)
+    if heuristic is None or (isinstance(heuristic, (int, float)) and heuristic == 0):
+        return np.zeros(n)
+    if isinstance(heuristic, str):
+        if heuristic != "alt":
+            raise ValueError(f"heuristic must be None, 'alt', a function of a node's name or an array of "
+                             f"{n} values, got {heuristic!r}")
+        return landmark_heuristic(graph, graph.nodes[target])
+    if callable(heuristic):
+        values = np.array([float(heuristic(name)) for name in graph.nodes])
+    else:
+        values = np.asarray(heuristic, float)
+        if values.shape != (n,):
+            raise ValueError(f"a heuristic array must hold one value per node, shape ({n},), got {values.shape}")
+    bad = ~np.isfinite(values) | (values < 0)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"the heuristic must be finite and >= 0 at every node; at {graph.nodes[i]!r} it is "
+                         f"{values[i]!r}")
+    values = values.copy()
+    values[target] = 0.0
+    return values
+
+
+def continuations(graph, node: int, target: int, horizon: int, blocked) -> tuple[list, list, int]:
+    """Every continuation of the window at ``node`` (depth first), its cost in edges, and the edges
+    scanned: ``(paths as node lists, edge costs, scanned)``; a path that cannot be continued before
+    ``horizon`` edges (a dead end, or every head already on it or ``blocked``) is not one."""
+    paths, costs, scanned = [], [], 0
+    stack = [(node, [node], 0.0)]
+    while stack:
+        v, path, cost = stack.pop()
+        if v == target or len(path) - 1 == horizon:
+            paths.append(path)
+            costs.append(cost)
+            continue
+        edges = graph.out_edges(v)
+        scanned += len(edges)
+        for w, weight in reversed(edges):   # reversed onto the stack: popped in the given order
+            if not blocked[w] and w not in path:
+                stack.append((w, path + [w], cost + weight))
+    return paths, costs, scanned
+
+
+def receding_walk(graph, source, target, key, control_horizon: int = 2, heuristic=None,
+                  gas: GasConfig = GasConfig(), local: bool = True) -> GraphWalk:
+    """The receding-horizon graph mode (see the module docstring) on a ``WeightedDigraph`` or
+    ``WeightedDAG``."""
+    s, g = graph.index(source), graph.index(target)
+    if s == g:
+        raise ValueError("source and target must differ")
+    n_c = check_int("control_horizon", control_horizon, 1, 64)
+    h = _heuristic(graph, g, heuristic)
+    distances, relaxed = dijkstra(graph, s)
+    if not math.isfinite(distances[g]):
+        raise ValueError(f"there is no path from {source!r} to {target!r}")
+    key = check_key(key)
+    key_local, key_global = jax.random.split(key)
+    local_walk = _walk(graph, s, g, 1, h, key_local, GasConfig(), None) if local else None
+    incumbent = local_walk.nodes[:n_c + 1] if local_walk is not None and local_walk.reached else None
+    walk = _walk(graph, s, g, n_c, h, key_global, gas, incumbent)
+    names = lambda nodes: [graph.nodes[v] for v in nodes]
+    cost = walk.cost if walk.reached else math.inf
+    return GraphWalk(
+        path=names(walk.nodes), cost=cost, reached=walk.reached, steps=walk.steps, optimum=float(distances[g]),
+        gap=cost - float(distances[g]), queries=walk.queries, windows=walk.windows,
+        edges_scanned=walk.scanned, dijkstra_relaxed=relaxed,
+        local_path=names(local_walk.nodes) if local_walk else [],
+        local_cost=(local_walk.cost if local_walk.reached else math.inf) if local_walk else math.inf,
+        local_queries=local_walk.queries if local_walk else 0, status=walk.status)
+
+
+class _Walk(NamedTuple):
+    nodes: list
+    cost: float
+    reached: bool
+    steps: int
+    queries: int
+    windows: int
+    scanned: int
+    status: int
+
+
+def _walk(graph, s, g, n_c, h, key, gas, incumbent) -> _Walk:
+    """Windows from ``s`` until the target (or, the target unreachable, back past ``s``), stepping
+    back from dead ends; ``incumbent``: the first window's plan."""
+    nodes, steps, queries, windows, scanned = [s], 0, 0, 0, 0
+    status = int(RESULTS.successful)
+    blocked = np.zeros(len(graph.nodes), bool)
+    blocked[s] = True
+    while nodes and nodes[-1] != g:
+        paths, edge_costs, seen = continuations(graph, nodes[-1], g, n_c, blocked)
+        scanned += seen
+        if not paths:   # a dead end: step back, the node stays excluded
+            nodes.pop()
+            steps += 1
+            incumbent = None
+            status = int(RESULTS.infeasible) if not nodes else status
+            continue
+        if len(paths) > MAX_CONTINUATIONS:
+            raise ValueError(f"the window at {graph.nodes[nodes[-1]]!r} has {len(paths)} continuations, more than "
+                             f"{MAX_CONTINUATIONS}: use a shorter control_horizon")
+        scores = np.full(1 << max(len(paths) - 1, 1).bit_length(), np.inf)
+        scores[:len(paths)] = np.asarray(edge_costs) + h[[p[-1] for p in paths]]
+        start = next((i for i, p in enumerate(paths) if incumbent is not None and p[:len(incumbent)] == incumbent),
+                     None)
+        threshold = scores[start] if start is not None else np.inf
+        res = grover_min(scores, jax.random.fold_in(key, windows), threshold=threshold, config=gas)
+        windows += 1
+        queries += int(res.queries)
+        if status == RESULTS.successful and int(res.status) != RESULTS.successful:
+            status = int(res.status)
+        chosen = int(res.index) if bool(res.improved) or start is None else start
+        plan = paths[chosen]
+        nodes.append(plan[1])
+        blocked[plan[1]] = True
+        steps += 1
+        incumbent = plan[1:]
+    reached = bool(nodes)
+    cost = sum(_edge_weight(graph, a, b) for a, b in zip(nodes, nodes[1:])) if reached else math.inf
+    return _Walk(nodes, cost, reached, steps, queries, windows, scanned, status)
+
+
+def _edge_weight(graph, a: int, b: int) -> float:
+    return next(w for head, w in graph.out_edges(a) if head == b)

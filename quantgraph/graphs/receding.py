@@ -58,7 +58,7 @@ class GraphWalk(NamedTuple):
     ``steps``: moves, back-steps from dead ends included;
     ``optimum``: Dijkstra's cost (``gap = cost − optimum``); ``queries``: oracle queries of every
     window; ``windows``: GroverMin searches; ``edges_scanned``: edges visited enumerating the windows;
-    ``dijkstra_relaxed``: edges Dijkstra relaxed for the optimum; the local stage's ``local_path``,
+    ``dijkstra_relaxed``: edges Dijkstra relaxed until it settled the target; the local stage's ``local_path``,
     ``local_cost`` (``τ₀``, ``inf`` if it dead-ended) and ``local_queries``; ``status``: the first
     window code that is not ``successful`` (``infeasible`` at a dead end)."""
 
@@ -78,23 +78,30 @@ class GraphWalk(NamedTuple):
     status: int
 
 
-def dijkstra(graph, source: int, reverse: bool = False) -> tuple[np.ndarray, int]:
-    """Distances from node ``source`` (to it, along reversed edges, with ``reverse``) and the number
-    of edges relaxed: a binary heap, ``O(E log n)``."""
+def dijkstra(graph, source: int, reverse: bool = False, target: int | None = None,
+             potential=None) -> tuple[np.ndarray, int]:
+    """Distances from node index ``source`` (to it, along reversed edges, with ``reverse``) and the
+    number of edges relaxed: a binary heap, ``O(E log n)``.  With ``target`` it stops once the target
+    is settled (the work a single-pair query needs; other distances are then upper bounds); with a
+    ``potential`` ``h`` (node order, consistent: ``h(u) ≤ w + h(v)``) it is A*, keyed by ``d + h``."""
     heads = _reversed(graph) if reverse else [graph.out_edges(v) for v in range(len(graph.nodes))]
+    h = np.zeros(len(graph.nodes)) if potential is None else np.asarray(potential, float)
     dist = np.full(len(graph.nodes), np.inf)
     dist[source] = 0.0
-    heap, relaxed, done = [(0.0, source)], 0, np.zeros(len(graph.nodes), bool)
+    heap, relaxed, done = [(h[source], source)], 0, np.zeros(len(graph.nodes), bool)
     while heap:
-        d, v = heapq.heappop(heap)
+        _, v = heapq.heappop(heap)
         if done[v]:
             continue
         done[v] = True
+        if v == target:
+            break
+        d = dist[v]
         for w, weight in heads[v]:
             relaxed += 1
             if d + weight < dist[w]:
                 dist[w] = d + weight
-                heapq.heappush(heap, (d + weight, w))
+                heapq.heappush(heap, (d + weight + h[w], w))
     return dist, relaxed
 
 
@@ -183,7 +190,7 @@ def receding_walk(graph, source, target, key, control_horizon: int = 2, heuristi
         raise ValueError("source and target must differ")
     n_c = check_int("control_horizon", control_horizon, 1, 64)
     h = _heuristic(graph, g, heuristic)
-    distances, relaxed = dijkstra(graph, s)
+    distances, relaxed = dijkstra(graph, s, target=g)
     if not math.isfinite(distances[g]):
         raise ValueError(f"there is no path from {source!r} to {target!r}")
     key = check_key(key)

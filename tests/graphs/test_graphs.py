@@ -334,3 +334,18 @@ def test_receding_mode_refuses_what_it_cannot_do():
         qg.solve_graph(cyclic, "a", "c", key, mode="receding", encoding="per-step")
     walk = qg.solve_graph(cyclic, "a", "c", key, mode="receding", control_horizon=4)
     assert walk.reached and walk.path == ["a", "b", "c"] and walk.cost == 3.0 == walk.optimum
+
+
+def test_single_pair_dijkstra_and_a_star_settle_the_target_with_less_work(rng):
+    """Stopping at the target, and A* with a consistent potential (the exact cost-to-go, and ALT),
+    give the same target distance with no more relaxations than the full single-source run."""
+    for case in range(6):
+        graph = qg.WeightedDigraph.from_edges(_random_digraph(rng, 60, p=0.05))
+        s, t = 0, len(graph.nodes) - 1
+        full, everything = qg.dijkstra(graph, s)
+        early, some = qg.dijkstra(graph, s, target=t)
+        exact, _ = qg.dijkstra(graph, t, reverse=True)
+        for potential in (exact, qg.landmark_heuristic(graph, graph.nodes[t], landmarks=2, seed=case)):
+            star, fewer = qg.dijkstra(graph, s, target=t, potential=potential)
+            assert star[t] == pytest.approx(full[t]) and fewer <= some
+        assert early[t] == pytest.approx(full[t]) and some <= everything == len(graph.edges)

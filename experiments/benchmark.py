@@ -65,6 +65,22 @@ NOTES = """
   costs would take longer than the whole search.
   At n = 20 `all_costs` (cache resident, about a millisecond) is an unfair
   yardstick: the search is a few hundred while-loop rounds of tens of µs.
+* XLA:CPU reduces `sum(costs < τ)` over one flat axis 3–6× slower than over
+  rows of 16 and then the row counts, and its cumulative sums cost about
+  10 ns per element (more than the counting pass itself), as do its
+  element-wise gathers and scatters (tens of ns); row gathers are cheap. So the
+  counting passes reduce rows, blocks and groups, prefix-sum only the short
+  group sums, and a draw descends that tree (session 9: the counting engine's
+  search went from 9× to 3–5× `all_costs` at n = 20, from 4.1× to 2.3–2.8× at
+  n = 24). Compacting the marked set (a restricted pass per improvement, `2N`
+  strings touched in all) is ruled out on this CPU: stream compaction by
+  scatter or gather measured about 80× a counting pass.
+* A batched search (`vmap`) runs every member's loop step until the busiest
+  member stops (about 21 steps at 12 bits, against 12 on average), and each
+  step pays a counting pass and the draws for every member, improved or not:
+  21 passes over all 256 windows, where the evaluation is one. At 16 bits the
+  loop of single searches is no longer call-bound, so a batch cannot beat it
+  by 5×: it matches it.
 """
 
 
@@ -310,7 +326,7 @@ def bench_streaming() -> list[str]:
                     f"analytic; two-sample KS p-values, queries {p_q:.2f}, rounds {p_r:.2f} (equal at the 1 % level: "
                     f"{min(p_q, p_r) > 0.01}). Wall for all 2000 keys, compilation included: streamed "
                     f"{t_stream:.0f} s and analytic {t_analytic:.0f} s, each one key after another.")
-             "", "Each large run is a fresh process (`benchmark.py --stream-run N`): its wall includes "
+    rows += ["", "Each large run is a fresh process (`benchmark.py --stream-run N`): its wall includes "
              "compilation and its peak RSS the JAX runtime. The estimate is the one `Streaming(time_budget=...)` "
              "checks against (`engines.streaming.estimate_seconds`)."]
     return rows

@@ -511,11 +511,15 @@ def test_numpy_integers_are_indices_and_bools_are_not():
 
 def test_a_graph_too_large_for_memory_gets_graph_advice(monkeypatch):
     monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", "1000")
-    with pytest.raises(ValueError, match="fewer steps from source to target") as info:
-        qg.solve_graph(qg.paper_static_graph(), "a", "h", KEY)
+    with pytest.raises(ValueError, match="fewer steps from source to target") as info:  # 2^7 strings
+        qg.solve_graph(qg.paper_static_graph(), "a", "h", KEY, encoding="per-step")
     assert "control horizon" not in str(info.value)
+    assert qg.solve_graph(qg.paper_static_graph(), "a", "h", KEY).cost == 18   # compact: 2^3 strings fit
     with pytest.raises(ValueError, match="Use a smaller table of costs"):
         qg.grover_min(jnp.arange(1024.0), KEY)
+    monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", "100")
+    with pytest.raises(ValueError, match="too many source→target paths for one window"):
+        qg.solve_graph(qg.paper_static_graph(), "a", "h", KEY)
 
 
 def test_json_output_is_strict(monkeypatch, capsys):

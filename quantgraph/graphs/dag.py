@@ -368,7 +368,7 @@ def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasCon
     window of the continuations of up to ``control_horizon`` edges per step, scored with the tail
     estimate ``heuristic`` (``graphs.receding``; a ``GraphWalk``).  ``throw=True`` raises
     ``SolveError`` when a search did not succeed (a spent budget counts only without
-    ``stop="budget"``) or the walk dead-ended."""
+    ``stop="budget"``)."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     if mode == "receding":
@@ -378,7 +378,7 @@ def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasCon
                         f"{type(graph).__name__}: use mode='receding' for a graph with cycles")
     if encoding not in ENCODINGS:
         raise ValueError(f"encoding must be one of {ENCODINGS}, got {encoding!r}")
-    if (control_horizon, heuristic) != (2, None):
+    if control_horizon != 2 or heuristic is not None:
         raise ValueError("control_horizon and heuristic belong to mode='receding'; the monolithic search "
                          "takes every path in one window")
     for name, flag in (("local", local), ("throw", throw)):

@@ -27,8 +27,9 @@ one-edge windows (the paper's one-step searches), whose path cost is ``τ₀``.
 function of a node's name (e.g. a Euclidean distance on geometric graphs), an
 array in node order, or ``"alt"``: the landmark lower bound
 ``max_ℓ max(d(v, ℓ) − d(t, ℓ), d(ℓ, t) − d(ℓ, v))`` (triangle inequality; exact
-distances ``d`` from and to a few landmarks by Dijkstra).  With ``h`` the exact
-cost-to-go the walk follows a shortest path (tested) when every cycle costs more
+distances ``d`` from and to a few landmarks by Dijkstra; ``+inf`` where a node
+cannot reach the target).  With ``h`` the exact cost-to-go, and every window's
+GroverMin finding its minimum, the walk follows a shortest path (tested) when every cycle costs more
 than zero (a DAG, or positive weights): the best continuation then never needs
 a node already entered.  Ties along a zero-cost cycle may lead the walk into
 its own visited set and cost optimality, never the target.
@@ -54,13 +55,14 @@ MAX_CONTINUATIONS = 2**20   # strings of one window
 
 
 class GraphWalk(NamedTuple):
-    """The receding-horizon walk: ``path`` (names, loops cut) and its ``cost``; ``reached`` the target;
-    ``steps``: moves, back-steps from dead ends included;
+    """The receding-horizon walk: ``path`` (names, a simple path) and its ``cost``; ``reached``: the
+    walk ended at the target (always, as a target the source cannot reach is refused before the
+    walk); ``steps``: moves, back-steps from dead ends included;
     ``optimum``: Dijkstra's cost (``gap = cost − optimum``); ``queries``: oracle queries of every
     window; ``windows``: GroverMin searches; ``edges_scanned``: edges visited enumerating the windows;
     ``dijkstra_relaxed``: edges Dijkstra relaxed until it settled the target; the local stage's ``local_path``,
-    ``local_cost`` (``τ₀``, ``inf`` if it dead-ended) and ``local_queries``; ``status``: the first
-    window code that is not ``successful`` (``infeasible`` at a dead end)."""
+    ``local_cost`` (``τ₀``) and ``local_queries``; ``status``: the first window code that is not
+    ``successful``."""
 
     path: list
     cost: float
@@ -78,12 +80,20 @@ class GraphWalk(NamedTuple):
     status: int
 
 
-def dijkstra(graph, source: int, reverse: bool = False, target: int | None = None,
-             potential=None) -> tuple[np.ndarray, int]:
-    """Distances from node index ``source`` (to it, along reversed edges, with ``reverse``) and the
-    number of edges relaxed: a binary heap, ``O(E log n)``.  With ``target`` it stops once the target
-    is settled (the work a single-pair query needs; other distances are then upper bounds); with a
-    ``potential`` ``h`` (node order, consistent: ``h(u) ≤ w + h(v)``) it is A*, keyed by ``d + h``."""
+def dijkstra(graph, source, reverse: bool = False, target=None, potential=None) -> tuple[np.ndarray, int]:
+    """Distances, in node order, from the node named ``source`` (to it, along reversed edges, with
+    ``reverse``) and the number of edges relaxed: a binary heap, ``O(E log n)``.  With ``target`` (a
+    name) it stops once the target is settled (the work a single-pair query needs; other distances
+    are then upper bounds); with a ``potential`` ``h`` (node order, finite or ``+inf``, ``>= 0``,
+    consistent: ``h(u) ≤ w + h(v)``, e.g. ``landmark_heuristic``) it is A*, keyed by ``d + h``."""
+    s = graph.index(source)
+    g = None if target is None else graph.index(target)
+    h = None if potential is None else _checked_values(graph, potential, "potential")
+    return _dijkstra(graph, s, reverse, g, h)
+
+
+def _dijkstra(graph, source: int, reverse: bool = False, target: int | None = None, potential=None):
+    """``dijkstra`` on node indices, unchecked."""
     heads = _reversed(graph) if reverse else [graph.out_edges(v) for v in range(len(graph.nodes))]
     h = np.zeros(len(graph.nodes)) if potential is None else np.asarray(potential, float)
     dist = np.full(len(graph.nodes), np.inf)
@@ -119,11 +129,11 @@ def landmark_heuristic(graph, target, landmarks: int = 4, seed: int = 0) -> np.n
     g = graph.index(target)
     rng = np.random.default_rng(seed)
     chosen = [int(rng.integers(len(graph.nodes)))]
-    spread = dijkstra(graph, chosen[0])[0]
+    spread = _dijkstra(graph, chosen[0])[0]
     bound = np.zeros(len(graph.nodes))
     for k in range(landmarks):
         ell = chosen[-1]
-        from_ell, to_ell = dijkstra(graph, ell)[0], dijkstra(graph, ell, reverse=True)[0]
+        from_ell, to_ell = _dijkstra(graph, ell)[0], _dijkstra(graph, ell, reverse=True)[0]
         with np.errstate(invalid="ignore"):
             terms = np.stack([to_ell - to_ell[g], from_ell[g] - from_ell])   # d(v,ℓ) − d(t,ℓ), d(ℓ,t) − d(ℓ,v)
         terms = np.where(np.isfinite(terms), terms, 0.0)
@@ -138,40 +148,58 @@ def landmark_heuristic(graph, target, landmarks: int = 4, seed: int = 0) -> np.n
 
 def _heuristic(graph, target: int, heuristic) -> np.ndarray:
     n = len(graph.nodes)
-    if heuristic is None or (isinstance(heuristic, (int, float)) and heuristic == 0):
+    if heuristic is None or (np.ndim(heuristic) == 0 and not isinstance(heuristic, str)
+                             and not callable(heuristic) and heuristic == 0):
         return np.zeros(n)
     if isinstance(heuristic, str):
         if heuristic != "alt":
             raise ValueError(f"heuristic must be None, 'alt', a function of a node's name or an array of "
                              f"{n} values, got {heuristic!r}")
-        return landmark_heuristic(graph, graph.nodes[target])
-    if callable(heuristic):
-        values = np.array([float(heuristic(name)) for name in graph.nodes])
+        return landmark_heuristic(graph, graph.nodes[target], landmarks=min(4, n))
+    values = _checked_values(graph, heuristic, "heuristic", target)
+    values[target] = 0.0
+    return values
+
+
+def _checked_values(graph, given, what: str, target: int | None = None) -> np.ndarray:
+    """One value per node (an array in node order, or a function of a node's name), each ``>= 0``
+    and not NaN; ``+inf`` (a node that cannot reach the target) is allowed; ``target`` is not checked."""
+    n = len(graph.nodes)
+    if callable(given):
+        values = np.array([float(given(name)) for name in graph.nodes])
     else:
-        values = np.asarray(heuristic, float)
+        try:
+            values = np.array(given, float)
+        except (TypeError, ValueError):
+            raise TypeError(f"{what} must be an array of {n} numbers or a function of a node's name, "
+                            f"got {type(given).__name__}") from None
         if values.shape != (n,):
-            raise ValueError(f"a heuristic array must hold one value per node, shape ({n},), got {values.shape}")
-    bad = ~np.isfinite(values) | (values < 0)
+            raise ValueError(f"a {what} array must hold one value per node, shape ({n},), got {values.shape}")
+    bad = np.isnan(values) | (values < 0)
+    if target is not None:
+        bad[target] = False
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"the heuristic must be finite and >= 0 at every node; at {graph.nodes[i]!r} it is "
+        raise ValueError(f"the {what} must be >= 0 (or +inf) at every node; at {graph.nodes[i]!r} it is "
                          f"{values[i]!r}")
-    values = values.copy()
-    values[target] = 0.0
     return values
 
 
 def continuations(graph, node: int, target: int, horizon: int, blocked) -> tuple[list, list, int]:
     """Every continuation of the window at ``node`` (depth first), its cost in edges, and the edges
     scanned: ``(paths as node lists, edge costs, scanned)``; a path that cannot be continued before
-    ``horizon`` edges (a dead end, or every head already on it or ``blocked``) is not one."""
-    paths, costs, scanned = [], [], 0
+    ``horizon`` edges (a dead end, or every head already on it or ``blocked``) is not one.  More than
+    ``MAX_CONTINUATIONS`` are refused as soon as they are found."""
+    paths, costs, scanned, limit = [], [], 0, MAX_CONTINUATIONS
     stack = [(node, [node], 0.0)]
     while stack:
         v, path, cost = stack.pop()
         if v == target or len(path) - 1 == horizon:
             paths.append(path)
             costs.append(cost)
+            if len(paths) > limit:
+                raise ValueError(f"the window at {graph.nodes[node]!r} has more than {limit} continuations of "
+                                 f"{horizon} edges: use a shorter control_horizon")
             continue
         edges = graph.out_edges(v)
         scanned += len(edges)
@@ -190,7 +218,7 @@ def receding_walk(graph, source, target, key, control_horizon: int = 2, heuristi
         raise ValueError("source and target must differ")
     n_c = check_int("control_horizon", control_horizon, 1, 64)
     h = _heuristic(graph, g, heuristic)
-    distances, relaxed = dijkstra(graph, s, target=g)
+    distances, relaxed = _dijkstra(graph, s, target=g)
     if not math.isfinite(distances[g]):
         raise ValueError(f"there is no path from {source!r} to {target!r}")
     key = check_key(key)
@@ -236,9 +264,6 @@ def _walk(graph, s, g, n_c, h, key, gas, incumbent) -> _Walk:
             incumbent = None
             status = int(RESULTS.infeasible) if not nodes else status
             continue
-        if len(paths) > MAX_CONTINUATIONS:
-            raise ValueError(f"the window at {graph.nodes[nodes[-1]]!r} has {len(paths)} continuations, more than "
-                             f"{MAX_CONTINUATIONS}: use a shorter control_horizon")
         scores = np.full(1 << max(len(paths) - 1, 1).bit_length(), np.inf)
         scores[:len(paths)] = np.asarray(edge_costs) + h[[p[-1] for p in paths]]
         start = next((i for i, p in enumerate(paths) if incumbent is not None and p[:len(incumbent)] == incumbent),

@@ -26,7 +26,8 @@ import jax.numpy as jnp
 
 from quantgraph.window.qubo import Qubo, _bit_table, _bits_times, _half_costs
 
-MAX_ROW_BITS = 22     # at most 2**22 rows: 16 MiB of int32 counts (32 MiB cumulative int64)
+MAX_ROW_BITS = 22     # at most 2**22 rows: 16 MiB of int32 counts
+DRAW_ROWS = 17        # rows one chunk of GroverMin rounds draws whole (search.chunked.CHUNK + 1)
 MIN_ROW_BITS = 4      # rows of at least 16 strings where the window allows
 BLOCK_BITS = 20       # strings per block of a pass (and of a group of rows): 2**20
 
@@ -74,15 +75,19 @@ def layout(n_bits: int) -> Layout:
 
 def stream_bytes(n_bits: int) -> int:
     """Peak bytes a streamed search of ``n`` bits holds: the tables ``a_lo, a_hi, G``
-    (``8·(2^{n_lo}(n_hi + 1) + 2^{n_hi})``); per row (``64`` bytes) the old and the new counts and
-    cumulative sums, the unmarked complement of a draw, the list of non-empty rows and its
-    padded copy; and one block's costs, mask and temporaries (``32`` bytes per string).  Checked
-    against XLA's memory analysis of the compiled search (tests)."""
+    (``8·(2^{n_lo}(n_hi + 1) + 2^{n_hi})``); per row (``64`` bytes) the old and the new counts,
+    the list of non-empty rows and its padded copy, the block sums; one block's costs, mask and
+    temporaries (``32`` bytes per string); and the ``DRAW_ROWS`` rows a chunk of rounds draws, each
+    computed whole with its mask and prefix sums (``112`` bytes per string, rows of ``2^{n−22}``
+    strings past 26 bits: XLA's memory analysis measured 887 MiB at 40 bits, this gives 940 MiB;
+    at 44 it gives 8.6 GiB where XLA measured 3.8 GiB).  Checked against XLA's memory analysis of
+    the compiled search at 22 and 26 bits (tests)."""
     shape = layout(n_bits)
     tables = 8 * (2**shape.n_lo * (shape.n_hi + 1) + 2**shape.n_hi)
     rows = 64 * shape.n_rows
     block = 32 * max(shape.block_hi * 2**shape.n_lo, shape.group_rows * shape.width)
-    return tables + rows + block
+    draws = 112 * DRAW_ROWS * shape.width
+    return tables + rows + block + draws
 
 
 class Tables(NamedTuple):

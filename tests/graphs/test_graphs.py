@@ -271,7 +271,7 @@ def test_receding_mode_with_the_exact_cost_to_go_is_dijkstra(rng):
         s, t = edges[0][0], (edges[-1][1] if case % 3 == 0 else max(graph.nodes, key=repr))
         if s == t:
             continue
-        exact, _ = qg.dijkstra(graph, graph.index(t), reverse=True)
+        exact, _ = qg.dijkstra(graph, t, reverse=True)
         weights = {(u, v): w for u, v, w in edges}
         for n_c in (1, 2, 3):
             walk = qg.solve_graph(graph, s, t, jax.random.key(case), mode="receding", control_horizon=n_c,
@@ -289,7 +289,7 @@ def test_receding_mode_reaches_the_target_with_any_heuristic(rng):
         edges = _random_digraph(rng, int(rng.integers(8, 30)), p=0.1)
         graph = qg.WeightedDigraph.from_edges(edges)
         t = graph.nodes[-1]
-        exact, _ = qg.dijkstra(graph, graph.index(t), reverse=True)
+        exact, _ = qg.dijkstra(graph, t, reverse=True)
         alt = qg.landmark_heuristic(graph, t, landmarks=3, seed=case)
         assert (alt <= exact + 1e-9).all() and alt[graph.index(t)] == 0
         for heuristic in (None, "alt"):
@@ -304,7 +304,7 @@ def test_dijkstra_equals_networkx():
     nx = pytest.importorskip("networkx")
     rng = np.random.default_rng(3)
     graph = qg.WeightedDigraph.from_edges(_random_digraph(rng, 40, p=0.1))
-    dist, relaxed = qg.dijkstra(graph, 0)
+    dist, relaxed = qg.dijkstra(graph, graph.nodes[0])
     want = nx.single_source_dijkstra_path_length(graph.to_networkx(), graph.nodes[0])
     assert relaxed == len(graph.edges)   # every edge of reachable nodes relaxed once
     for name, d in want.items():
@@ -322,7 +322,7 @@ def test_receding_mode_refuses_what_it_cannot_do():
         qg.solve_graph(cyclic, "a", "c", key, mode="receding", control_horizon=0)
     with pytest.raises(ValueError, match="one value per node"):
         qg.solve_graph(cyclic, "a", "c", key, mode="receding", heuristic=[0.0, 1.0])
-    with pytest.raises(ValueError, match=">= 0 at every node"):
+    with pytest.raises(ValueError, match=r">= 0 \(or \+inf\) at every node"):
         qg.solve_graph(cyclic, "a", "c", key, mode="receding", heuristic=lambda name: -1.0)
     with pytest.raises(ValueError, match="heuristic must be None, 'alt'"):
         qg.solve_graph(cyclic, "a", "c", key, mode="receding", heuristic="euclid")
@@ -341,11 +341,38 @@ def test_single_pair_dijkstra_and_a_star_settle_the_target_with_less_work(rng):
     give the same target distance with no more relaxations than the full single-source run."""
     for case in range(6):
         graph = qg.WeightedDigraph.from_edges(_random_digraph(rng, 60, p=0.05))
-        s, t = 0, len(graph.nodes) - 1
+        s, t = graph.nodes[0], graph.nodes[-1]
+        at = graph.index(t)
         full, everything = qg.dijkstra(graph, s)
         early, some = qg.dijkstra(graph, s, target=t)
         exact, _ = qg.dijkstra(graph, t, reverse=True)
-        for potential in (exact, qg.landmark_heuristic(graph, graph.nodes[t], landmarks=2, seed=case)):
+        for potential in (exact, qg.landmark_heuristic(graph, t, landmarks=2, seed=case)):
             star, fewer = qg.dijkstra(graph, s, target=t, potential=potential)
-            assert star[t] == pytest.approx(full[t]) and fewer <= some
-        assert early[t] == pytest.approx(full[t]) and some <= everything == len(graph.edges)
+            assert star[at] == pytest.approx(full[at]) and fewer <= some
+        assert early[at] == pytest.approx(full[at]) and some <= everything == len(graph.edges)
+
+
+def test_receding_mode_edge_cases(monkeypatch):
+    """The exact cost-to-go of a DAG with a branch that cannot reach the target (+inf there), ALT on
+    a 3-node graph, a window with too many continuations refused before it is enumerated, a
+    heuristic array given to the monolithic mode, and dijkstra's names."""
+    from quantgraph.graphs import receding
+
+    key = jax.random.key(0)
+    dag = qg.WeightedDigraph.from_edges([("s", "a", 1.0), ("s", "x", 0.5), ("a", "t", 1.0), ("x", "y", 1.0)])
+    exact, _ = qg.dijkstra(dag, "t", reverse=True)
+    assert np.isinf(exact[dag.index("x")])
+    walk = qg.solve_graph(dag, "s", "t", key, mode="receding", heuristic=exact)
+    assert walk.path == ["s", "a", "t"] and walk.cost == 2.0 == walk.optimum
+    small = qg.WeightedDigraph.from_edges([("a", "b", 1.0), ("b", "c", 1.0)])
+    assert qg.solve_graph(small, "a", "c", key, mode="receding", heuristic="alt").cost == 2.0
+    complete = qg.WeightedDigraph.from_edges([(i, j, 1.0) for i in range(14) for j in range(i + 1, 14)])
+    monkeypatch.setattr(receding, "MAX_CONTINUATIONS", 100)
+    with pytest.raises(ValueError, match="more than 100 continuations"):
+        qg.solve_graph(complete, 0, 13, key, mode="receding", control_horizon=12)
+    with pytest.raises(ValueError, match="belong to mode='receding'"):
+        qg.solve_graph(qg.paper_static_graph(), "a", "h", key, heuristic=np.zeros(8))
+    with pytest.raises(ValueError, match="not in the graph"):
+        qg.dijkstra(dag, "q")
+    with pytest.raises(ValueError, match=r"potential must be >= 0 \(or \+inf\)"):
+        qg.dijkstra(dag, "s", potential=[0.0, -1.0, 0.0, 0.0, 0.0])

@@ -77,7 +77,7 @@ def _first_exceeding(through, n: int, ranks):
         middle = (low + high) // 2
         right = through(middle) <= ranks
         low, high = jnp.where(right, middle + 1, low), jnp.where(right, high, middle)
-    return low
+    return jnp.minimum(low, n - 1)
 
 
 def _prefix(children: jax.Array) -> jax.Array:
@@ -103,7 +103,9 @@ def draw_from_rows(marked: MarkedSet, width: int, row_costs, ranks: jax.Array, i
     """``draw`` for strings grouped in rows of ``width``, ``row_costs(rows)`` giving each row's
     costs (``rows.shape + (width,)``): the indices drawn and their costs.  Per rank: a binary search
     over the group sums (the unmarked ones computed at its probes), then one of ``FAN`` blocks, one
-    of ``FAN`` rows, and a scan of the row: ``O(log groups + FAN + width)``, no cumulative sum."""
+    of ``FAN`` rows (prefix sums by a ``FAN × FAN`` triangular product), and a scan of the row (the
+    same product up to 64 strings, a cumulative sum beyond): ``O(log groups + FAN² + width²)`` or
+    ``O(… + width)``."""
     counts, blocks, cumulative = marked.counts, marked.blocks, marked.cumulative
     block_rows = counts.shape[0] // blocks.shape[0]
     group_blocks = blocks.shape[0] // cumulative.shape[0]

@@ -7,7 +7,8 @@ the rows its draws fall in.  Here both are recomputed from the QUBO
 row, and a draw recomputes its one row.  Once the marked strings lie in fewer than
 ``restrict_fraction`` of the rows, a pass recomputes only the rows that held marked strings at
 the previous threshold (the marked set only shrinks).  Memory is ``window.stream.stream_bytes``
-(0.29 GiB at 32 bits, 0.45 GiB at 40, 1.1 GiB at 44, the most it streams), not ``2^n``.  With the same key and the
+(0.29 GiB at 32 bits, 0.9 GiB at 40, 8.6 GiB at 44, the most it streams: the rows its draws
+compute whole grow as ``2^{n−22}``), not ``2^n``.  With the same key and the
 same costs (``window.stream.stream_costs``) it measures the counting engine's strings,
 bit for bit; its outcome distribution is the analytic engine's.
 """

@@ -44,8 +44,8 @@ def test_double_integrator_streams_wide_windows_from_the_command_line():
     out = json.loads(proc.stdout)
     assert out["engine"] == "streaming" and out["streamed_windows"] == 2 * 11 and out["window_optimal_fraction"] > 0.8
     limited = subprocess.run([sys.executable, "-m", "quantgraph.cli", "run", "double-integrator", "--json", "--seeds",
-                              "1", "--bits", "6"], capture_output=True, text=True, timeout=600,
-                             env={**__import__("os").environ, "QUANTGRAPH_MAX_BYTES": "190000"})
+                              "1", "--bits", "7"], capture_output=True, text=True, timeout=600,
+                             env={**__import__("os").environ, "QUANTGRAPH_MAX_BYTES": "720000"})
     assert limited.returncode == 0, limited.stderr
     out = json.loads(limited.stdout)
     assert out["engine"] == "analytic" and out["streamed_windows"] == 11

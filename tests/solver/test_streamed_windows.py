@@ -47,11 +47,11 @@ def test_a_changed_memory_limit_recompiles(monkeypatch):
     """The memory limit decides at compile time whether a window streams, so solve and
     solve_batch key their compiled loops by it: lowering it after a run streams the next."""
     problem = qg.double_integrator_problem(horizon=4)
-    config = qg.QuantGraphConfig(global_bits=6)  # 12-bit windows: 192 KiB of analytic table each
+    config = qg.QuantGraphConfig(global_bits=7)  # 14-bit windows: 768 KiB of analytic table each
     for run in (lambda: qg.solve(problem, KEYS[2], config), lambda: qg.solve_batch(problem, KEYS[:2], config)):
         monkeypatch.delenv("QUANTGRAPH_MAX_BYTES", raising=False)
         assert not np.asarray(run().streamed).any()
-        monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", "190000")  # the stream and history need 176 kB
+        monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", "720000")  # the stream and history need 659 kB
         assert np.asarray(run().streamed).all()
         monkeypatch.delenv("QUANTGRAPH_MAX_BYTES")
         assert not np.asarray(run().streamed).any()

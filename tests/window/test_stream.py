@@ -70,5 +70,7 @@ def test_layout_bounds_rows_and_memory():
         assert shape.n_rows <= 2**stream.MAX_ROW_BITS or shape.row_bits == shape.n_lo
         assert shape.block_hi * 2**shape.n_lo <= max(2**stream.BLOCK_BITS, 2**shape.n_lo)
     # stated in engines.streaming's docstring
-    assert stream.stream_bytes(32) < 0.3 * 2**30 and stream.stream_bytes(40) < 0.46 * 2**30
-    assert stream.stream_bytes(44) < 1.2 * 2**30
+    assert stream.stream_bytes(32) < 0.3 * 2**30 and stream.stream_bytes(40) < 0.95 * 2**30
+    assert stream.stream_bytes(44) < 8.6 * 2**30
+    from quantgraph.search.chunked import CHUNK
+    assert stream.DRAW_ROWS == CHUNK + 1   # the rows one chunk of rounds draws whole

@@ -70,13 +70,15 @@ NOTES = """
   10 ns per element (more than the counting pass itself), as do its
   element-wise gathers and scatters (tens of ns); row gathers are cheap. So the
   counting passes reduce rows, blocks and groups, prefix-sum only the short
-  group sums, and a draw descends that tree (session 9: the counting engine's
-  search went from 9× to 3–5× `all_costs` at n = 20, from 4.1× to 2.3–2.8× at
-  n = 24). Compacting the marked set (a restricted pass per improvement, `2N`
-  strings touched in all) is ruled out on this CPU: stream compaction by
-  scatter or gather measured about 80× a counting pass.
+  group sums, and a draw descends that tree (compare the table above with the
+  previous report's: 9.0× and 4.1× for the counting engine at n = 20 and 24).
+  Compacting the marked set (a restricted pass per improvement, `2N` strings
+  touched in all) is ruled out on this CPU: stream compaction by scatter or
+  gather measured about 80× a counting pass (timed by hand once, not by this
+  script).
 * A batched search (`vmap`) runs every member's loop step until the busiest
-  member stops (about 21 steps at 12 bits, against 12 on average), and each
+  member stops (about 21 steps at 12 bits, against 12 on average, in a numpy
+  simulation of the chunked process, not in this script), and each
   step pays a counting pass and the draws for every member, improved or not:
   21 passes over all 256 windows, where the evaluation is one. At 16 bits the
   loop of single searches is no longer call-bound, so a batch cannot beat it

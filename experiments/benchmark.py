@@ -24,7 +24,8 @@ is the median of several repetitions after compilation.  Sections:
     ``(τ, r)`` only, memoized) per run on 8-bit windows, beside the eager table's estimated cost
     and qiskit-optimization's ``GroverOptimizer`` (when installed);
 8. each full study (``quantgraph study NAME``) from an empty folder (target < 30 min each
-   for ``precision`` and ``queries``); ``--skip-studies`` carries it over from the last report.
+   for ``precision`` and ``queries``); ``--skip-studies`` carries it over from the last report;
+8b. the ``graphs`` study from an empty folder (target < 30 min), its outputs copied to docs/results.
 """
 
 from __future__ import annotations
@@ -628,7 +629,7 @@ def bench_studies() -> list[str]:
     from quantgraph.studies import STUDIES
 
     rows = ["| study | cells | wall time | command |", "|---|---|---|---|"]
-    for name in STUDIES:
+    for name in (name for name in STUDIES if name != "graphs"):   # its own section, bench_graph_study
         with tempfile.TemporaryDirectory() as out:
             start = time.perf_counter()
             subprocess.run([sys.executable, "-m", "quantgraph.cli", "study", name, "--out", out], check=True,
@@ -639,9 +640,35 @@ def bench_studies() -> list[str]:
     return rows
 
 
+def bench_graph_study() -> list[str]:
+    """The full ``graphs`` study from an empty folder in a fresh process: its wall time (target
+    < 30 min) and the time of each series; its outputs are copied to docs/results."""
+    import json
+    import shutil
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as out:
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "quantgraph.cli", "study", "graphs", "--out", out], check=True,
+                       capture_output=True)
+        seconds = time.perf_counter() - start
+        records = [json.loads(line) for line in (Path(out) / "graphs.jsonl").read_text().splitlines()]
+        for suffix in (".json", ".md", ".png"):
+            shutil.copy(Path(out) / f"graphs{suffix}", ROOT / "docs" / "results" / f"graphs{suffix}")
+    spent: dict[str, float] = {}
+    for r in records:
+        spent[r["cell"]["series"]] = spent.get(r["cell"]["series"], 0.0) + r["result"].get("seconds", 0.0)
+    rows = [f"`quantgraph study graphs` from an empty folder, fresh process: **{seconds / 60:.1f} min** "
+            f"({seconds:.0f} s, {len(records)} cells; target < 30 min). Seconds inside the cells' timed parts: "
+            + ", ".join(f"{k} {v:.0f} s" for k, v in sorted(spent.items()))
+            + " (the rest: building the graphs, the landmarks, compilation). Outputs copied to "
+              "`docs/results/graphs.{json,md,png}`."]
+    return rows
+
+
 SECTION_KEYS = ("all_costs", "write_path", "iteration", "gas", "statistics", "closed_loops", "batch_x0", "batched_search",
                 "streaming", "rollout", "soft", "verify", "gate_level",
-                "studies")
+                "studies", "graph_study")
 
 
 def sections_to_run(bandwidth: float, fresh: float):
@@ -662,7 +689,8 @@ def sections_to_run(bandwidth: float, fresh: float):
             ("verify", "Gate-level verification on Aer (`quantgraph verify`)", bench_verify),
             ("gate_level", "Gate-level GroverMin (Aer, lazy) vs qiskit-optimization's GroverOptimizer, 8-bit windows",
              bench_gate_level),
-            ("studies", "Full studies from an empty folder (target < 30 min each)", bench_studies))
+            ("studies", "Full studies from an empty folder (target < 30 min each)", bench_studies),
+            ("graph_study", "Graph study: random graphs to 10⁶ nodes (target < 30 min)", bench_graph_study))
 
 
 def previous_sections(report: Path) -> dict[str, list[str]]:
@@ -731,7 +759,7 @@ def main(argv=None) -> int:
         parser.error(f"--only takes section keys from {', '.join(SECTION_KEYS)}, got {args.only!r}")
     previous = previous_sections(args.out)
     for key, title, fn in sections_to_run(bandwidth, fresh):
-        if key not in only if only is not None else (key == "studies" and args.skip_studies):
+        if key not in only if only is not None else (key in ("studies", "graph_study") and args.skip_studies):
             same = [old for old in previous if old.split(" (")[0] == title.split(" (")[0]]
             if same:
                 sections.append((same[0], previous[same[0]]))
@@ -746,7 +774,8 @@ def main(argv=None) -> int:
     dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT, capture_output=True,
                            text=True).stdout.strip()
     text = ["# Benchmarks", "",
-            f"Command: `python experiments/benchmark.py{'' if only is None else ' --only ' + args.only}` "
+            f"Command: `python experiments/benchmark.py{'' if only is None else ' --only ' + args.only}"
+            f"{' --skip-studies' if args.skip_studies else ''}` "
             f"(commit {commit or 'unknown'}{' with uncommitted changes' if dirty else ''}{rerun}). "
             f"Machine: {machine()}. Medians after compilation; ratios measured side by side in one run per section.",
             ""]

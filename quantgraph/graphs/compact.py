@@ -78,12 +78,18 @@ def compact_encoding(graph, source, target) -> CompactEncoding:
         for c, (b, w) in enumerate(heads[v]):
             successor[v, c], weight[v, c], via[v, c] = b, w, paths[b]
     offset = np.cumsum(via, axis=1) - via
-    longest = [-math.inf] * n
-    longest[s] = 0
+    return CompactEncoding(successor, weight, via, offset, paths[s], longest_path_edges(graph, s, g), s, g)
+
+
+def longest_path_edges(graph, source: int, target: int) -> int:
+    """The most edges on a ``source → target`` path of a ``WeightedDAG`` (edges taken in order of
+    their tails, a topological order); ``-1`` if there is none."""
+    longest = [-math.inf] * len(graph.nodes)
+    longest[source] = 0
     for a, b, _ in sorted(graph.edges, key=lambda e: e[0]):
-        if paths[b] and longest[a] + 1 > longest[b]:
+        if longest[a] + 1 > longest[b]:
             longest[b] = longest[a] + 1
-    return CompactEncoding(successor, weight, via, offset, paths[s], int(longest[g]), s, g)
+    return int(longest[target]) if math.isfinite(longest[target]) else -1
 
 
 def _reachable(heads, source: int) -> list[bool]:

@@ -38,7 +38,7 @@ import numpy as np
 
 from quantgraph._checks import check_key, check_number, check_window_size
 from quantgraph._extras import require
-from quantgraph.graphs.compact import compact_costs, compact_encoding, decode_compact
+from quantgraph.graphs.compact import compact_costs, compact_encoding, decode_compact, longest_path_edges
 from quantgraph.model.encoding import fields_from_index
 from quantgraph.search.gas import GasConfig, grover_min
 from quantgraph.search.results import RESULTS, SolveError
@@ -61,7 +61,57 @@ class WeightedDigraph:
         """Build from ``[(u, v, w), ...]``; node names are any hashable values but bools and floats
         (strings, ints, tuples such as a grid's ``(i, j)``)."""
         names, triples = _parse_edges(edges, cls.__name__)
-        return cls(tuple(names), tuple(triples))
+        tails, heads, weights = (np.asarray(c) for c in zip(*triples))
+        return cls._build(names, tails, heads, weights)
+
+    @classmethod
+    def from_arrays(cls, tails, heads, weights, nodes=None):
+        """Build from three equal-length arrays, edge ``k`` being ``tails[k] → heads[k]`` of weight
+        ``weights[k]`` (node indices in ``0 … n−1``), checked vectorised: the way in for graphs of
+        millions of edges.  ``nodes``: the names of indices ``0 … n−1`` (default the indices, ``n``
+        one past the largest); nodes without edges are kept."""
+        tails, heads = (_index_array(name, a) for name, a in (("tails", tails), ("heads", heads)))
+        try:
+            weights = np.asarray(weights, dtype=float)
+        except (TypeError, ValueError):
+            raise TypeError(f"weights must be an array of numbers, got {type(weights).__name__}") from None
+        if weights.ndim != 1 or not tails.shape == heads.shape == weights.shape:
+            raise ValueError(f"tails, heads and weights must be 1-d arrays of one length, got shapes "
+                             f"{tails.shape}, {heads.shape} and {weights.shape}")
+        if tails.size == 0:
+            raise ValueError("edges must not be empty")
+        n = int(max(tails.max(), heads.max())) + 1 if nodes is None else len(nodes)
+        names = list(range(n)) if nodes is None else list(nodes)
+        for name in names:
+            _check_name(name)
+        if len(set(names)) != len(names):
+            raise ValueError("nodes must not name a node twice")
+        for what, idx in (("tails", tails), ("heads", heads)):
+            if idx.min() < 0 or idx.max() >= n:
+                k = int(np.flatnonzero((idx < 0) | (idx >= n))[0])
+                raise ValueError(f"{what}[{k}] = {int(idx[k])} is not a node index in 0 … {n - 1}")
+        bad = ~np.isfinite(weights) | (weights < 0)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"weights[{k}] (edge {names[tails[k]]!r}->{names[heads[k]]!r}) is {weights[k]!r}: "
+                             "weights must be finite and >= 0")
+        loops = tails == heads
+        if loops.any():
+            k = int(np.flatnonzero(loops)[0])
+            raise ValueError(f"edge {k} ({names[tails[k]]!r}->{names[heads[k]]!r}) is a self-loop; a "
+                             f"{cls.__name__} has none (it never shortens a path)")
+        pair = tails * n + heads
+        order = np.argsort(pair, kind="stable")
+        repeated = np.flatnonzero(pair[order][1:] == pair[order][:-1])
+        if repeated.size:
+            k = int(order[repeated[0] + 1])
+            raise ValueError(f"edge {names[tails[k]]!r}->{names[heads[k]]!r} is given twice")
+        return cls._build(names, tails, heads, weights)
+
+    @classmethod
+    def _build(cls, names, tails, heads, weights):
+        """The graph of checked names and edge arrays (a ``WeightedDAG`` reorders them)."""
+        return cls(tuple(names), tuple(zip(tails.tolist(), heads.tolist(), weights.astype(float).tolist())))
 
     @classmethod
     def from_networkx(cls, graph, weight: str = "weight"):
@@ -87,7 +137,8 @@ class WeightedDigraph:
     def from_scipy(cls, matrix, nodes=None):
         """From a square weight matrix (``scipy.sparse`` or dense numpy): entry ``(i, j)`` is the edge
         ``i → j``, explicit zeros of a sparse matrix included (zero weight); a dense matrix's zeros
-        are no edge.  ``nodes``: the names of rows ``0 … n−1`` (default their indices)."""
+        are no edge.  ``nodes``: the names of rows ``0 … n−1`` (default their indices); rows without
+        edges stay nodes, so ``to_scipy`` gives the same matrix back (edges in row-major order)."""
         sparse = require("scipy.sparse", "graphs", f"{cls.__name__}.from_scipy")
         if sparse.issparse(matrix):
             coo = sparse.coo_array(matrix)
@@ -105,16 +156,39 @@ class WeightedDigraph:
         names = list(range(shape[0])) if nodes is None else list(nodes)
         if len(names) != shape[0]:
             raise ValueError(f"nodes must name the {shape[0]} rows, got {len(names)} names")
-        dag = cls.from_edges((names[i], names[j], float(w)) for i, j, w in zip(rows.tolist(), cols.tolist(), data))
-        return dag
+        return cls.from_arrays(rows, cols, data, nodes=names)
 
     def to_scipy(self):
         """``(matrix, nodes)``: a ``scipy.sparse.csr_array`` of the weights (zeros stored) in
         ``self.nodes`` order."""
         sparse = require("scipy.sparse", "graphs", "to_scipy")
-        a, b, w = (np.asarray(c) for c in zip(*self.edges))
         n = len(self.nodes)
-        return sparse.csr_array((w.astype(float), (a, b)), shape=(n, n)), list(self.nodes)
+        return sparse.csr_array((self.weights, (self.tails, self.heads)), shape=(n, n)), list(self.nodes)
+
+    @functools.cached_property
+    def _arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        tails, heads, weights = zip(*self.edges)
+        return np.asarray(tails, np.int64), np.asarray(heads, np.int64), np.asarray(weights, float)
+
+    @property
+    def tails(self) -> np.ndarray:
+        """Edge tails (node indices), in edge order."""
+        return self._arrays[0]
+
+    @property
+    def heads(self) -> np.ndarray:
+        """Edge heads (node indices), in edge order."""
+        return self._arrays[1]
+
+    @property
+    def weights(self) -> np.ndarray:
+        """Edge weights, in edge order."""
+        return self._arrays[2]
+
+    @functools.cached_property
+    def memo(self) -> dict:
+        """Per-graph results worth keeping (the exact distances of a source–target pair)."""
+        return {}
 
     @functools.cached_property
     def _positions(self) -> dict:
@@ -145,15 +219,14 @@ class WeightedDAG(WeightedDigraph):
     ``edges`` in the order given.  The monolithic search (every path in one window) needs one."""
 
     @classmethod
-    def from_edges(cls, edges) -> "WeightedDAG":
-        names, triples = _parse_edges(edges, cls.__name__)
-        order = _topological_order(len(names), [(a, b) for a, b, _ in triples])
+    def _build(cls, names, tails, heads, weights):
+        order = _topological_order(len(names), zip(tails.tolist(), heads.tolist()))
         if order is None:
             raise ValueError("the edges contain a cycle; a WeightedDAG must be acyclic "
                              "(a WeightedDigraph takes cycles, with solve_graph(..., mode='receding'))")
-        rank = {old: new for new, old in enumerate(order)}
-        nodes = tuple(names[i] for i in order)
-        return cls(nodes, tuple((rank[a], rank[b], w) for a, b, w in triples))
+        rank = np.empty(len(names), np.int64)
+        rank[order] = np.arange(len(names))
+        return super()._build([names[i] for i in order], rank[tails], rank[heads], weights)
 
 
 def _parse_edges(edges, kind: str):
@@ -170,9 +243,7 @@ def _parse_edges(edges, kind: str):
         except (TypeError, ValueError):
             raise ValueError(f"each edge must be (tail, head, weight), got {item!r}") from None
         for name in (u, v):
-            if isinstance(name, (bool, np.bool_, float, np.floating)) or not _hashable(name):
-                raise TypeError(f"node names must be hashable: strings, ints or tuples of them, "
-                                f"got {name!r}")
+            _check_name(name)
             if name not in seen:
                 seen[name] = len(names)
                 names.append(name)
@@ -190,12 +261,24 @@ def _parse_edges(edges, kind: str):
     return names, triples
 
 
+def _check_name(name) -> None:
+    if isinstance(name, (bool, np.bool_, float, np.floating)) or not _hashable(name):
+        raise TypeError(f"node names must be hashable: strings, ints or tuples of them, got {name!r}")
+
+
 def _hashable(name) -> bool:
     try:
         hash(name)
     except TypeError:
         return False
     return True
+
+
+def _index_array(name: str, values) -> np.ndarray:
+    array = np.asarray(values)
+    if array.dtype == bool or not np.issubdtype(array.dtype, np.integer):
+        raise TypeError(f"{name} must be an array of integer node indices, got dtype {array.dtype}")
+    return array.astype(np.int64).reshape(array.shape)
 
 
 def _topological_order(n: int, pairs) -> list[int] | None:
@@ -259,12 +342,7 @@ def path_encoding(graph: WeightedDAG, source, target) -> PathEncoding:
     reach = _reaches(graph, g)
     if not reach[s]:
         raise ValueError(f"there is no path from {source!r} to {target!r}")
-    longest = [-math.inf] * len(graph.nodes)
-    longest[s] = 0
-    for a, b, _ in sorted(graph.edges, key=lambda e: e[0]):
-        if longest[a] + 1 > longest[b]:
-            longest[b] = longest[a] + 1
-    steps = int(longest[g])
+    steps = longest_path_edges(graph, s, g)
     degree = max(len(graph.out_edges(v)) for v in range(len(graph.nodes)))
     bits = max(1, math.ceil(math.log2(degree)))
     successor = np.full((len(graph.nodes), 2**bits), -1, dtype=np.int64)

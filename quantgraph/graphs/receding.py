@@ -42,13 +42,16 @@ from __future__ import annotations
 
 import heapq
 import math
+from functools import partial
 from typing import NamedTuple
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from quantgraph._checks import check_int, check_key
-from quantgraph.search.gas import GasConfig, grover_min
+from quantgraph._extras import require
+from quantgraph.search.gas import GasConfig, grover_min, grover_min_traced
 from quantgraph.search.results import RESULTS
 
 MAX_CONTINUATIONS = 2**20   # strings of one window
@@ -124,16 +127,21 @@ def _reversed(graph) -> list[list[tuple[int, float]]]:
 
 def landmark_heuristic(graph, target, landmarks: int = 4, seed: int = 0) -> np.ndarray:
     """ALT's lower bound on the cost to ``target`` for every node (node order), from ``landmarks``
-    nodes picked farthest-first (the first at random, ``seed``)."""
+    nodes picked farthest-first (the first at random, ``seed``; a node already chosen is not
+    chosen again); the exact distances from and to each by scipy's Dijkstra."""
     landmarks = check_int("landmarks", landmarks, 1, len(graph.nodes))
     g = graph.index(target)
+    csgraph = require("scipy.sparse.csgraph", "graphs", "landmark_heuristic")
+    forward = graph.to_scipy()[0]
+    backward = forward.T.tocsr()
+    distances = lambda matrix, v: csgraph.dijkstra(matrix, directed=True, indices=v)   # explicit zeros are edges
     rng = np.random.default_rng(seed)
     chosen = [int(rng.integers(len(graph.nodes)))]
-    spread = _dijkstra(graph, chosen[0])[0]
+    spread = distances(forward, chosen[0])
     bound = np.zeros(len(graph.nodes))
     for k in range(landmarks):
         ell = chosen[-1]
-        from_ell, to_ell = _dijkstra(graph, ell)[0], _dijkstra(graph, ell, reverse=True)[0]
+        from_ell, to_ell = distances(forward, ell), distances(backward, ell)
         with np.errstate(invalid="ignore"):
             terms = np.stack([to_ell - to_ell[g], from_ell[g] - from_ell])   # d(v,ℓ) − d(t,ℓ), d(ℓ,t) − d(ℓ,v)
         terms = np.where(np.isfinite(terms), terms, 0.0)
@@ -141,6 +149,7 @@ def landmark_heuristic(graph, target, landmarks: int = 4, seed: int = 0) -> np.n
         if k + 1 < landmarks:
             spread = np.minimum(spread, from_ell)
             far = np.where(np.isfinite(spread), spread, -1.0)
+            far[chosen] = -2.0
             chosen.append(int(np.argmax(far)))
     bound[g] = 0.0
     return bound
@@ -218,7 +227,10 @@ def receding_walk(graph, source, target, key, control_horizon: int = 2, heuristi
         raise ValueError("source and target must differ")
     n_c = check_int("control_horizon", control_horizon, 1, 64)
     h = _heuristic(graph, g, heuristic)
-    distances, relaxed = _dijkstra(graph, s, target=g)
+    pair = ("dijkstra", s, g)   # the reference, once per graph and pair
+    if pair not in graph.memo:
+        graph.memo[pair] = _dijkstra(graph, s, target=g)
+    distances, relaxed = graph.memo[pair]
     if not math.isfinite(distances[g]):
         raise ValueError(f"there is no path from {source!r} to {target!r}")
     key = check_key(key)
@@ -269,12 +281,17 @@ def _walk(graph, s, g, n_c, h, key, gas, incumbent) -> _Walk:
         start = next((i for i, p in enumerate(paths) if incumbent is not None and p[:len(incumbent)] == incumbent),
                      None)
         threshold = scores[start] if start is not None else np.inf
-        res = grover_min(scores, jax.random.fold_in(key, windows), threshold=threshold, config=gas)
+        if windows == 0:   # the public entry checks the scores and the config once
+            res = grover_min(scores, jax.random.fold_in(key, windows), threshold=threshold, config=gas)
+        else:
+            res = _window_search(scores, key, windows, threshold, gas)
+        index, improved, used, code = (int(v) for v in jax.device_get((res.index, res.improved, res.queries,
+                                                                        res.status)))
         windows += 1
-        queries += int(res.queries)
-        if status == RESULTS.successful and int(res.status) != RESULTS.successful:
-            status = int(res.status)
-        chosen = int(res.index) if bool(res.improved) or start is None else start
+        queries += used
+        if status == RESULTS.successful and code != RESULTS.successful:
+            status = code
+        chosen = index if improved or start is None else start
         plan = paths[chosen]
         nodes.append(plan[1])
         blocked[plan[1]] = True
@@ -283,6 +300,14 @@ def _walk(graph, s, g, n_c, h, key, gas, incumbent) -> _Walk:
     reached = bool(nodes)
     cost = sum(_edge_weight(graph, a, b) for a, b in zip(nodes, nodes[1:])) if reached else math.inf
     return _Walk(nodes, cost, reached, steps, queries, windows, scanned, status)
+
+
+@partial(jax.jit, static_argnums=(4,))
+def _window_search(scores, key, window, threshold, gas):
+    """``grover_min`` of a checked window under ``fold_in(key, window)``: the same result without the
+    per-call checks and dispatch (a walk runs thousands of windows)."""
+    return grover_min_traced(jnp.asarray(scores, jnp.float64), jax.random.fold_in(key, window),
+                             jnp.asarray(threshold, jnp.float64), gas)
 
 
 def _edge_weight(graph, a: int, b: int) -> float:

@@ -12,7 +12,8 @@ exhaustive variants), ``gas-schedules`` (GroverMin's growth schedules) and
 ``static-graph`` (Table I with the exact DP path), ``double-integrator``
 (Fig. 3 with the exhaustive loop and the CasADi references; needs CasADi) and
 ``learning`` (the soft loop's gradients: a weight ratio and a pole mass fitted
-with Adam; needs optax).
+with Adam; needs optax) and ``graphs`` (random DAGs, grids and geometric graphs to 10⁶ nodes:
+monolithic and receding-horizon GroverMin against DP, Dijkstra and A*).
 ``paper`` runs the paper's experiments, ``plotting`` draws every figure.
 """
 
@@ -21,15 +22,15 @@ from __future__ import annotations
 from pathlib import Path
 
 from quantgraph._io import json_text, write_text_atomic
-from quantgraph.studies import (cart_pole, double_integrator, fidelity, learning, noise, precision, queries,
-                               resources, schedules, static_graph, warm_start)
+from quantgraph.studies import (cart_pole, double_integrator, fidelity, graph_scaling, learning, noise, precision,
+                               queries, resources, schedules, static_graph, warm_start)
 from quantgraph.studies.common import Study
 from quantgraph.studies.sweeps import run_sweep
 
 STUDIES: dict[str, Study] = {study.name: study for study in (
     fidelity.STUDY, precision.PRECISION, precision.PRECISION_CART_POLE, queries.STUDY, warm_start.STUDY,
     noise.STUDY, cart_pole.STUDY, schedules.STUDY, resources.STUDY, static_graph.STUDY, double_integrator.STUDY,
-    learning.STUDY)}
+    learning.STUDY, graph_scaling.STUDY)}
 
 
 def run_study(name: str, out_dir, quick: bool = False, progress: bool | None = None,

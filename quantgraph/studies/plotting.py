@@ -197,3 +197,56 @@ def plot_static_graph(summary: dict, path) -> Path:
     ax.set_xlabel("path cost (grey: pruned by τ₀, green: optimum)")
     ax.legend(fontsize=8)
     return _save(fig, path)
+
+
+def plot_graph_scaling(summary: dict, path) -> Path:
+    """Study ``graphs``: per family, the walks' queries against Dijkstra's and A*'s edges relaxed
+    (top) and their optimality gap (middle), both against the nodes; bottom: monolithic GroverMin's
+    queries against DP's evaluations and the paths on the DAG families."""
+    families = sorted({r["family"] for r in summary["receding"]})
+    fig, axes = _subplots(3, max(2, len(families)), figsize=(5 * max(2, len(families)), 11), squeeze=False)
+    styles = {"zero": "o", "euclidean": "s", "alt": "^"}
+    colours = {"zero": "C0", "euclidean": "C1", "alt": "C2"}
+    dashes = {1: "-", 2: "--", 3: "-.", 4: ":"}
+    for column, family in enumerate(families):
+        work, gap = axes[0, column], axes[1, column]
+        rows = [r for r in summary["receding"] if r["family"] == family]
+        for h in styles:
+            for k in sorted({r["N_c"] for r in rows}):
+                line = sorted((r for r in rows if r["heuristic"] == h and r["N_c"] == k), key=lambda r: r["nodes"])
+                if not line:
+                    continue
+                nodes = [r["graph_nodes"] for r in line]
+                style = dict(marker=styles[h], color=colours[h], linestyle=dashes.get(k, "-"), lw=1)
+                work.loglog(nodes, [r["queries"] + r["local_queries"] for r in line], label=f"walk, h={h}, N_c={k}",
+                            **style)
+                gap.semilogx(nodes, [100 * r["relative_gap"] for r in line], label=f"h={h}, N_c={k}", **style)
+        for method, style in (("dijkstra", "k-"), ("astar-euclidean", "C1-"), ("astar-alt", "C2-")):
+            line = sorted((c for c in summary["classical"] if c["family"] == family and c["method"] == method),
+                          key=lambda c: c["nodes"])
+            if line:
+                work.loglog([c["graph_nodes"] for c in line], [c["relaxed"] for c in line], style, lw=3, alpha=0.5,
+                            label=f"{method} (edges relaxed)")
+        work.set_title(family)
+        work.set_ylabel("queries / edges relaxed")
+        gap.set_ylabel("gap above the optimum (%)")
+        gap.set_xlabel("nodes")
+        work.legend(fontsize=5, ncol=2)
+        gap.legend(fontsize=5, ncol=2)
+    for column in range(axes.shape[1]):
+        axes[2, column].axis("off")
+    for column, family in enumerate(sorted({m["family"] for m in summary["monolithic"]})[:axes.shape[1]]):
+        ax = axes[2, column]
+        ax.axis("on")
+        rows = sorted((m for m in summary["monolithic"] if m["family"] == family), key=lambda m: m["nodes"])
+        searched = [m for m in rows if m["queries"] is not None]
+        ax.semilogy([m["nodes"] for m in searched], [m["queries"] + m["local_queries"] for m in searched], "o-",
+                    label="monolithic GroverMin queries")
+        ax.semilogy([m["nodes"] for m in rows], [m["dp_evaluations"] for m in rows], "^--", label="DP evaluations")
+        ax.semilogy([m["nodes"] for m in rows], [2.0 ** m["log2_paths"] for m in rows], "k:", label="paths P")
+        ax.semilogy([m["nodes"] for m in rows], [2.0 ** (m["log2_paths"] / 2) for m in rows], "k-", lw=0.5,
+                    label="√P")
+        ax.set_title(f"monolithic, {family}")
+        ax.set_xlabel("nodes")
+        ax.legend(fontsize=7)
+    return _save(fig, path)

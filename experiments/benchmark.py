@@ -653,7 +653,7 @@ def bench_graph_study() -> list[str]:
                        capture_output=True)
         seconds = time.perf_counter() - start
         records = [json.loads(line) for line in (Path(out) / "graphs.jsonl").read_text().splitlines()]
-        for suffix in (".json", ".md", ".png"):
+        for suffix in (".jsonl", ".json", ".md", ".png"):   # the cells too: a new summary needs no rerun
             shutil.copy(Path(out) / f"graphs{suffix}", ROOT / "docs" / "results" / f"graphs{suffix}")
     spent: dict[str, float] = {}
     for r in records:
@@ -662,7 +662,7 @@ def bench_graph_study() -> list[str]:
             f"({seconds:.0f} s, {len(records)} cells; target < 30 min). Seconds inside the cells' timed parts: "
             + ", ".join(f"{k} {v:.0f} s" for k, v in sorted(spent.items()))
             + " (the rest: building the graphs, the landmarks, compilation). Outputs copied to "
-              "`docs/results/graphs.{json,md,png}`."]
+              "`docs/results/graphs.{jsonl,json,md,png}`."]
     return rows
 
 

@@ -57,17 +57,17 @@ def compact_encoding(graph, source, target) -> CompactEncoding:
         raise ValueError("source and target must differ")
     n = len(graph.nodes)
     heads = [graph.out_edges(v) for v in range(n)]
-    paths = [0] * n            # π(v), exact Python integers
+    reached = _reachable(heads, s)
+    paths = [0] * n            # π(v), exact Python integers, for the nodes the source reaches
     paths[g] = 1
     for v in range(n - 1, -1, -1):   # nodes are in topological order
-        if v != g:
+        if v != g and reached[v]:
             paths[v] = sum(paths[b] for b, _ in heads[v])
     if paths[s] == 0:
         raise ValueError(f"there is no path from {source!r} to {target!r}")
     if paths[s] > MAX_PATHS:
         raise ValueError(f"{source!r} → {target!r} has {paths[s]} paths, more than 2**62: too many to number "
                          "in one window")
-    reached = _reachable(heads, s)
     degree = max(1, max(len(h) for h in heads))
     successor = np.full((n, degree), -1, np.int64)
     weight = np.full((n, degree), np.inf)

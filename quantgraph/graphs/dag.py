@@ -464,35 +464,18 @@ def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasCon
             raise TypeError(f"{name} must be True or False, got {flag!r}")
     local, throw = bool(local), bool(throw)
     key = check_key(key)
-    enc = path_encoding(graph, source, target)
     if encoding == "compact":
         compact = compact_encoding(graph, source, target)
         costs, decode = compact_costs(compact), partial(decode_compact, compact)
+        s, g, steps = compact.source, compact.target, compact.steps
     else:
+        enc = path_encoding(graph, source, target)
         costs, decode = path_costs(enc), partial(decode_path, enc)
-    reach = _reaches(graph, enc.target)
+        s, g, steps = enc.source, enc.target, enc.steps
     key_local, key_global = jax.random.split(key)
-
-    local_nodes, local_cost, local_queries = [enc.source], math.inf, 0
-    local_status = int(RESULTS.successful)
+    local_nodes, local_cost, local_queries, local_status = [s], math.inf, 0, int(RESULTS.successful)
     if local:
-        node, total = enc.source, 0.0
-        for k in range(enc.steps):
-            if node == enc.target:
-                break
-            options = np.where([s >= 0 and reach[s] for s in enc.successor[node]], enc.weight[node], np.inf)
-            res = grover_min(jnp.asarray(options), jax.random.fold_in(key_local, k))
-            local_queries += int(res.queries)
-            if local_status == RESULTS.successful:
-                local_status = int(res.status)
-            if not math.isfinite(float(res.cost)):  # a dead end: no admissible edge
-                total = math.inf
-                local_status = int(RESULTS.infeasible)
-                break
-            total += float(res.cost)
-            node = int(enc.successor[node, int(res.index)])
-            local_nodes.append(node)
-        local_cost = total
+        local_nodes, local_cost, local_queries, local_status = _local_stage(graph, s, g, steps, key_local)
 
     res = grover_min(costs, key_global, threshold=local_cost, config=gas)
     improved = bool(res.improved)
@@ -502,7 +485,7 @@ def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasCon
         nodes, cost = local_nodes, local_cost
     values = np.asarray(costs)
     valid = np.flatnonzero(np.isfinite(values))
-    paths = ([([graph.nodes[i] for i in decode(s)], float(values[s])) for s in valid]
+    paths = ([([graph.nodes[i] for i in decode(string)], float(values[string])) for string in valid]
              if valid.size <= PATHS_LISTED else None)
     pruned = float(np.mean(values[valid] > local_cost)) if local else 0.0
     _, optimum = dag_shortest_path(graph, source, target)
@@ -515,6 +498,35 @@ def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasCon
         pruned_fraction=pruned, queries=int(res.queries), rounds=int(res.rounds),
         local_queries=local_queries, improved=improved, optimal=math.isclose(cost, optimum),
         paths=paths, status=status, local_status=local_status)
+
+
+def _local_stage(graph: WeightedDAG, s: int, g: int, steps: int, key) -> tuple[list, float, int, int]:
+    """The greedy walk of one-step searches: at each node GroverMin over its out-edges whose head
+    reaches the target (``2^⌈log₂ d_max⌉`` slots, the rest ``+inf``), at most ``steps`` edges:
+    ``(nodes, cost τ₀, queries, first status that is not successful)``."""
+    reach = _reaches(graph, g)
+    degree = max(len(graph.out_edges(v)) for v in range(len(graph.nodes)))
+    slots = 2 ** max(1, math.ceil(math.log2(degree)))
+    nodes, total, queries, status = [s], 0.0, 0, int(RESULTS.successful)
+    node = s
+    for k in range(steps):
+        if node == g:
+            break
+        options = np.full(slots, np.inf)
+        edges = graph.out_edges(node)
+        for c, (head, weight) in enumerate(edges):
+            if reach[head]:
+                options[c] = weight
+        res = grover_min(jnp.asarray(options), jax.random.fold_in(key, k))
+        queries += int(res.queries)
+        if status == RESULTS.successful:
+            status = int(res.status)
+        if not math.isfinite(float(res.cost)):  # a dead end: no admissible edge
+            return nodes, math.inf, queries, int(RESULTS.infeasible)
+        total += float(res.cost)
+        node = edges[int(res.index)][0]
+        nodes.append(node)
+    return nodes, total, queries, status
 
 
 def _solve_receding(graph, source, target, key, gas, local, throw, encoding, control_horizon, heuristic):

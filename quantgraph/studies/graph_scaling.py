@@ -144,9 +144,10 @@ def _monolithic(config: dict, seed: int) -> dict:
            "dp_evaluations": len(graph.edges), "optimum": optimum, "graph_nodes": len(graph.nodes)}
     if encoding.n_bits > MONOLITHIC_MAX_BITS:
         return {**out, "skipped": f"{encoding.n_bits}-bit window (more than {MONOLITHIC_MAX_BITS})"}
+    start = time.perf_counter()
     solution = solve_graph(graph, instance.source, instance.target, jax.random.key(seed))
     return {**out, "cost": solution.cost, "queries": solution.queries, "local_queries": solution.local_queries,
-            "optimal": solution.optimal}
+            "optimal": solution.optimal, "seconds": time.perf_counter() - start}
 
 
 _EVALUATE = {"receding": _receding, "classical": _classical, "monolithic": _monolithic}
@@ -160,7 +161,7 @@ _FIELDS = {
                   "graph_edges": "int", "scipy_seconds?": "number", "preprocessing_seconds?": "number"},
     "monolithic": {"paths": "number", "compact_bits": "int", "per_step_bits": "int", "dp_evaluations": "int",
                    "optimum": "number", "graph_nodes": "int", "skipped?": "text", "cost?": "number",
-                   "queries?": "int", "local_queries?": "int", "optimal?": "bool"},
+                   "queries?": "int", "local_queries?": "int", "optimal?": "bool", "seconds?": "number"},
 }
 
 
@@ -211,35 +212,47 @@ def _conclusion(receding: list, classical: list, monolithic: list) -> str:
     searched = [m for m in monolithic if m["queries"] is not None]
     dp_cheaper = [m for m in searched if m["dp_evaluations"] < m["queries"]]
     biggest = max(searched, key=lambda m: m["compact_bits"]) if searched else None
-    mono = (f"Monolithic GroverMin over the compact encoding (to {biggest['compact_bits']:.0f}-bit windows, "
-            f"{biggest['family']} of {biggest['nodes']} nodes: {biggest['queries']:.0f} queries against "
-            f"{biggest['dp_evaluations']:.0f} DP evaluations and 2^{biggest['log2_paths']:.1f} paths) needs more "
-            f"queries than DP needs edge evaluations in {len(dp_cheaper)} of {len(searched)} sizes"
-            if biggest else "No monolithic window fitted")
+    mono = (f"Monolithic GroverMin over the compact encoding needs more queries than DP needs edge evaluations "
+            f"at {len(dp_cheaper)} of {len(searched)} sizes (the largest window, {biggest['compact_bits']:.0f} bits "
+            f"for 2^{biggest['log2_paths']:.1f} paths of a {biggest['nodes']}-node {biggest['family']}: "
+            f"{biggest['queries']:.0f} queries against {biggest['dp_evaluations']:.0f} evaluations): the paths grow "
+            f"exponentially with the graph and DP's work linearly, so a quadratic speed-up over exhaustive "
+            f"search does not catch DP" if biggest else "No monolithic window fitted")
     lines = []
     for family in RECEDING_FAMILIES:
         rows = [r for r in receding if r["family"] == family]
         if not rows:
             continue
         n = max(r["nodes"] for r in rows)
-        at = [r for r in rows if r["nodes"] == n]
-        best = min(at, key=lambda r: (r["relative_gap"], r["queries"]))
+        best = min((r for r in rows if r["nodes"] == n), key=lambda r: (r["relative_gap"], r["queries"]))
         work = {c["method"]: c["relaxed"] for c in classical if c["family"] == family and c["nodes"] == n}
         cheapest = min(work, key=work.get)
-        lines.append(f"{family} ({best['graph_nodes']:.0f} nodes): best h = {best['heuristic']}, N_c = {best['N_c']}, "
-                     f"{best['relative_gap']:.1%} above the optimum with {best['queries'] + best['local_queries']:.0f} "
-                     f"queries (and {best['edges_scanned']:.0f} edges scanned classically) against "
-                     f"{work[cheapest]:.0f} edges relaxed by {cheapest}")
+        total = best["queries"] + best["local_queries"]
+        lines.append(f"{family} ({best['graph_nodes']:.0f} nodes; h = {best['heuristic']}, N_c = {best['N_c']}): "
+                     f"{best['relative_gap']:.0%} above the optimum with {total:.0f} queries, "
+                     f"{work[cheapest] / total:.2g}× the {work[cheapest]:.0f} edges {cheapest} relaxes")
+    wins, losses = [], []
+    for family, n in sorted({(r["family"], r["nodes"]) for r in receding}, key=lambda fn: (fn[0], fn[1])):
+        best = min((r for r in receding if (r["family"], r["nodes"]) == (family, n)),
+                   key=lambda r: (r["relative_gap"], r["queries"]))
+        relaxed = min((c["relaxed"] for c in classical if (c["family"], c["nodes"]) == (family, n)), default=None)
+        if relaxed is not None:
+            (wins if best["queries"] + best["local_queries"] < relaxed else losses).append(f"{family} {n:g}")
+    twin = {k: float(np.median([r["edges_scanned"] / r["queries"] for r in receding if r["N_c"] == k and r["queries"]]))
+            for k in sorted({r["N_c"] for r in receding})}
     reached = min((r["reached"] for r in receding), default=math.nan)
     exact = [r for r in receding if r["optimal"] == 1.0]
-    return (f"{mono}: the paths grow exponentially with the graph while DP's work is one evaluation per edge, "
-            f"so the quadratic speed-up over exhaustive search never catches DP. Receding-horizon walks at the "
-            f"largest sizes: " + "; ".join(lines) + ". "
-            f"Every walk reached its target ({reached:.0%} of the instances); "
-            f"{len(exact)} of {len(receding)} configurations found the optimum on every instance. "
-            "Counting one query as one edge relaxation (generous to the walk: a query evaluates a whole "
-            "window), the walk beats a classical search's work only where Dijkstra or A* settle most of the "
-            "graph, and it pays for that in optimality: it is a heuristic, not a shortest-path algorithm.")
+    return (f"{mono}. Receding-horizon walks at the largest sizes (best gap): " + "; ".join(lines) + ". "
+            f"Every walk reached its target ({reached:.0%} of the instances); {len(exact)} of {len(receding)} "
+            f"configurations found the optimum on every instance. Counting one query as one edge relaxation "
+            f"(generous to the walk: a query evaluates a whole window), the walk (its best-gap configuration) "
+            f"spends fewer queries than the cheapest of Dijkstra and A* relaxes edges on "
+            f"{', '.join(wins) or 'no family and size'} and more on {', '.join(losses) or 'none'}; where it spends "
+            f"fewer it pays in optimality: it is a heuristic, not a shortest-path algorithm. Against the same "
+            f"walk run classically (every continuation of every window evaluated: the edges scanned), "
+            f"GroverMin's queries save a median factor of "
+            + ", ".join(f"{v:.2g} at N_c = {k}" for k, v in twin.items())
+            + ": the quadratic speed-up pays only in wide windows.")
 
 
 def _table(summary: dict) -> str:

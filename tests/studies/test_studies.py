@@ -371,3 +371,45 @@ def test_double_integrator_script_without_casadi_is_one_line_naming_its_install(
     assert "the double-integrator study (its CasADi references) needs casadi" in proc.stderr
     assert "pip install 'quantgraph[reference]'" in proc.stderr
     assert (tmp_path / "results" / "double-integrator-quick.jsonl").read_text() == ""
+
+
+def test_graph_study(tmp_path):
+    """Study ``graphs``: every walk reaches its target at a cost at least scipy's shortest distance
+    (the study's optimum), Dijkstra and A* agree with scipy, the monolithic cells count the paths a
+    depth-first enumeration finds, and the summary's means are those of the cells."""
+    from scipy.sparse.csgraph import dijkstra as scipy_dijkstra
+
+    from quantgraph.graphs import families
+
+    s = _study("graphs", tmp_path)
+    records = [json.loads(line) for line in (tmp_path / "graphs-quick.jsonl").read_text().splitlines()]
+    assert s["cells"] == len(records) and {r["cell"]["series"] for r in records} == {"receding", "classical",
+                                                                                       "monolithic"}
+    for rec in records:
+        cell, res = rec["cell"], rec["result"]
+        inst = families.build(cell["family"], cell["nodes"], cell["seed"])
+        g = inst.graph
+        if cell["series"] == "monolithic":
+            heads = {}
+            for a, b, _ in g.edges:
+                heads.setdefault(a, []).append(b)
+
+            def count(v):
+                return 1 if v == g.index(inst.target) else sum(count(w) for w in heads.get(v, []))
+
+            assert res["paths"] == count(g.index(inst.source)) and res["dp_evaluations"] == len(g.edges)
+            assert res["optimal"] == math.isclose(res["cost"], res["optimum"])
+            continue
+        exact = scipy_dijkstra(g.to_scipy()[0], indices=g.index(inst.source))[g.index(inst.target)]
+        if cell["series"] == "classical":
+            assert math.isclose(res["distance"], exact, rel_tol=1e-12)
+        else:
+            assert res["reached"] and math.isclose(res["optimum"], exact, rel_tol=1e-12)
+            assert res["cost"] >= exact - 1e-9 and math.isclose(res["relative_gap"], (res["cost"] - exact) / exact,
+                                                                 rel_tol=1e-9, abs_tol=1e-12)
+    for row in s["receding"]:
+        mine = [r["result"] for r in records if r["cell"]["series"] == "receding"
+                and all(r["cell"][k] == row[k] for k in ("family", "nodes", "heuristic", "N_c"))]
+        assert row["queries"] == np.mean([r["queries"] for r in mine]) and row["reached"] == 1.0
+    assert {r["heuristic"] for r in s["receding"] if r["family"] == "geometric"} == {"zero", "euclidean", "alt"}
+    assert "Every walk reached its target" in s["conclusion"]

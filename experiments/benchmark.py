@@ -23,6 +23,8 @@ is the median of several repetitions after compilation.  Sections:
 7b. the gate-level GroverMin (``LazyTabulated(circuits.lazy_source())``: Aer for the visited
     ``(τ, r)`` only, memoized) per run on 8-bit windows, beside the eager table's estimated cost
     and qiskit-optimization's ``GroverOptimizer`` (when installed);
+7c. qiskit-optimization's ``GroverOptimizer`` against GroverMin (analytic and gate level) on integer QUBOs
+    of 6–8 variables, 10 runs each: success, wall time, oracle calls;
 8. each full study (``quantgraph study NAME``) from an empty folder (target < 30 min each
    for ``precision`` and ``queries``); ``--skip-studies`` carries it over from the last report;
 8b. the ``graphs`` study from an empty folder (target < 30 min), its outputs copied to docs/results.
@@ -536,13 +538,15 @@ def gate_level_windows() -> list[tuple[str, object]]:
              circuits.to_integer(qubo, max_coefficient=scale)) for scale in GATE_LEVEL_SCALES]
 
 
-def grover_optimizer_run(window, seed: int) -> tuple[float, float]:
+def grover_optimizer_run(window, seed: int, counts: dict | None = None) -> tuple[float, float]:
     """(seconds, best value) of one qiskit-optimization ``GroverOptimizer`` run on the integer
     ``window`` (default ``num_iterations=3``, ``StatevectorSampler``, value register wide enough
-    for ``L − τ`` at every threshold it can reach)."""
+    for ``L − τ`` at every threshold it can reach); ``counts`` (a dict) receives its oracle calls
+    (Grover operators applied, summed over its circuits) and measurements (circuits run)."""
     from qiskit.primitives import StatevectorSampler
     from qiskit_optimization import QuadraticProgram
     from qiskit_optimization.algorithms import GroverOptimizer
+    from qiskit_optimization.algorithms.amplitude_amplifiers import grover as peer_grover
     from qiskit_optimization.utils import algorithm_globals
 
     from quantgraph import circuits
@@ -558,9 +562,87 @@ def grover_optimizer_run(window, seed: int) -> tuple[float, float]:
     value_qubits = max(circuits.value_register_width(window, tau) for tau in (0, low))
     algorithm_globals.random_seed = seed
     optimizer = GroverOptimizer(value_qubits, sampler=StatevectorSampler(seed=seed))
-    start = time.perf_counter()
-    result = optimizer.solve(program)
-    return time.perf_counter() - start, float(result.fval)
+    powers, construct = [], peer_grover.Grover.construct_circuit
+
+    def counted(self, problem, power=None, measurement=False):   # every circuit GroverOptimizer runs
+        powers.append(power)
+        return construct(self, problem, power, measurement)
+
+    peer_grover.Grover.construct_circuit = counted
+    try:
+        start = time.perf_counter()
+        result = optimizer.solve(program)
+        seconds = time.perf_counter() - start
+    finally:
+        peer_grover.Grover.construct_circuit = construct
+    if counts is not None:
+        counts.update(oracle_calls=int(sum(powers)), measurements=len(powers))
+    return seconds, float(result.fval)
+
+
+PEER_RUNS = 10
+
+
+def peer_problems() -> list[tuple[str, object]]:
+    """Integer QUBOs of the peer comparison: dense random ones of 6, 7 and 8 variables (coefficients
+    −5 … 5, seed 0) and the 8-bit double-integrator window of the gate-level section."""
+    from quantgraph import circuits
+
+    rng = np.random.default_rng(0)
+    out = []
+    for n in (6, 7, 8):
+        Q = np.triu(rng.integers(-5, 6, (n, n)), 1).astype(float)
+        qubo = qg.make_qubo(Q, rng.integers(-5, 6, n).astype(float), 0.0)
+        out.append((f"random, {n} variables", circuits.to_integer(qubo, scale=1.0)))
+    return out + gate_level_windows()[:1]
+
+
+def bench_peer(runs: int = PEER_RUNS) -> list[str]:
+    """qiskit-optimization's ``GroverOptimizer`` (its defaults) against quantgraph's GroverMin on the
+    same integer QUBOs, ``runs`` seeds each: success (the exact minimum found), wall time per run,
+    oracle calls (Grover iterations) and measurements; GroverMin with the analytic engine (JAX) and
+    at gate level (``LazyTabulated(circuits.lazy_source())``: Aer, one cache for the runs)."""
+    from quantgraph import circuits
+    from quantgraph.search.engines import LazyTabulated
+
+    if importlib.util.find_spec("qiskit_optimization") is None:
+        return ["qiskit-optimization is not installed here (`pip install 'quantgraph[optimization]'`)."]
+    rows = ["| problem | engine | found min | wall per run, median (s) | oracle calls, median | measurements, "
+            "median | peer's calls / these |", "|---|---|---|---|---|---|---|"]
+    for name, window in peer_problems():
+        costs = window.costs().astype(np.float64)
+        best = float(costs.min())
+        peer = []
+        for seed in range(runs):
+            counts: dict = {}
+            seconds, value = grover_optimizer_run(window, seed, counts)
+            peer.append((seconds, value == best, counts["oracle_calls"], counts["measurements"]))
+        peer_calls = float(np.median([p[2] for p in peer]))
+        engines = {"analytic (JAX)": GasConfig(),
+                   "gate level (Aer, lazy)": GasConfig(engine=LazyTabulated(circuits.lazy_source(None), max_bits=8))}
+        lines = [("GroverOptimizer (qiskit-optimization)", peer)]
+        for label, config in engines.items():
+            search = lambda seed: jax.block_until_ready(qg.grover_min(costs, jax.random.key(seed), config=config))
+            search(runs)   # compiled (and, at gate level, its first distributions), not timed
+            ours = []
+            for seed in range(runs):
+                start = time.perf_counter()
+                result = search(seed)
+                ours.append((time.perf_counter() - start, float(result.cost) == best, int(result.queries),
+                             int(result.rounds)))
+            lines.append((label, ours))
+        for label, rs in lines:
+            calls = float(np.median([r[2] for r in rs]))
+            ratio = "–" if label.startswith("GroverOptimizer") else (f"{peer_calls / calls:.2g}" if calls else "∞")
+            rows.append(f"| {name} | {label} | {sum(r[1] for r in rs)}/{runs} | {np.median([r[0] for r in rs]):.3g} | "
+                        f"{calls:.0f} | {np.median([r[3] for r in rs]):.0f} | {ratio} |")
+    rows += ["", f"{runs} seeds per row. GroverOptimizer: `num_iterations=3` (its default stop: three circuits in a "
+             "row without improvement), `StatevectorSampler`, a value register wide enough for every threshold it "
+             "can reach; its oracle calls are the Grover operators of the circuits it runs (counted by wrapping "
+             "its `Grover.construct_circuit`). GroverMin: the default `GasConfig` (Dürr–Høyer schedule, its "
+             "stop rule); queries are Grover iterations, measurements its rounds. Gate level: after one untimed "
+             "run (compilation and its first Aer distributions), the cache kept across seeds."]
+    return rows
 
 
 def bench_gate_level(runs: int = 3, peer_runs: int = 3, noise=(None, (1e-4, 1e-3))) -> list[str]:
@@ -668,7 +750,7 @@ def bench_graph_study() -> list[str]:
 
 SECTION_KEYS = ("all_costs", "write_path", "iteration", "gas", "statistics", "closed_loops", "batch_x0", "batched_search",
                 "streaming", "rollout", "soft", "verify", "gate_level",
-                "studies", "graph_study")
+                "peer", "studies", "graph_study")
 
 
 def sections_to_run(bandwidth: float, fresh: float):
@@ -689,6 +771,7 @@ def sections_to_run(bandwidth: float, fresh: float):
             ("verify", "Gate-level verification on Aer (`quantgraph verify`)", bench_verify),
             ("gate_level", "Gate-level GroverMin (Aer, lazy) vs qiskit-optimization's GroverOptimizer, 8-bit windows",
              bench_gate_level),
+            ("peer", "GroverMin vs qiskit-optimization's GroverOptimizer on integer QUBOs (10 runs each)", bench_peer),
             ("studies", "Full studies from an empty folder (target < 30 min each)", bench_studies),
             ("graph_study", "Graph study: random graphs to 10⁶ nodes (target < 30 min)", bench_graph_study))
 

@@ -7,10 +7,11 @@
                                        --local-lookahead, --no-window-terminal,
                                        --prediction-horizon
   quantgraph verify [--max-qubits N]   Aer circuits against the JAX engines
+  quantgraph solve-qubo FILE.lp        GroverMin on an LP file's QUBO (--json, --seed, --engine)
   quantgraph study NAME [--quick]      fidelity | precision | precision-cart-pole | queries |
                                        warm-start | noise | cart-pole | gas-schedules |
                                        resources | static-graph | double-integrator |
-                                       learning: a resumable sweep into --out (NAME.jsonl, .json, .md,
+                                       learning | graphs: a resumable sweep into --out (NAME.jsonl, .json, .md,
                                        .png); --seeds N for cart-pole, gas-schedules,
                                        static-graph and double-integrator
 
@@ -230,6 +231,47 @@ def _cmd_study(args) -> int:
     return 0
 
 
+EXACT_MAX_BITS = 24   # solve-qubo also enumerates every string up to this size
+
+
+def _cmd_solve_qubo(args) -> int:
+    import jax
+    import numpy as np
+
+    from quantgraph.interop import read_lp
+    from quantgraph.search.gas import GasConfig, grover_min
+    from quantgraph.window.qubo import all_costs
+
+    program = read_lp(args.file)
+    n = len(program.names)
+    config = GasConfig(engine=args.engine)
+    result = jax.device_get(grover_min(program.qubo, jax.random.key(args.seed), config=config))
+    index, cost = int(result.index), float(result.cost)
+    summary = {"file": str(args.file), "variables": n, "sense": "maximize" if program.maximize else "minimize",
+               "engine": args.engine, "seed": args.seed, "best": program.assignment(index),
+               "objective": program.objective(cost), "queries": int(result.queries), "rounds": int(result.rounds),
+               "streamed": bool(result.streamed), "exact_optimum": None, "optimal": None}
+    if n <= EXACT_MAX_BITS:
+        costs = np.asarray(all_costs(program.qubo))
+        best = float(costs.min())
+        summary.update(exact_optimum=program.objective(best), optimal=bool(cost == best),
+                       exact_best=program.assignment(int(costs.argmin())))
+    if args.json:
+        print(json_text(summary))
+        return 0
+    assignment = " ".join(f"{k}={v}" for k, v in summary["best"].items())
+    print(f"{args.file}: {n} binary variables, {summary['sense']}")
+    print(f"GroverMin ({args.engine}, seed {args.seed}): objective {summary['objective']:g} after "
+          f"{summary['queries']} oracle queries ({summary['rounds']} rounds)")
+    print(f"best string: {assignment}")
+    if summary["exact_optimum"] is not None:
+        print(f"exact optimum by enumerating all 2^{n} strings: {summary['exact_optimum']:g} "
+              f"({'found' if summary['optimal'] else 'missed'})")
+    else:
+        print(f"exact optimum: not enumerated (more than {EXACT_MAX_BITS} variables)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="quantgraph", description=__doc__.split("\n\n")[0],
                      formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n", 1)[1])
@@ -283,6 +325,17 @@ def build_parser() -> argparse.ArgumentParser:
     verify.add_argument("--max-qubits", type=positive_int, default=16,
                         help="skip instances with more qubits than this (default 16)")
     _finish(verify, _cmd_verify, json="print one JSON object instead of a table")
+
+    solve = sub.add_parser("solve-qubo", help="search an LP file's QUBO with GroverMin",
+                           description="Read an LP file holding an unconstrained binary program (a QUBO, as "
+                                       "docplex and qiskit-optimization write them), search it with GroverMin "
+                                       "and report the best string, its objective and the oracle queries, and "
+                                       f"the exact optimum when it has at most {EXACT_MAX_BITS} variables.")
+    solve.add_argument("file", type=Path, help="the LP file")
+    solve.add_argument("--seed", type=int, default=0, help="the search's PRNG key (default 0)")
+    solve.add_argument("--engine", choices=("analytic", "counting", "streaming", "statevector"), default="analytic",
+                       help="GroverMin's engine (default analytic; a QUBO whose costs do not fit streams by itself)")
+    _finish(solve, _cmd_solve_qubo, json="print one JSON object")
 
     from quantgraph.studies import STUDIES
 

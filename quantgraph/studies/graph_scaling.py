@@ -228,16 +228,20 @@ def _conclusion(receding: list, classical: list, monolithic: list) -> str:
         work = {c["method"]: c["relaxed"] for c in classical if c["family"] == family and c["nodes"] == n}
         cheapest = min(work, key=work.get)
         total = best["queries"] + best["local_queries"]
-        lines.append(f"{family} ({best['graph_nodes']:.0f} nodes; h = {best['heuristic']}, N_c = {best['N_c']}): "
-                     f"{best['relative_gap']:.0%} above the optimum with {total:.0f} queries, "
-                     f"{work[cheapest] / total:.2g}× the {work[cheapest]:.0f} edges {cheapest} relaxes")
-    wins, losses = [], []
+        ratio = work[cheapest] / total
+        lines.append(f"{family} ({best['graph_nodes']:,.0f} nodes; h = {best['heuristic']}, N_c = {best['N_c']}): "
+                     f"{best['relative_gap']:.0%} above the optimum with {total:,.0f} queries against the "
+                     f"{work[cheapest]:,.0f} edges {cheapest} relaxes ("
+                     + (f"{ratio:.2g}× fewer)" if ratio >= 1 else f"{1 / ratio:.2g}× more)"))
+    wins, losses, scanned_below = [], [], 0
     for family, n in sorted({(r["family"], r["nodes"]) for r in receding}, key=lambda fn: (fn[0], fn[1])):
         best = min((r for r in receding if (r["family"], r["nodes"]) == (family, n)),
                    key=lambda r: (r["relative_gap"], r["queries"]))
         relaxed = min((c["relaxed"] for c in classical if (c["family"], c["nodes"]) == (family, n)), default=None)
         if relaxed is not None:
-            (wins if best["queries"] + best["local_queries"] < relaxed else losses).append(f"{family} {n:g}")
+            win = best["queries"] + best["local_queries"] < relaxed
+            (wins if win else losses).append(f"{family} {n:,}")
+            scanned_below += win and best["edges_scanned"] < relaxed
     twin = {k: float(np.median([r["edges_scanned"] / r["queries"] for r in receding if r["N_c"] == k and r["queries"]]))
             for k in sorted({r["N_c"] for r in receding})}
     reached = min((r["reached"] for r in receding), default=math.nan)
@@ -248,7 +252,9 @@ def _conclusion(receding: list, classical: list, monolithic: list) -> str:
             f"(generous to the walk: a query evaluates a whole window), the walk (its best-gap configuration) "
             f"spends fewer queries than the cheapest of Dijkstra and A* relaxes edges on "
             f"{', '.join(wins) or 'no family and size'} and more on {', '.join(losses) or 'none'}; where it spends "
-            f"fewer it pays in optimality: it is a heuristic, not a shortest-path algorithm. Against the same "
+            f"fewer it pays in optimality (it is a heuristic, not a shortest-path algorithm), and at "
+            f"{scanned_below} of those {len(wins)} its classical bookkeeping alone (the edges its windows scan) is "
+            f"also below the relaxations. Against the same "
             f"walk run classically (every continuation of every window evaluated: the edges scanned), "
             f"GroverMin's queries save a median factor of "
             + ", ".join(f"{v:.2g} at N_c = {k}" for k, v in twin.items())

@@ -14,7 +14,8 @@ exhaustive variants), ``gas-schedules`` (GroverMin's growth schedules) and
 ``learning`` (the soft loop's gradients: a weight ratio and a pole mass fitted
 with Adam; needs optax) and ``graphs`` (random DAGs, grids and geometric graphs to 10⁶ nodes:
 monolithic and receding-horizon GroverMin against DP, Dijkstra and A*).
-``paper`` runs the paper's experiments, ``plotting`` draws every figure.
+``paper`` runs the paper's experiments, ``plotting`` draws every figure; ``load`` returns a results
+file's (or folder's) cells as a pandas DataFrame.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from quantgraph._io import json_text, write_text_atomic
 from quantgraph.studies import (cart_pole, double_integrator, fidelity, graph_scaling, learning, noise, precision,
                                queries, resources, schedules, static_graph, warm_start)
 from quantgraph.studies.common import Study
+from quantgraph.studies.frames import load
 from quantgraph.studies.sweeps import run_sweep
 
 STUDIES: dict[str, Study] = {study.name: study for study in (

@@ -73,18 +73,19 @@ def _is_kind(value, kind: str) -> bool:
     raise ValueError(f"unknown field kind {kind!r}; the kinds are {KINDS}")
 
 
-def read_results(path, fields: Callable[[dict], dict] | None = None) -> dict[str, dict]:
+def read_results(path, fields: Callable[[dict], dict] | None = None, text: str | None = None) -> dict[str, dict]:
     """``{cell_key: result}`` of a results file (missing file: empty).
 
     Raises ``ValueError`` naming the file and line of the first line that is not
     a whole ``{"cell": {…}, "result": {…}}`` record, that repeats a cell, or
-    (with ``fields``) whose result lacks its cell's fields.
+    (with ``fields``) whose result lacks its cell's fields.  ``text``: the file's text, read already
+    (``path`` then only names it).
     """
     path = Path(path)
-    if not path.exists():
+    if text is None and not path.exists():
         return {}
     done: dict[str, dict] = {}
-    text = path.read_text()
+    text = path.read_text() if text is None else text
     for number, line in enumerate(text.splitlines(keepends=True), start=1):
         problem = None
         if not line.endswith("\n"):

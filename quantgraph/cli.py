@@ -13,7 +13,8 @@
                                        resources | static-graph | double-integrator |
                                        learning | graphs: a resumable sweep into --out (NAME.jsonl, .json, .md,
                                        .png); --seeds N for cart-pole, gas-schedules,
-                                       static-graph and double-integrator
+                                       static-graph and double-integrator; --scheduler
+                                       local:N | tcp://HOST:PORT runs the cells on Dask
 
 Bad input (including an --out that cannot be written, checked before any work) and a
 results file another sweep is writing exit with code 2 and one line on stderr; a failed
@@ -219,8 +220,16 @@ def _cmd_verify(args) -> int:
 def _cmd_study(args) -> int:
     from quantgraph.studies import run_study
 
-    summary = run_study(args.name, args.out, quick=args.quick, progress=sys.stderr.isatty() and not args.json,
-                        seeds=args.seeds)
+    progress = sys.stderr.isatty() and not args.json
+    if args.scheduler is None:
+        summary = run_study(args.name, args.out, quick=args.quick, progress=progress, seeds=args.seeds)
+    else:
+        from quantgraph.studies.cluster import dask_executor, parse_scheduler
+
+        parse_scheduler(args.scheduler)   # a bad address is refused before a cluster starts
+        with dask_executor(args.scheduler) as executor:
+            summary = run_study(args.name, args.out, quick=args.quick, progress=progress, seeds=args.seeds,
+                                executor=executor)
     if args.json:
         print(json_text(summary))
     else:
@@ -349,6 +358,10 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--seeds", type=positive_int, default=None, metavar="N",
                        help=f"seeds per configuration, for the studies whose grid takes a number: {takes}; "
                             "seed i is the same in every count, so a larger N resumes a smaller one's cells")
+    study.add_argument("--scheduler", default=None, metavar="S",
+                       help="run the cells on a Dask cluster: local:N (N worker processes here) or "
+                            "tcp://HOST:PORT (a running scheduler, reached within 10 s); this process alone "
+                            "writes the results file")
     _finish(study, _cmd_study, out=(Path("results"), "output folder (default ./results)"),
             json="print the summary as one JSON object")
     return parser

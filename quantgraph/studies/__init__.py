@@ -36,9 +36,10 @@ STUDIES: dict[str, Study] = {study.name: study for study in (
 
 
 def run_study(name: str, out_dir, quick: bool = False, progress: bool | None = None,
-              seeds: int | None = None) -> dict:
+              seeds: int | None = None, executor=None) -> dict:
     """Run (or resume) study ``name`` into ``out_dir``; returns its summary.  ``seeds``: the
-    number of seeds per configuration, for a study that takes one (``Study.seeds``)."""
+    number of seeds per configuration, for a study that takes one (``Study.seeds``);
+    ``executor``: where the batches run (``run_sweep``; ``studies.cluster.dask_executor``)."""
     if name not in STUDIES:
         raise ValueError(f"unknown study {name!r}; the studies are {', '.join(STUDIES)}")
     study = STUDIES[name]
@@ -48,7 +49,8 @@ def run_study(name: str, out_dir, quick: bool = False, progress: bool | None = N
     stem = f"{name}-quick" if quick else name
     out_dir = Path(out_dir)
     cells = study.grid(quick) if seeds is None else study.grid(quick, seeds)
-    rows = run_sweep(stem, cells, study.evaluate, out_dir, study.batch, study.memory, progress, study.fields)
+    rows = run_sweep(stem, cells, study.evaluate, out_dir, study.batch, study.memory, progress, study.fields,
+                     executor)
     summary = {"study": name, "quick": quick, "cells": len(rows), **study.summarize(rows)}
     write_text_atomic(out_dir / f"{stem}.json", json_text(summary, indent=2))
     write_text_atomic(out_dir / f"{stem}.md", f"{summary['conclusion']}\n\n{study.table(summary)}\n")

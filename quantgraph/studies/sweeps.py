@@ -27,6 +27,7 @@ import json
 import os
 import sys
 import warnings
+from concurrent.futures import Executor, as_completed
 from pathlib import Path
 from typing import Callable, Iterable
 
@@ -171,7 +172,8 @@ def configurations(cells: Iterable[dict]) -> list[tuple[dict, list]]:
 def run_sweep(name: str, cells: list[dict], evaluate: Callable[[dict, list], list[dict]], out_dir,
               batch: int = 10, memory: Callable[[dict, int], int] | None = None,
               progress: bool | None = None,
-              fields: Callable[[dict], dict] | None = None) -> list[tuple[dict, dict]]:
+              fields: Callable[[dict], dict] | None = None,
+              executor: Executor | None = None) -> list[tuple[dict, dict]]:
     """Evaluate every cell not yet in ``<out_dir>/<name>.jsonl``; return ``[(cell, result)]`` in grid order.
 
     Args:
@@ -186,6 +188,11 @@ def run_sweep(name: str, cells: list[dict], evaluate: Callable[[dict, list], lis
       progress: a tqdm bar on stderr (``None``: when stderr is a terminal).
       fields: ``cell -> {name: kind}``, the fields every result must have
         (``check_result``): checked for each recorded line and each new result.
+      executor: a ``concurrent.futures.Executor`` (e.g. a Dask client's, ``studies.cluster``) that
+        evaluates the batches, all submitted at once (``evaluate`` must pickle: a module-level
+        function); this process alone writes the results file, as each batch finishes (file
+        order is then finishing order).  ``None``: one batch after another here.  The memory
+        check is per batch: a worker runs one at a time.
     """
     check_int("batch", batch, 1)
     keys = [cell_key(c) for c in cells]
@@ -207,38 +214,55 @@ def run_sweep(name: str, cells: list[dict], evaluate: Callable[[dict, list], lis
     with locked(path):
         set_aside_cut_off_line(path)
         done = read_results(path, fields)
-        _evaluate_missing(name, cells, keys, groups, evaluate, path, done, batch, progress, fields)
+        _evaluate_missing(name, cells, keys, groups, evaluate, path, done, batch, progress, fields, executor)
     return [(cell, done[key]) for cell, key in zip(cells, keys)]
 
 
-def _evaluate_missing(name, cells, keys, groups, evaluate, path, done, batch, progress, fields) -> None:
+def _evaluate_missing(name, cells, keys, groups, evaluate, path, done, batch, progress, fields,
+                      executor=None) -> None:
     """Evaluate, batch by batch, the cells not in ``done``; append each to ``path`` and ``done``."""
     wanted = set(keys)
     bar = _bar(name, len(cells), sum(k in done for k in wanted), progress)
+    batches = []
+    for config, seeds in groups:
+        todo = [s for s in seeds if cell_key({**config, "seed": s}) not in done]
+        batches += [(config, todo[start:start + batch]) for start in range(0, len(todo), batch)]
     try:
-        for config, seeds in groups:
-            todo = [s for s in seeds if cell_key({**config, "seed": s}) not in done]
-            for start in range(0, len(todo), batch):
-                chunk = todo[start:start + batch]
-                results = list(evaluate(dict(config), chunk))
-                if len(results) != len(chunk):
-                    raise RuntimeError(f"sweep {name!r}: evaluate returned {len(results)} results for "
-                                       f"{len(chunk)} seeds of {cell_key(config)}")
-                records = []
-                for seed, result in zip(chunk, results):
-                    cell = {**config, "seed": seed}
-                    result = _plain(result)
-                    problem = None if fields is None else check_result(result, fields(cell))
-                    if problem:
-                        raise RuntimeError(f"sweep {name!r}: evaluate's result for {cell_key(cell)} does not fit "
-                                           f"the study: {problem}")
-                    records.append((cell, result))
-                for cell, result in records:
-                    append_line(path, json.dumps({"cell": cell, "result": result}, allow_nan=False))
-                    done[cell_key(cell)] = result
-                bar.update(len(chunk))
+        if executor is None:
+            for config, chunk in batches:
+                _record(name, config, chunk, evaluate(dict(config), chunk), path, done, fields, bar)
+            return
+        futures = {executor.submit(evaluate, dict(config), chunk): (config, chunk) for config, chunk in batches}
+        try:
+            for future in as_completed(futures):
+                config, chunk = futures[future]
+                _record(name, config, chunk, future.result(), path, done, fields, bar)
+        finally:
+            for future in futures:
+                future.cancel()
     finally:
         bar.close()
+
+
+def _record(name, config, chunk, results, path, done, fields, bar) -> None:
+    """Check one batch's results and append them, one line per cell."""
+    results = list(results)
+    if len(results) != len(chunk):
+        raise RuntimeError(f"sweep {name!r}: evaluate returned {len(results)} results for "
+                           f"{len(chunk)} seeds of {cell_key(config)}")
+    records = []
+    for seed, result in zip(chunk, results):
+        cell = {**config, "seed": seed}
+        result = _plain(result)
+        problem = None if fields is None else check_result(result, fields(cell))
+        if problem:
+            raise RuntimeError(f"sweep {name!r}: evaluate's result for {cell_key(cell)} does not fit "
+                               f"the study: {problem}")
+        records.append((cell, result))
+    for cell, result in records:
+        append_line(path, json.dumps({"cell": cell, "result": result}, allow_nan=False))
+        done[cell_key(cell)] = result
+    bar.update(len(chunk))
 
 
 def _plain(result: dict) -> dict:

@@ -1,0 +1,71 @@
+"""Sweeps on a real Dask ``LocalCluster`` of two worker processes: the same cells as a serial
+run, a worker killed mid-batch costs that batch only (recomputed, every cell recorded once), and
+bad or unreachable schedulers are refused with the reason."""
+
+import json
+import os
+import sys
+import time
+
+import pytest
+
+distributed = pytest.importorskip("distributed")
+
+from quantgraph.studies import run_study  # noqa: E402
+from quantgraph.studies.cluster import dask_executor, parse_scheduler  # noqa: E402
+from quantgraph.studies.sweeps import run_sweep  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def executor():
+    import cloudpickle
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])   # the workers cannot import this file
+    with dask_executor("local:2") as ex:
+        yield ex
+
+
+def _cells(path):
+    return {json.dumps(r["cell"], sort_keys=True): r["result"]
+            for r in map(json.loads, path.read_text().splitlines())}
+
+
+def test_a_study_on_the_cluster_gives_the_serial_cells(tmp_path, executor):
+    serial = run_study("static-graph", tmp_path / "serial", quick=True, seeds=12)
+    spread = run_study("static-graph", tmp_path / "cluster", quick=True, seeds=12, executor=executor)
+    a, b = (_cells(tmp_path / d / "static-graph-quick.jsonl") for d in ("serial", "cluster"))
+    assert len(a) == 12 and a == b                      # 2 batches (10 + 2 seeds), every value equal
+    assert {k: v for k, v in serial.items() if k != "figure"} == {k: v for k, v in spread.items() if k != "figure"}
+
+
+def _dying(config, seeds):
+    """Sleeps a little per cell; the batch of ``M = 1`` kills its worker the first time it runs."""
+    marker = config["marker"]
+    if config["M"] == 1 and not os.path.exists(marker):
+        open(marker, "w").close()
+        os._exit(1)                                     # the worker process dies mid-batch
+    time.sleep(0.05 * len(seeds))
+    return [{"value": config["M"] * 100 + s, "pid": os.getpid()} for s in seeds]
+
+
+def test_a_worker_killed_mid_sweep_loses_only_its_batch(tmp_path, executor):
+    marker = str(tmp_path / "killed-once")
+    cells = [{"M": m, "marker": marker, "seed": s} for m in range(4) for s in range(6)]
+    rows = run_sweep("dying", cells, _dying, tmp_path, batch=3, executor=executor)
+    assert os.path.exists(marker)                       # the kill happened
+    lines = (tmp_path / "dying.jsonl").read_text().splitlines()
+    assert len(lines) == len(cells) == len(_cells(tmp_path / "dying.jsonl"))   # every cell once
+    assert [r["value"] for _, r in rows] == [c["M"] * 100 + c["seed"] for c in cells]
+    assert os.getpid() not in {r["pid"] for _, r in rows}   # run by the workers, not here
+
+
+def test_bad_and_unreachable_schedulers(tmp_path):
+    for bad, match in (("local:0", "1 to 256 workers"), ("remote", "local:N"), ("tcp://host", "tcp://HOST:PORT"),
+                       ("local:two", "local:N")):
+        with pytest.raises(ValueError, match=match):
+            parse_scheduler(bad)
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match="cannot reach the Dask scheduler at tcp://127.0.0.1:9 within 2 s"):
+        with dask_executor("tcp://127.0.0.1:9", timeout=2):
+            pass
+    assert time.perf_counter() - start < 30

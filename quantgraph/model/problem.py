@@ -15,13 +15,14 @@ import numpy as np
 
 from quantgraph._checks import as_float_array, check_int, check_shape, is_concrete, pytree_dataclass, real_numpy, set_field
 from quantgraph.model.encoding import ControlGrid
+from quantgraph.model.systems import check_system
 
 
 @pytree_dataclass(meta=("horizon",))
 class TrajectoryProblem:
     """Args:
-      system: ``LinearSystem``, ``CartPole`` or any object with ``n_states``,
-        ``n_inputs``, ``is_linear`` and ``step(x, u)``.
+      system: ``LinearSystem``, ``CartPole`` or your own class decorated with
+        ``@quantgraph.system`` (``n_states``, ``n_inputs``, ``step(x, u, ops)``; ``systems.system``).
       cost: a cost (``costs.py``) with ``stage(x, u, k)`` and ``terminal(x)``.
       grid: ``ControlGrid`` (broadcast to the system's inputs); a pytree child, so its
         bounds are differentiable leaves and only its ``bits`` is static.
@@ -40,9 +41,7 @@ class TrajectoryProblem:
 
     def __post_init__(self):
         system, cost = self.system, self.cost
-        for attr in ("n_states", "n_inputs", "step"):
-            if not hasattr(system, attr):
-                raise TypeError(f"system must have {attr!r}; got {type(system).__name__}")
+        check_system(system)
         if not (hasattr(cost, "stage") and hasattr(cost, "terminal")):
             raise TypeError(f"cost must have stage() and terminal(); got {type(cost).__name__}")
         if not isinstance(self.grid, ControlGrid):

@@ -25,6 +25,43 @@ from quantgraph._checks import as_float_array, check_shape, is_concrete, pytree_
 from quantgraph.model.ops import JAX_OPS, MathOps
 
 
+def system(cls=None, *, static: tuple[str, ...] = ()):
+    """Make a class a quantgraph system: a frozen dataclass registered as a JAX pytree, so that
+    ``solve`` and ``solve_batch`` can compile over it and ``jax.grad`` reaches its fields (the
+    parameters); names in ``static`` are compile-time constants (strings, flags).  The class
+    defines ``n_states``, ``n_inputs`` (class attributes) and ``step(self, x, u, ops=JAX_OPS)``,
+    written on ``ops`` (``model.ops.MathOps``: ``sin``, ``cos``, ``stack``, ``matmul``, ``quad``)
+    so that the CasADi references trace the same equations.  ``is_linear`` defaults to ``False``."""
+    def wrap(klass):
+        if not hasattr(klass, "is_linear"):
+            klass.is_linear = False
+        return pytree_dataclass(klass, meta=tuple(static))
+
+    return wrap if cls is None else wrap(cls)
+
+
+def check_system(system) -> None:
+    """Refuse, with the reason, an object that is not a quantgraph system (see ``system``)."""
+    name = type(system).__name__
+    for attr in ("n_states", "n_inputs", "step"):
+        if not hasattr(system, attr):
+            raise TypeError(f"system must have {attr!r}; got {name}")
+    for attr in ("n_states", "n_inputs"):
+        value = getattr(system, attr)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise TypeError(f"system.{attr} must be a positive int, got {value!r} ({name})")
+    leaves = jax.tree.leaves(system)
+    if any(leaf is system for leaf in leaves):
+        raise TypeError(f"system must be a JAX pytree so that the solver can compile over it; {name} is not: "
+                        "decorate its class with @quantgraph.system (a frozen dataclass whose fields are its "
+                        "parameters), or register it with jax.tree_util")
+    for leaf in leaves:
+        if isinstance(leaf, (str, bytes)) or not jnp.issubdtype(jnp.result_type(leaf), jnp.number):
+            raise TypeError(f"system {name} has a field of value {leaf!r}, which is not a number or an array: "
+                            "list such fields in @quantgraph.system(static=(...)) to make them compile-time "
+                            "constants")
+
+
 @pytree_dataclass
 class LinearSystem:
     """``x_{k+1} = A x + B u``. ``A``: ``(n_x, n_x)``; ``B``: ``(n_x, n_u)`` (or ``(n_x,)``)."""

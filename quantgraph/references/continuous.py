@@ -75,11 +75,30 @@ def _twin(problem, with_system: bool = True) -> _Twin:
     """The CasADi twin (``with_system=False``: the cost only, for user-given dynamics)."""
     system, cost = problem.system, problem.cost
     if with_system and not isinstance(system, (LinearSystem, CartPole)):
-        raise TypeError(f"reference optima support LinearSystem and CartPole, got {type(system).__name__}")
+        _check_traceable(problem)
     for term in (cost.terms if isinstance(cost, SumCost) else (cost,)):
         if not isinstance(term, (QuadraticCost, AngleCost)):
             raise TypeError(f"reference optima support QuadraticCost and AngleCost terms, got {type(term).__name__}")
     return _Twin(numeric_twin(system) if with_system else None, numeric_twin(cost), _casadi_ops())
+
+
+def _check_traceable(problem) -> None:
+    """A system of one's own must be written on ``ops`` (``@quantgraph.system``) for CasADi to trace
+    it: refused with the reason otherwise."""
+    import casadi as ca
+
+    system = problem.system
+    try:
+        nxt = numeric_twin(system).step(ca.MX.sym("x", problem.n_states), ca.MX.sym("u", problem.n_inputs),
+                                        _casadi_ops())
+        shape = nxt.shape
+    except Exception as err:   # whatever the user's step raises on symbols
+        raise TypeError(f"the reference optima trace {type(system).__name__}.step(x, u, ops) with CasADi symbols, "
+                        f"and it failed ({type(err).__name__}: {err}); write step on ops (ops.sin, ops.cos, "
+                        "ops.stack, ops.matmul: model.ops.MathOps), not on jax.numpy") from None
+    if tuple(shape) != (problem.n_states, 1):
+        raise TypeError(f"{type(system).__name__}.step returned shape {tuple(shape)} on CasADi symbols, expected "
+                        f"({problem.n_states},)")
 
 
 def _solve_window(problem, x0, t, window: Window, initial=None):

@@ -160,3 +160,77 @@ def test_function_cost_is_accepted():
 def test_bad_system_input(build, match):
     with pytest.raises((ValueError, TypeError), match=match):
         build()
+
+
+def test_a_system_of_ones_own_and_the_refusals():
+    """``@qg.system`` makes a class a system the solver compiles over (its fields differentiable
+    leaves, ``static`` ones constants); anything else is refused at ``TrajectoryProblem`` with the
+    reason, and the CasADi references trace a system written on ``ops`` but not one on jax.numpy."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+    import pytest
+
+    import quantgraph as qg
+    from quantgraph.model.ops import JAX_OPS
+
+    @qg.system(static=("label",))
+    class Decay:
+        rate: float = 0.5
+        label: str = "decay"
+        n_states = 1
+        n_inputs = 1
+
+        def step(self, x, u, ops=JAX_OPS):
+            return ops.stack([x[0] - self.rate * x[0] + u[0]])
+
+    cost = qg.QuadraticCost(Q=np.eye(1), R=np.eye(1), P=np.eye(1))
+    grid = qg.ControlGrid(-1.0, 1.0, 3)
+    problem = qg.TrajectoryProblem(Decay(), cost, grid, horizon=4, x0=jnp.array([1.0]))
+    assert not Decay.is_linear
+    us = jnp.full((4, 1), -0.25)
+    xs = qg.rollout(problem.system, problem.x0, us)
+    by_hand = [1.0]
+    for _ in range(4):
+        by_hand.append(by_hand[-1] * 0.5 - 0.25)
+    np.testing.assert_allclose(np.asarray(xs[:, 0]), by_hand, rtol=1e-15)
+    grad = jax.grad(lambda r: qg.rollout(Decay(rate=r), problem.x0, us)[-1, 0])(0.5)
+    assert float(grad) == pytest.approx(-4 * 0.5**3 - 0.25 * (-1 - 2 * 0.5 - 3 * 0.5**2), rel=1e-12)
+    exhaustive = qg.solve(problem, jax.random.key(0), qg.QuantGraphConfig(global_bits=3, control_horizon=1),
+                          search="exhaustive")
+    assert np.isfinite(float(exhaustive.cost))
+
+    class Plain:
+        n_states, n_inputs = 1, 1
+
+        def step(self, x, u, ops=JAX_OPS):
+            return x
+
+    @qg.system
+    class Labelled:
+        label: str = "oops"
+        n_states, n_inputs = 1, 1
+
+        def step(self, x, u, ops=JAX_OPS):
+            return x
+
+    for bad, match in ((Plain(), "decorate its class with @quantgraph.system"),
+                       (Labelled(), "static=")):
+        with pytest.raises(TypeError, match=match):
+            qg.TrajectoryProblem(bad, cost, grid, horizon=4, x0=jnp.array([1.0]))
+
+    pytest.importorskip("casadi")
+    from quantgraph.references.continuous import open_loop_optimum
+
+    @qg.system
+    class OnJaxNumpy:
+        rate: float = 0.5
+        n_states, n_inputs = 1, 1
+
+        def step(self, x, u, ops=JAX_OPS):
+            return jnp.stack([jnp.sin(x[0]) + u[0]])
+
+    with pytest.raises(TypeError, match="write step on ops"):
+        open_loop_optimum(qg.TrajectoryProblem(OnJaxNumpy(), cost, grid, horizon=4, x0=jnp.array([1.0])))
+    reference = open_loop_optimum(problem)
+    assert reference.cost <= float(exhaustive.cost) + 1e-9

@@ -54,6 +54,16 @@ def positive_int(text: str) -> int:
     return value
 
 
+def seed_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer seed, got {text!r}") from None
+    if not 0 <= value < 2**32:
+        raise argparse.ArgumentTypeError(f"expected a seed in 0 … 2^32 − 1, got {value}")
+    return value
+
+
 def positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -263,7 +273,7 @@ def _cmd_solve_qubo(args) -> int:
     if n <= EXACT_MAX_BITS:
         costs = np.asarray(all_costs(program.qubo))
         best = float(costs.min())
-        summary.update(exact_optimum=program.objective(best), optimal=bool(cost == best),
+        summary.update(exact_optimum=program.objective(best), optimal=bool(costs[index] == best),   # one kernel's costs
                        exact_best=program.assignment(int(costs.argmin())))
     if args.json:
         print(json_text(summary))
@@ -341,7 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
                                        "and report the best string, its objective and the oracle queries, and "
                                        f"the exact optimum when it has at most {EXACT_MAX_BITS} variables.")
     solve.add_argument("file", type=Path, help="the LP file")
-    solve.add_argument("--seed", type=int, default=0, help="the search's PRNG key (default 0)")
+    solve.add_argument("--seed", type=seed_int, default=0, help="the search's PRNG key, 0 … 2^32 − 1 (default 0)")
     solve.add_argument("--engine", choices=("analytic", "counting", "streaming", "statevector"), default="analytic",
                        help="GroverMin's engine (default analytic; a QUBO whose costs do not fit streams by itself)")
     _finish(solve, _cmd_solve_qubo, json="print one JSON object")

@@ -61,10 +61,18 @@ def to_quadratic_program(qubo, names=None, name: str = "quantgraph"):
     qubo = make_qubo(*qubo)
     Q, q, c = (np.asarray(a, float) for a in qubo)
     n = q.shape[0]
-    names = [f"x{i}" for i in range(n)] if names is None else [str(v) for v in names]
+    if names is None:
+        names = [f"x{i}" for i in range(n)]
+    elif isinstance(names, str) or not all(isinstance(v, str) for v in names):
+        raise TypeError(f"names must be a list of {n} strings, one per bit, got {names!r}")
+    names = list(names)
     if len(names) != n or len(set(names)) != n:
         raise ValueError(f"names must be {n} distinct names, one per bit, got {len(names)} "
                          f"({len(set(names))} distinct)")
+    bad = next((v for v in names if not _is_name(v)), None)
+    if bad is not None:
+        raise ValueError(f"names must be LP variable names (a letter or one of _!\"#$%&(),;?@`'{{}}|~ first, no "
+                         f"spaces), got {bad!r}")
     program = qo.QuadraticProgram(name)
     for v in names:
         program.binary_var(v)
@@ -89,6 +97,7 @@ def from_quadratic_program(program, penalty: float | None = None) -> ProgramQubo
                          "variables (integers with a penalty); continuous ones have no exact binary form")
     if not kinds:
         raise ValueError("program has no variables")
+    maximize = program.objective.sense.name == "MAXIMIZE"   # the original's sense, before any conversion
     constraints = program.get_num_linear_constraints() + program.get_num_quadratic_constraints()
     integers = [v for v, k in kinds.items() if k == "INTEGER"]
     converter = None
@@ -105,16 +114,19 @@ def from_quadratic_program(program, penalty: float | None = None) -> ProgramQubo
         from qiskit_optimization.converters import QuadraticProgramToQubo
 
         converter = QuadraticProgramToQubo(penalty=float(penalty))
-        program = converter.convert(program)
+        try:
+            program = converter.convert(program)   # a minimisation: a maximised objective is negated
+        except qo.QiskitOptimizationError as err:
+            raise ValueError(f"qiskit-optimization cannot fold this program into a QUBO: {err}") from None
     elif penalty is not None:
         raise ValueError("penalty= is for a program with constraints or integer variables; this one is a QUBO")
     objective = program.objective
-    maximize = objective.sense.name == "MAXIMIZE"
-    sign = -1.0 if maximize else 1.0
+    sign = -1.0 if objective.sense.name == "MAXIMIZE" else 1.0
     A = np.asarray(objective.quadratic.to_array(), float)
     a = np.asarray(objective.linear.to_array(), float)
     n = program.get_num_vars()
     A = A if A.size else np.zeros((n, n))
+    _check_magnitude(A, a, float(objective.constant), "program")
     qubo = make_qubo(sign * A, sign * a, sign * float(objective.constant))
     return ProgramQubo(qubo, [v.name for v in program.variables], maximize,
                        None if converter is None else float(penalty), converter)
@@ -159,10 +171,7 @@ def parse_lp(text: str, source: str = "<string>") -> ProgramQubo:
         line = raw.split("\\", 1)[0].strip()
         if not line:
             continue
-        key = line.lower()
-        head, rest = _SECTIONS.get(key), ""
-        if head is None and key.startswith(("subject to", "such that")):
-            head, rest = "st", line[10:].strip()
+        head, rest = _section(line)
         if head is not None:
             if head in ("min", "max"):
                 if sense is not None:
@@ -174,6 +183,8 @@ def parse_lp(text: str, source: str = "<string>") -> ProgramQubo:
                               "QuadraticProgram with qiskit-optimization and pass penalty= to "
                               "from_quadratic_program)")
             elif head == "end":
+                if rest:
+                    raise LpError(f"{source}, line {number}: {rest!r} after End")
                 section = "end"
                 continue
             section, line = head, rest
@@ -196,19 +207,51 @@ def parse_lp(text: str, source: str = "<string>") -> ProgramQubo:
             binaries += [(number, v) for v in line.split()]
     if sense is None:
         raise LpError(f"{source}: no objective section (Minimize or Maximize)")
-    names = []
+    index: dict = {}
     for number, v in binaries:
         if not _is_name(v):
             raise LpError(f"{source}, line {number}: {v!r} is not a variable name")
-        if v in names:
+        if v in index:
             raise LpError(f"{source}, line {number}: binary {v!r} declared twice")
-        names.append(v)
-    index = {v: i for i, v in enumerate(names)}
+        if len(index) == MAX_LP_VARIABLES:
+            raise LpError(f"{source}, line {number}: more than {MAX_LP_VARIABLES} binaries; a QUBO window is searched "
+                          "over at most 44 bits (streamed) and held as a dense matrix")
+        index[v] = len(index)
+    names = list(index)
     Q, q, c = _objective(objective, index, source)
     for number, line in bounds:
         _check_bound(number, line, index, source)
+    _check_magnitude(Q, q, c, source)
     return ProgramQubo(make_qubo(Q if sense == "min" else -Q, q if sense == "min" else -q,
                                  c if sense == "min" else -c), names, sense == "max")
+
+
+MAX_LP_VARIABLES = 4096
+MAX_MAGNITUDE = 1e300   # Σ|coefficients| below this: no string's cost overflows
+
+
+def _check_magnitude(Q, q, c, source: str) -> None:
+    with np.errstate(over="ignore"):
+        total = float(np.abs(Q).sum() + np.abs(q).sum() + abs(c))
+    if not total < MAX_MAGNITUDE:
+        raise LpError(f"{source}: the coefficients' magnitudes sum to {total:g}; a string's cost could overflow "
+                      f"(the sum must stay below {MAX_MAGNITUDE:g})")
+
+
+_HEADER = re.compile(r"(?i)\s*(subject\s+to|such\s+that|s\.t\.|st\.?|minimi[sz]e|minimum|min|maximi[sz]e|maximum|max"
+                     r"|bounds?|binaries|binary|bin|generals?|gen|integers?|semi-continuous|semis?|sos|end)(?=\s|$)(.*)")
+
+
+def _section(line: str) -> tuple[str | None, str]:
+    """``(section, the rest of the line)`` when ``line`` starts with a section keyword (CPLEX allows
+    content after it on the same line), else ``(None, line)``."""
+    match = _HEADER.match(line)
+    if match is None:
+        return None, line
+    word = re.sub(r"\s+", " ", match.group(1).lower())
+    head = _SECTIONS.get(word, "st" if word in ("subject to", "such that", "s.t.", "st", "st.") else None)
+    head = head or ("gen" if word.startswith(("general", "integer")) else head)
+    return head, match.group(2).strip()
 
 
 def _is_name(token: str) -> bool:
@@ -321,12 +364,14 @@ def _objective(lines, index: dict, source: str):
 def _check_bound(number: int, line: str, index: dict, source: str) -> None:
     """A binary's bound may only restate ``[0, 1]``: ``0 <= x <= 1``, ``x <= 1``, ``x >= 0``."""
     same = {"<": "<=", "=<": "<=", ">": ">=", "=>": ">="}
-    tokens = [f"{float(t):g}" if k == "num" else same.get(t, t) for k, t, _ in _tokens(number, line, source)]
-    text = " ".join(tokens)
-    names = [t for t in tokens if _is_name(t)]
+    raw = _tokens(number, line, source)
+    names = [t for k, t, _ in raw if k == "name"]
     if len(names) != 1 or names[0] not in index:
         raise LpError(f"{source}, line {number}: the bound {line!r} is not on one binary variable")
     v = names[0]
+    exact = {0.0: "0", 1.0: "1"}   # only the numbers 0 and 1 themselves restate a binary's range
+    tokens = [exact.get(float(t), "?") if k == "num" else same.get(t, t) for k, t, _ in raw]
+    text = " ".join(tokens)
     allowed = {f"0 <= {v} <= 1", f"{v} <= 1", f"{v} >= 0", f"0 <= {v}", f"1 >= {v}", f"1 >= {v} >= 0"}
     if text not in allowed:
         raise LpError(f"{source}, line {number}: the bound {line!r} narrows or widens the binary {v!r}; a QUBO's "

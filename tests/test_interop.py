@@ -7,7 +7,6 @@ import subprocess
 import sys
 import warnings
 
-import jax
 import numpy as np
 import pytest
 
@@ -82,6 +81,12 @@ def _reordered(program, rng):
     return out
 
 
+def test_section_keywords_with_content_on_their_line():
+    got = parse_lp("MINIMIZE obj: 2.5e-1 x - 1.5E+1 y + [ 2 x * y ] / 2\r\nBounds 0 <= x <= 1\r\nBinaries x\ty\r\nEND\r\n")
+    assert got.names == ["x", "y"]
+    np.testing.assert_allclose(np.asarray(all_costs(got.qubo)), [0.0, 0.25, -15.0, -14.75 + 1.0])
+
+
 def test_hand_written_lp_forms():
     text = """\\ a QUBO by hand
 Minimize
@@ -127,6 +132,11 @@ End
     ("Minimize\n 2 § x\nBinaries\n x\nEnd\n", "cannot read '§ x'"),
     ("Minimize\n 1\nEnd\n", "no binary variables"),
     ("\\ nothing\n", "no objective section"),
+    ("Minimize\n obj: x + 2 k\nBinaries\n x\nGenerals k\nEnd\n", "line 5: .*integer"),
+    ("Minimize\n x\nst c1: x <= 1\nBinaries\n x\nEnd\n", "line 3: a constraint"),
+    ("Minimize\n x\nBounds\n x <= 0.9999996\nBinaries\n x\nEnd\n", "narrows or widens"),
+    ("Minimize\n [ 1e308 x*y + 1e308 y*x ]\nBinaries\n x y\nEnd\n", "could overflow"),
+    ("Minimize\n x\nBinaries\n x\nEnd x\n", "after End"),
 ])
 def test_lp_refusals_name_the_line_and_the_reason(text, match):
     with pytest.raises(LpError, match=match):
@@ -163,6 +173,26 @@ def test_constrained_and_integer_programs_need_a_stated_penalty():
         from_quadratic_program(to_quadratic_program(make_qubo(np.eye(2), np.ones(2))), penalty=1.0)
     with pytest.raises(TypeError, match="QuadraticProgram"):
         from_quadratic_program("x + y")
+    maximised = qo.QuadraticProgram("max")
+    for v in "xy":
+        maximised.binary_var(v)
+    maximised.maximize(linear={"x": 1, "y": 2}, quadratic={("x", "y"): -3}, constant=4)
+    maximised.linear_constraint({"x": 1, "y": 1}, "<=", 1, "one")
+    got = from_quadratic_program(maximised, penalty=10.0)
+    assert got.maximize
+    costs = np.asarray(all_costs(got.qubo))
+    index = int(costs.argmin())
+    x = [int(v) for v in got.converter.interpret([(index >> i) & 1 for i in range(len(got.names))])]
+    assert x == [0, 1] and got.objective(float(costs[index])) == pytest.approx(6.0)   # max: y = 1, objective 6
+    quadratic = qo.QuadraticProgram("qc")
+    quadratic.binary_var("x")
+    quadratic.binary_var("y")
+    quadratic.quadratic_constraint(quadratic={("x", "y"): 1}, sense="<=", rhs=0)
+    with pytest.raises(ValueError, match="cannot fold this program"):
+        from_quadratic_program(quadratic, penalty=1.0)
+    for names, error in ((["", "a"], ValueError), ("ab", TypeError), (["a b", "c"], ValueError)):
+        with pytest.raises(error, match="names"):
+            to_quadratic_program(make_qubo(np.eye(2), np.ones(2)), names=names)
 
 
 def test_a_window_handed_to_qiskit_optimizations_own_solver():
@@ -211,6 +241,12 @@ def test_solve_qubo_command(tmp_path):
     for args, match in (((bad,), "line 4: a constraint"), ((tmp_path / "none.lp",), "cannot read the LP file")):
         proc = _cli(*args)
         assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and match in proc.stderr
+    proc = _cli(path, "--seed", 2**70)
+    assert proc.returncode == 2 and "seed" in proc.stderr
+    huge = tmp_path / "huge.lp"
+    huge.write_text("Minimize\n x0\nBinaries\n " + " ".join(f"x{i}" for i in range(5000)) + "\nEnd\n")
+    proc = _cli(huge)
+    assert proc.returncode == 2 and "more than 4096 binaries" in proc.stderr
     big = tmp_path / "big.lp"
     n = 30
     big.write_text("Minimize\n " + " + ".join(f"x{i}" for i in range(n)) + "\nBinaries\n "

@@ -278,6 +278,8 @@ def _index_array(name: str, values) -> np.ndarray:
     array = np.asarray(values)
     if array.dtype == bool or not np.issubdtype(array.dtype, np.integer):
         raise TypeError(f"{name} must be an array of integer node indices, got dtype {array.dtype}")
+    if array.size and np.issubdtype(array.dtype, np.unsignedinteger) and array.max() > np.iinfo(np.int64).max:
+        raise ValueError(f"{name} holds the index {int(array.max())}, past any graph's nodes")
     return array.astype(np.int64).reshape(array.shape)
 
 

@@ -24,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from quantgraph._checks import check_int
+from quantgraph._checks import check_int, check_number
 from quantgraph._extras import require
 from quantgraph.graphs.dag import WeightedDAG, WeightedDigraph
 
@@ -48,7 +48,7 @@ FAMILIES = ("random-dag", "grid", "directed-grid", "geometric")
 def random_dag(n: int, seed: int, degree: int = 3, max_weight: int = 9) -> GraphInstance:
     """A random DAG on ``n`` nodes with a Hamiltonian backbone (see the module docstring)."""
     n = check_int("n", n, 3)
-    degree, max_weight = check_int("degree", degree, 0), check_int("max_weight", max_weight, 1)
+    degree, max_weight = check_int("degree", degree, 0, n - 1), check_int("max_weight", max_weight, 1)
     rng = np.random.default_rng(seed)
     tails = np.repeat(np.arange(n - 1), degree + 1)
     room = (n - 1 - tails).astype(float)                     # heads i+1 … n−1
@@ -84,8 +84,7 @@ def grid_graph(side: int, seed: int, max_weight: int = 9, directed: bool = False
 def geometric_graph(n: int, seed: int, degree: float = 6.0) -> GraphInstance:
     """A random geometric graph on ``n`` points (see the module docstring)."""
     n = check_int("n", n, 3)
-    if not (isinstance(degree, (int, float)) and math.isfinite(degree) and degree > 0):
-        raise ValueError(f"degree must be a positive number, got {degree!r}")
+    degree = check_number("degree", degree, 0, n - 1, low_open=True)
     spatial = require("scipy.spatial", "graphs", "geometric_graph")
     csgraph = require("scipy.sparse.csgraph", "graphs", "geometric_graph")
     rng = np.random.default_rng(seed)
@@ -118,6 +117,9 @@ def euclidean_heuristic(instance: GraphInstance) -> np.ndarray:
 
 def build(family: str, nodes: int, seed: int) -> GraphInstance:
     """The instance of ``family`` with about ``nodes`` nodes (a grid's side is ``round(√nodes)``)."""
+    if family not in FAMILIES:
+        raise ValueError(f"family must be one of {FAMILIES}, got {family!r}")
+    nodes = check_int("nodes", nodes, 4)
     if family == "random-dag":
         return random_dag(nodes, seed)
     if family in ("grid", "directed-grid"):

@@ -17,6 +17,8 @@ Every system has ``n_states``, ``n_inputs``, ``is_linear`` and a pure
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import jax.scipy.linalg
@@ -32,7 +34,24 @@ def system(cls=None, *, static: tuple[str, ...] = ()):
     defines ``n_states``, ``n_inputs`` (class attributes) and ``step(self, x, u, ops=JAX_OPS)``,
     written on ``ops`` (``model.ops.MathOps``: ``sin``, ``cos``, ``stack``, ``matmul``, ``quad``)
     so that the CasADi references trace the same equations.  ``is_linear`` defaults to ``False``."""
+    if isinstance(static, str) or not all(isinstance(v, str) for v in static):
+        raise TypeError(f"static must be a tuple of field names, got {static!r}")
+
     def wrap(klass):
+        if not isinstance(klass, type):
+            raise TypeError(f"@quantgraph.system decorates a class, got {type(klass).__name__}")
+        if dataclasses.is_dataclass(klass):
+            raise TypeError(f"{klass.__name__} is a dataclass already (decorated twice?); @quantgraph.system makes "
+                            "it one")
+        fields = set(getattr(klass, "__annotations__", {}))
+        for attr in ("n_states", "n_inputs"):
+            if attr in fields:
+                raise TypeError(f"{klass.__name__}.{attr} has a type annotation, which makes it a field (a traced "
+                                f"parameter); write it as a plain class attribute: {attr} = …")
+        unknown = [v for v in static if v not in fields]
+        if unknown:
+            raise TypeError(f"static names {unknown} are not fields of {klass.__name__} (its fields: "
+                            f"{sorted(fields)})")
         if not hasattr(klass, "is_linear"):
             klass.is_linear = False
         return pytree_dataclass(klass, meta=tuple(static))
@@ -43,6 +62,8 @@ def system(cls=None, *, static: tuple[str, ...] = ()):
 def check_system(system) -> None:
     """Refuse, with the reason, an object that is not a quantgraph system (see ``system``)."""
     name = type(system).__name__
+    if isinstance(system, type):
+        raise TypeError(f"system must be an instance ({system.__name__}()), not the class {system.__name__}")
     for attr in ("n_states", "n_inputs", "step"):
         if not hasattr(system, attr):
             raise TypeError(f"system must have {attr!r}; got {name}")
@@ -56,7 +77,11 @@ def check_system(system) -> None:
                         "decorate its class with @quantgraph.system (a frozen dataclass whose fields are its "
                         "parameters), or register it with jax.tree_util")
     for leaf in leaves:
-        if isinstance(leaf, (str, bytes)) or not jnp.issubdtype(jnp.result_type(leaf), jnp.number):
+        try:
+            numeric = not isinstance(leaf, (str, bytes)) and jnp.issubdtype(jnp.result_type(leaf), jnp.number)
+        except (TypeError, ValueError):
+            numeric = False
+        if not numeric:
             raise TypeError(f"system {name} has a field of value {leaf!r}, which is not a number or an array: "
                             "list such fields in @quantgraph.system(static=(...)) to make them compile-time "
                             "constants")

@@ -28,16 +28,22 @@ def parse_scheduler(scheduler: str) -> tuple[str, int | str]:
         if not 1 <= workers <= 256:
             raise ValueError(f"scheduler local:N takes 1 to 256 workers, got {workers}")
         return "local", workers
-    if re.fullmatch(r"(tcp|tls)://[^\s/:]+:\d+", scheduler):
+    address = re.fullmatch(r"(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[^\s/:\[\]]+):(\d+)", scheduler)
+    if address:
+        port = int(address.group(3))
+        if not 1 <= port <= 65535:
+            raise ValueError(f"scheduler port must be in 1 … 65535, got {port}")
         return "address", scheduler
     raise ValueError(f"scheduler must be local:N (N worker processes here) or tcp://HOST:PORT (a running Dask "
-                     f"scheduler), got {scheduler!r}")
+                     f"scheduler; an IPv6 host in brackets), got {scheduler!r}")
 
 
 @contextlib.contextmanager
 def dask_executor(scheduler: str, timeout: float = CONNECT_TIMEOUT):
     """A Dask client's executor for ``scheduler`` (see the module docstring), closed on exit."""
     kind, where = parse_scheduler(scheduler)
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not 0 < timeout < float("inf"):
+        raise ValueError(f"timeout must be a positive number of seconds, got {timeout!r}")
     distributed = require("distributed", "cluster", "a sweep on a Dask cluster (--scheduler)")
     cluster = None
     if kind == "local":

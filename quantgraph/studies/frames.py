@@ -3,7 +3,7 @@
 ``load(path)``: a results file ``NAME.jsonl`` (one row per cell, in file order: the cell's
 entries, then its result's; a result entry whose name a cell entry already has is prefixed
 ``result_``), or a folder (every ``*.jsonl`` in it, name order, with a first column ``study``:
-the file's stem).  A file of a known study (``NAME`` or ``NAME-quick``) is checked against the
+the file's stem; a cell's own ``study`` entry becomes ``cell_study``).  A file of a known study (``NAME`` or ``NAME-quick``) is checked against the
 study's fields line by line, like a sweep that resumes it; a last line cut off mid-write (a
 sweep still running, or killed) is left out with a warning.  Lists (trajectories, per-window
 arrays) stay Python lists in their cells.
@@ -23,10 +23,10 @@ def load(path):
     pd = require("pandas", "frames", "quantgraph.studies.load")
     path = Path(path)
     if path.is_dir():
-        files = sorted(path.glob("*.jsonl"))
+        files = sorted(p for p in path.glob("*.jsonl") if p.is_file())
         if not files:
             raise ValueError(f"folder {str(path)!r} holds no results file (*.jsonl)")
-        frames = [_frame(pd, f).assign(study=f.stem) for f in files]
+        frames = [_frame(pd, f).rename(columns={"study": "cell_study"}).assign(study=f.stem) for f in files]
         table = pd.concat(frames, ignore_index=True)
         return table[["study"] + [c for c in table.columns if c != "study"]]
     if not path.is_file():
@@ -39,7 +39,11 @@ def _frame(pd, path: Path):
     from quantgraph.studies.sweeps import read_results
 
     study = STUDIES.get(path.stem.removesuffix("-quick"))
-    text = path.read_text()
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as err:
+        raise ValueError(f"results file {path} is not UTF-8 text ({err.reason} at byte {err.start}): not a "
+                         "results file") from None
     whole = text[:text.rfind("\n") + 1]
     if whole != text:
         warnings.warn(f"results file {path}: its last line is cut off (a sweep still writing, or killed); "

@@ -136,10 +136,20 @@ def test_family_refusals():
         families.random_dag(2, 0)
     with pytest.raises(ValueError, match="side must be"):
         families.grid_graph(1, 0)
-    with pytest.raises(ValueError, match="degree must be a positive number"):
+    with pytest.raises(ValueError, match="degree must be"):
         families.geometric_graph(100, 0, degree=0)
+    with pytest.raises(TypeError, match="degree must be a number"):
+        families.geometric_graph(100, 0, degree=True)
+    assert len(families.geometric_graph(100, 0, degree=np.int64(6)).graph.nodes) == 100
+    with pytest.raises(ValueError, match="degree must be"):
+        families.random_dag(10, 0, degree=10**12)
     with pytest.raises(ValueError, match="family must be one of"):
         families.build("tree", 10, 0)
+    for bad in (-5, 0, 2.5, float("nan"), True):
+        with pytest.raises((TypeError, ValueError), match="nodes must be"):
+            families.build("grid", bad, 0)
+    with pytest.raises(ValueError, match="past any graph's nodes"):
+        qg.WeightedDigraph.from_arrays(np.array([0, 2**64 - 1], np.uint64), np.array([1, 2]), np.ones(2))
 
 
 def test_landmark_bound_is_admissible_and_consistent():

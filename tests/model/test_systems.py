@@ -214,10 +214,27 @@ def test_a_system_of_ones_own_and_the_refusals():
         def step(self, x, u, ops=JAX_OPS):
             return x
 
+    @qg.system
+    class Holding:
+        fn: object = len
+        n_states, n_inputs = 1, 1
+
+        def step(self, x, u, ops=JAX_OPS):
+            return x
+
     for bad, match in ((Plain(), "decorate its class with @quantgraph.system"),
-                       (Labelled(), "static=")):
+                       (Labelled(), "static="), (Holding(), "static="), (Decay, "an instance")):
         with pytest.raises(TypeError, match=match):
             qg.TrajectoryProblem(bad, cost, grid, horizon=4, x0=jnp.array([1.0]))
+
+    with pytest.raises(TypeError, match="static must be a tuple"):
+        qg.system(static="label")
+    with pytest.raises(TypeError, match="not fields"):
+        qg.system(static=("typo",))(type("T", (), {"__annotations__": {"rate": float}, "rate": 1.0}))
+    with pytest.raises(TypeError, match="plain class attribute"):
+        qg.system(type("T", (), {"__annotations__": {"n_states": int}, "n_states": 1}))
+    with pytest.raises(TypeError, match="decorated twice"):
+        qg.system(Decay)
 
     pytest.importorskip("casadi")
     from quantgraph.references.continuous import open_loop_optimum

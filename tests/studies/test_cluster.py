@@ -61,9 +61,14 @@ def test_a_worker_killed_mid_sweep_loses_only_its_batch(tmp_path, executor):
 
 def test_bad_and_unreachable_schedulers(tmp_path):
     for bad, match in (("local:0", "1 to 256 workers"), ("remote", "local:N"), ("tcp://host", "tcp://HOST:PORT"),
-                       ("local:two", "local:N")):
+                       ("local:two", "local:N"), ("tcp://host:0", "port must be"), ("tcp://host:99999", "port must be")):
         with pytest.raises(ValueError, match=match):
             parse_scheduler(bad)
+    assert parse_scheduler("tcp://[::1]:8786") == ("address", "tcp://[::1]:8786")
+    for timeout in (-1, float("nan"), "3", True):
+        with pytest.raises(ValueError, match="timeout must be a positive number"):
+            with dask_executor("tcp://127.0.0.1:9", timeout=timeout):
+                pass
     start = time.perf_counter()
     with pytest.raises(ValueError, match="cannot reach the Dask scheduler at tcp://127.0.0.1:9 within 2 s"):
         with dask_executor("tcp://127.0.0.1:9", timeout=2):

@@ -33,6 +33,9 @@ def test_load_equals_the_lines(tmp_path):
         assert pd.isna(row["note"])                                  # NaN stored as null, read back missing
     both = load(tmp_path)
     assert list(both.columns[:1]) == ["study"] and set(both["study"]) == {"mine"}
+    run_sweep("own", [{"study": "x", "seed": 0}], lambda config, seeds: [{"v": 1.0}], tmp_path)
+    both = load(tmp_path)
+    assert set(both["study"]) == {"mine", "own"} and both.loc[both["study"] == "own", "cell_study"].tolist() == ["x"]
 
 
 def test_load_a_folder_of_studies_and_a_running_sweep(tmp_path):
@@ -55,6 +58,10 @@ def test_load_checks_a_known_studys_fields_and_refuses_bad_paths(tmp_path):
         load(tmp_path / "x.jsonl")
     with pytest.raises(ValueError, match="neither a results file"):
         load(tmp_path / "missing.jsonl")
+    (tmp_path / "folder.jsonl").mkdir()
+    (tmp_path / "latin.jsonl").write_bytes(b"\xff\xfe\n")
+    with pytest.raises(ValueError, match="latin.jsonl is not UTF-8"):
+        load(tmp_path / "latin.jsonl")
     empty = tmp_path / "empty"
     empty.mkdir()
     with pytest.raises(ValueError, match="holds no results file"):

@@ -26,8 +26,10 @@ from quantgraph._io import json_text, write_text_atomic
 from quantgraph.studies import (cart_pole, double_integrator, fidelity, graph_scaling, learning, noise, precision,
                                queries, resources, schedules, static_graph, warm_start)
 from quantgraph.studies.common import Study
-from quantgraph.studies.frames import load  # noqa: F401  (quantgraph.studies.load)
+from quantgraph.studies.frames import load
 from quantgraph.studies.sweeps import run_sweep
+
+__all__ = ["STUDIES", "Study", "load", "run_study", "run_sweep"]
 
 STUDIES: dict[str, Study] = {study.name: study for study in (
     fidelity.STUDY, precision.PRECISION, precision.PRECISION_CART_POLE, queries.STUDY, warm_start.STUDY,

@@ -165,15 +165,14 @@ def test_casadi_twin_evaluates_the_jax_costs_and_dynamics(rng):
 
 
 def test_user_dynamics_need_no_supported_system():
-    """``continuous_time_optimum(dynamics=...)`` twins only the cost: a user system with a
-    plain ``step(x, u)`` works there (its discrete references still refuse it, clearly)."""
-    import dataclasses
-
+    """``continuous_time_optimum(dynamics=...)`` twins only the cost: a user system whose
+    ``step(x, u)`` is written on jax.numpy works there (its discrete references, which trace
+    ``step`` with CasADi symbols, refuse it, clearly)."""
     import casadi as ca
 
     from quantgraph.references.continuous import continuous_time_optimum
 
-    @dataclasses.dataclass(frozen=True)
+    @qg.system
     class Integrator:
         n_states, n_inputs, is_linear = 2, 1, True
 
@@ -185,5 +184,5 @@ def test_user_dynamics_need_no_supported_system():
     ref = continuous_time_optimum(problem, dt=0.1, dynamics=lambda x, u: ca.vertcat(x[1], u[0]))
     same = continuous_time_optimum(base, dt=0.1)
     assert ref.cost == pytest.approx(same.cost, rel=1e-8)
-    with pytest.raises(TypeError, match="support LinearSystem and CartPole"):
+    with pytest.raises(TypeError, match="write step on ops"):
         open_loop_optimum(problem)

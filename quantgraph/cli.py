@@ -269,7 +269,7 @@ def _cmd_solve_qubo(args) -> int:
     summary = {"file": str(args.file), "variables": n, "sense": "maximize" if program.maximize else "minimize",
                "engine": args.engine, "seed": args.seed, "best": program.assignment(index),
                "objective": program.objective(cost), "queries": int(result.queries), "rounds": int(result.rounds),
-               "streamed": bool(result.streamed), "exact_optimum": None, "optimal": None}
+               "streamed": bool(result.streamed), "exact_optimum": None, "optimal": None, "exact_best": None}
     if n <= EXACT_MAX_BITS:
         costs = np.asarray(all_costs(program.qubo))
         best = float(costs.min())

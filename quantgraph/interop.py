@@ -140,7 +140,7 @@ _SECTIONS = {
     "subject to": "st", "such that": "st", "st": "st", "s.t.": "st", "st.": "st",
     "bounds": "bounds", "bound": "bounds",
     "binaries": "bin", "binary": "bin", "bin": "bin",
-    "generals": "gen", "general": "gen", "gen": "gen", "integers": "gen",
+    "generals": "gen", "general": "gen", "gen": "gen", "integers": "gen", "integer": "gen",
     "semi-continuous": "semi", "semis": "semi", "semi": "semi", "sos": "sos",
     "end": "end",
 }
@@ -249,9 +249,7 @@ def _section(line: str) -> tuple[str | None, str]:
     if match is None:
         return None, line
     word = re.sub(r"\s+", " ", match.group(1).lower())
-    head = _SECTIONS.get(word, "st" if word in ("subject to", "such that", "s.t.", "st", "st.") else None)
-    head = head or ("gen" if word.startswith(("general", "integer")) else head)
-    return head, match.group(2).strip()
+    return _SECTIONS[word], match.group(2).strip()
 
 
 def _is_name(token: str) -> bool:

@@ -91,8 +91,8 @@ def rng():
     return np.random.default_rng(20251215)
 
 
-def assert_same_search_distribution(want, got, lowest, fields=("queries", "rounds")):
-    """Two-sample tests at the 1 % level between two batches of GroverMin results: success (``cost ==
+def assert_same_search_distribution(want, got, lowest, fields=("queries", "rounds"), level=0.01):
+    """Two-sample tests at ``level`` between two batches of GroverMin results: success (``cost ==
     lowest``, a two-proportion z test) and each of ``fields`` (Kolmogorov–Smirnov)."""
     from scipy import stats
 
@@ -100,8 +100,8 @@ def assert_same_search_distribution(want, got, lowest, fields=("queries", "round
     pooled = np.mean(hits)
     if 0 < pooled < 1:
         z = (hits[0] - hits[1]) / math.sqrt(2 * pooled * (1 - pooled) / np.asarray(want.cost).size)
-        assert abs(z) < 2.576, (hits, z)
+        assert 2 * stats.norm.sf(abs(z)) > level, (hits, z)
     else:
         assert hits[0] == hits[1]
     for field in fields:
-        assert stats.ks_2samp(np.asarray(getattr(want, field)), np.asarray(getattr(got, field))).pvalue > 0.01, field
+        assert stats.ks_2samp(np.asarray(getattr(want, field)), np.asarray(getattr(got, field))).pvalue > level, field

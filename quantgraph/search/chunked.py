@@ -8,10 +8,14 @@ string, which becomes ``τ``.  Since ``m`` restarts at 1 after every improvement
 the ``k``-th round after one has ``m = M_k``, the schedule's sequence from 1.  So
 one step of the loop simulates ``CHUNK`` rounds at once, as if all failed, and
 keeps them up to the first that succeeds or stops the search; only then does the
-marked set change (one counting pass of the engine).  Under ``vmap`` a batch
-pays a pass and a ``CHUNK``-wide vector step per loop step, as many steps as its
-busiest member needs (improvements, and a step per ``CHUNK`` rounds without
-one), not one sort per window and one step per round for its slowest member.
+marked set change (one counting pass of the engine).  The measured strings come
+from ``CANDIDATES`` uniform strings per step (``_measure``): the unmarked ones serve
+the failed rounds, the first marked one the success; only a round left without a
+candidate descends the marked set's tree.  Under ``vmap`` a batch pays a
+``CHUNK``-wide vector step per loop step, as many steps as its busiest member
+needs (improvements, and a step per ``CHUNK`` rounds without one); a counting pass
+or a descent runs only when some member needs one (``search.retiring``), and a
+finished member's state is left as it is, not selected anew at every step.
 (An inner loop to the next improvement, with the pass outside it, measured
 three times slower under ``vmap``.)  Every round, stopping
 rule and history entry is the one ``gas_step`` would make for the same draws:
@@ -22,6 +26,8 @@ distribution.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
 
@@ -29,8 +35,12 @@ from quantgraph.search.engines import counting
 from quantgraph.search.engines.noise import unwrap
 from quantgraph.search.engines.streaming import Streaming
 from quantgraph.search.results import RESULTS
+from quantgraph.search.retiring import where_any, while_running
 
 CHUNK = 16  # rounds simulated per loop step (8 and 32 measured slower under vmap)
+CANDIDATES = 2 * CHUNK  # uniform strings drawn per loop step (``_measure``)
+WORDS = 2 * CHUNK + CANDIDATES + 1  # random 64-bit words per loop step: r, success, candidates, a marked rank
+STEPS_PER_DRAW = 8  # loop steps per call of the key's generator (RandomStream)
 
 
 def chunked_fidelity(engine) -> float | None:
@@ -55,6 +65,87 @@ def _run_lengths(flags, start):
     return jnp.where(flags, k - last_false + jnp.where(last_false < 0, start, 0), 0)
 
 
+def _prefix_sum(x):
+    """Inclusive prefix sums over a short last axis by doubling shifts (exact for integers;
+    XLA:CPU's cumulative sum costs about 10 ns per element)."""
+    shift = 1
+    while shift < x.shape[-1]:
+        x = x + jnp.pad(x[..., :-shift], [(0, 0)] * (x.ndim - 1) + [(shift, 0)])
+        shift *= 2
+    return x
+
+
+class RandomStream(NamedTuple):
+    """A search's randomness, ``STEPS_PER_DRAW`` loop steps' words at a time: on XLA:CPU a call
+    of the key's generator is a loop of tiny operations whose cost hardly depends on how many
+    words it makes, so one call per step would cost as much as the rest of the step."""
+
+    key: jax.Array      # for the next refill, and (folded with ``used``) for a step's fallback draws
+    words: jax.Array    # (STEPS_PER_DRAW, WORDS) uint64
+    used: jax.Array     # rows of ``words`` consumed
+
+    @classmethod
+    def of(cls, key) -> "RandomStream":
+        return cls(key, jnp.zeros((STEPS_PER_DRAW, WORDS), jnp.uint64), jnp.int32(STEPS_PER_DRAW))
+
+    def next(self, live) -> tuple["RandomStream", jax.Array]:
+        """The stream after one step, and that step's ``WORDS`` words (refilled once every
+        ``STEPS_PER_DRAW`` steps: at the same steps for every running member of a batch)."""
+        refill = lambda: RandomStream(*_next_key_and_words(self.key, STEPS_PER_DRAW * WORDS), jnp.int32(0))
+        stream = where_any((self.used == STEPS_PER_DRAW) & live, refill, self)
+        return stream._replace(used=stream.used + 1), stream.words[stream.used % STEPS_PER_DRAW]
+
+    def fallback_key(self):
+        """A key for the current step's fallback draws (``_measure``), distinct per step."""
+        return jax.random.fold_in(self.key, self.used)
+
+
+def _next_key_and_words(key, n: int):
+    """One call of the key's generator: the key for the next refill and ``n`` random 64-bit
+    words, ``(STEPS_PER_DRAW, n / STEPS_PER_DRAW)``."""
+    typed = jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key)
+    shape = jax.random.key_data(key).shape if typed else key.shape
+    size = math.prod(shape)
+    words = jax.random.bits(key, (size + 2 * n,), jnp.uint32)
+    head = words[:size].reshape(shape)
+    pairs = words[size:].reshape(n, 2).astype(jnp.uint64)
+    following = jax.random.wrap_key_data(head, impl=jax.random.key_impl(key)) if typed else head
+    return following, ((pairs[:, 0] << 32) | pairs[:, 1]).reshape(STEPS_PER_DRAW, -1)
+
+
+def _uniform(words):
+    """``U[0, 1)`` on the grid of ``2^-53`` from 64 random bits."""
+    return (words >> 11).astype(jnp.float64) * 2.0**-53
+
+
+def _measure(source, marked, key, candidate_words, member_word, failed, improved):
+    """The strings the chunk's rounds measure: for each ``failed`` round a uniform unmarked
+    string, and if ``improved`` one uniform marked string, all independent.  ``CANDIDATES``
+    uniform strings (``candidate_words`` modulo ``N``, a power of two) come first: their
+    unmarked ones, in order, serve the failed rounds, the first marked one the success (given
+    which candidates are marked, each is uniform in its class).  A round left without a
+    candidate draws a rank (with ``key`` for a failure, ``member_word`` for the success) and
+    descends the marked set's tree (``source.draw``), which runs only if some member of the
+    batch needs it."""
+    n_total = source.n_total
+    t = marked.count
+    candidates = (candidate_words & jnp.uint64(n_total - 1)).astype(jnp.int64)
+    candidate_costs = source.costs_at(candidates)
+    unmarked_through = _prefix_sum((~(candidate_costs < marked.threshold)).astype(jnp.int32))
+    k = jnp.arange(CHUNK)
+    at = jnp.minimum(jnp.sum(unmarked_through[None, :] <= k[:, None], axis=1), CANDIDATES - 1)
+    short = failed & (k >= unmarked_through[-1])
+    uniform = lambda i, size: jax.random.uniform(jax.random.fold_in(key, i), (size,))
+    drawn = where_any(short, lambda: source.draw(marked, _rank(uniform(1, CHUNK), n_total - t), inside=False),
+                      (candidates[at], candidate_costs[at]))
+    first_marked = jnp.minimum(jnp.sum(unmarked_through == jnp.arange(1, CANDIDATES + 1)), CANDIDATES - 1)
+    no_candidate = improved & (unmarked_through[-1] == CANDIDATES)
+    member, member_cost = where_any(no_candidate,
+                                    lambda: source.draw(marked, _rank(_uniform(member_word)[None], t), inside=True),
+                                    (candidates[first_marked][None], candidate_costs[first_marked][None]))
+    return (*drawn, member[0], member_cost[0])
+
+
 def _rank(u, size):
     """A uniform rank in ``[0, size)`` from ``u ~ U[0, 1)`` (0 for an empty set, never used)."""
     return jnp.minimum((u * size).astype(jnp.int64), jnp.maximum(size - 1, 0))
@@ -74,11 +165,13 @@ def chunked_grover_min(source, key, threshold, config, fidelity: float = 1.0, an
     budget = config.query_budget(n_total)
     threshold = jnp.asarray(threshold, jnp.float64)
     bounds = rotation_bounds(config, n_total, limit + 1)
-    steps = jnp.arange(CHUNK)
 
-    def step(s):  # a GasState: marked_count holds the MarkedSet, m the rounds since an improvement
-        key, k_chunk = jax.random.split(s.key)
-        u_rotation, u_marked, u_unmarked, u_member = jax.random.uniform(k_chunk, (4, CHUNK))
+    def step(operands, s):  # a GasState: key holds a RandomStream, marked_count the MarkedSet, m the rounds since an improvement
+        source, bounds = operands
+        steps = jnp.arange(CHUNK)
+        live = ~s.done  # under vmap a finished member's step runs too, and is thrown away: it asks for nothing
+        stream, words = s.key.next(live)
+        u_rotation, u_marked = _uniform(words[:CHUNK]), _uniform(words[CHUNK:2 * CHUNK])
         t = s.marked_count.count
         tau = s.threshold
         m = bounds[jnp.minimum(s.m + steps, limit)]
@@ -88,8 +181,8 @@ def chunked_grover_min(source, key, threshold, config, fidelity: float = 1.0, an
         p = keep * ideal + (1.0 - keep) * t / n_total
         success = (t == n_total) | ((t > 0) & (u_marked < p))
         # every round up to the first success or stop, as if the ones before it failed
-        spent = s.queries + jnp.cumsum(r)
-        since = jnp.where(success, 0, s.since_improvement + jnp.cumsum(r))
+        spent = s.queries + _prefix_sum(r)
+        since = jnp.where(success, 0, s.since_improvement + _prefix_sum(r))
         at_cap = ~success & (m >= cap)
         failures_at_cap = _run_lengths(at_cap, s.failures_at_cap)
         rounds = s.rounds + steps + 1
@@ -102,42 +195,46 @@ def chunked_grover_min(source, key, threshold, config, fidelity: float = 1.0, an
         event = success | stop
         last = jnp.where(jnp.any(event), jnp.argmax(event), CHUNK - 1)
         taken = steps <= last
-
-        # the measured strings: uniform unmarked on failures, uniform marked on the success
-        unmarked, unmarked_cost = source.draw(s.marked_count, _rank(u_unmarked, n_total - t), inside=False)
-        member, member_cost = source.draw(s.marked_count, _rank(u_member[:1], t), inside=True)
         improved = success[last]  # an event, or the chunk's last round, which then failed
         measured = improved & (steps == last)
-        index = jnp.where(measured, member[0], unmarked)
-        measured_cost = jnp.where(measured, member_cost[0], unmarked_cost)
+
+        # the measured strings: uniform unmarked on failures, uniform marked on the success
+        unmarked, unmarked_cost, member, member_cost = _measure(
+            source, s.marked_count, stream.fallback_key(), words[2 * CHUNK:-1], words[-1], taken & ~measured & live, improved & live)
+        index = jnp.where(measured, member, unmarked)
+        measured_cost = jnp.where(measured, member_cost, unmarked_cost)
         cost = jnp.where(taken, measured_cost, jnp.inf)
         first_best = jnp.argmin(cost)
         better = cost[first_best] < s.best_cost
-        new_tau = jnp.where(improved, member_cost[0], tau)
-        marked = jax.lax.cond(improved, lambda: source.marked_set(new_tau, s.marked_count), lambda: s.marked_count)
+        new_tau = jnp.where(improved, member_cost, tau)
+        marked = where_any(improved & live, lambda: source.marked_set(new_tau, s.marked_count), s.marked_count)
 
         taus = jnp.where(improved & (steps == last), new_tau, tau)
         at = s.rounds
-        history = lambda h, v, pad: jax.lax.dynamic_update_slice(h, jnp.where(taken, v, pad).astype(h.dtype), (at,))
+        written = taken & live  # a finished member writes padding where its history is padding already
+        history = lambda h, v, pad: jax.lax.dynamic_update_slice(h, jnp.where(written, v, pad).astype(h.dtype), (at,))
         status = jnp.where(converged[last], int(RESULTS.successful),
                            jnp.where(budget_spent[last], int(RESULTS.budget_spent), int(RESULTS.rounds_spent)))
+        kept = lambda old, new: jnp.where(live, new, old)  # and keeps the rest: while_running's contract
         return GasState(
-            key=key, threshold=new_tau, marked_count=marked, m=jnp.where(improved, 0, s.m + last + 1),
-            best_index=jnp.where(better, index[first_best], s.best_index),
-            best_cost=jnp.where(better, cost[first_best], s.best_cost),
-            queries=spent[last], since_improvement=since[last], failures_at_cap=failures_at_cap[last],
-            rounds=rounds[last], status=status.astype(jnp.int32), done=stop[last],
+            key=jax.tree.map(kept, s.key, stream), threshold=kept(tau, new_tau), marked_count=marked,
+            m=kept(s.m, jnp.where(improved, 0, s.m + last + 1)),
+            best_index=kept(s.best_index, jnp.where(better, index[first_best], s.best_index)),
+            best_cost=kept(s.best_cost, jnp.where(better, cost[first_best], s.best_cost)),
+            queries=kept(s.queries, spent[last]), since_improvement=kept(s.since_improvement, since[last]),
+            failures_at_cap=kept(s.failures_at_cap, failures_at_cap[last]), rounds=kept(s.rounds, rounds[last]),
+            status=kept(s.status, status.astype(jnp.int32)), done=kept(s.done, stop[last]),
             history_threshold=history(s.history_threshold, taus, jnp.nan),
             history_rotations=history(s.history_rotations, r, -1),
             history_cost=history(s.history_cost, measured_cost, jnp.nan))
 
     padded = limit + CHUNK
     state = GasState(
-        key=key, threshold=threshold, marked_count=source.marked_set(threshold), m=jnp.int64(0),
+        key=RandomStream.of(key), threshold=threshold, marked_count=source.marked_set(threshold), m=jnp.int64(0),
         best_index=jnp.int64(0), best_cost=jnp.float64(jnp.inf), queries=jnp.int64(0),
         since_improvement=jnp.int64(0), failures_at_cap=jnp.int64(0), rounds=jnp.int64(0),
         status=jnp.int32(int(RESULTS.successful)), done=jnp.bool_(False),
         history_threshold=jnp.full(padded, jnp.nan), history_rotations=jnp.full(padded, -1, jnp.int64),
         history_cost=jnp.full(padded, jnp.nan))
-    state = jax.lax.while_loop(lambda s: ~s.done, step, state)
+    state = while_running(step, state, (source, bounds))
     return gas_result(state, threshold, any_nan, n_total, rounds=limit)

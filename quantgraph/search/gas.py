@@ -38,6 +38,7 @@ from quantgraph.search.chunked import CHUNK, chunked_fidelity, chunked_grover_mi
 from quantgraph.search.engines.noise import unwrap
 from quantgraph.search.engines import ENGINES, Analytic, Counting, Depolarized, Engine, LazyTabulated, Streaming, Tabulated
 from quantgraph.search.engines.counting import CostTable
+from quantgraph.search.retiring import where_any, while_running
 from quantgraph.search.engines.streaming import AUTO_TIME_BUDGET, QuboStream, check_stream
 from quantgraph.search.results import RESULTS
 from quantgraph.search.schedules import NAMED, STOP_OBJECTS, Geometric, is_schedule, is_stop_rule
@@ -159,7 +160,8 @@ class GasState(NamedTuple):
 
     ``marked_count``: the engine's count ``t`` of the threshold (the counting engine keeps its
     ``MarkedSet`` there); ``m``: the rotation bound (the chunked loop, ``search.chunked``, keeps
-    the rounds since the last improvement, which fix it).
+    the rounds since the last improvement, which fix it); ``key``: the PRNG key (the chunked
+    loop keeps a ``chunked.RandomStream``).
     """
 
     key: jax.Array
@@ -242,18 +244,22 @@ def gas_step(state: GasState, costs: jax.Array, data, config: GasConfig) -> GasS
     rounds_spent = rounds >= state.history_threshold.shape[0]
     status = jnp.where(converged, int(CONVERGED), jnp.where(budget_spent, int(BUDGET_SPENT), int(ROUNDS_SPENT)))
     slot = state.rounds
-    marked_count = jax.lax.cond(success, lambda: engine.count(data, threshold),
-                                lambda: state.marked_count)
+    live = ~state.done  # a finished member of a batch is stepped too and must come back unchanged
+    marked_count = where_any(success & live, lambda: engine.count(data, threshold), state.marked_count)
+    kept = lambda old, new: jnp.where(live, new, old)
+    record = lambda history, value, pad: history.at[slot].set(jnp.where(live, value, pad).astype(history.dtype))
     return GasState(
-        key=key, threshold=threshold, marked_count=marked_count, m=m,
-        best_index=jnp.where(better, index, state.best_index),
-        best_cost=jnp.where(better, cost, state.best_cost),
-        queries=queries, since_improvement=since, failures_at_cap=failures_at_cap,
-        rounds=rounds, status=status.astype(jnp.int32),
-        done=converged | budget_spent | rounds_spent,
-        history_threshold=state.history_threshold.at[slot].set(threshold),
-        history_rotations=state.history_rotations.at[slot].set(r),
-        history_cost=state.history_cost.at[slot].set(cost))
+        key=kept(state.key, key), threshold=kept(state.threshold, threshold), marked_count=marked_count,
+        m=kept(state.m, m),
+        best_index=kept(state.best_index, jnp.where(better, index, state.best_index)),
+        best_cost=kept(state.best_cost, jnp.where(better, cost, state.best_cost)),
+        queries=kept(state.queries, queries), since_improvement=kept(state.since_improvement, since),
+        failures_at_cap=kept(state.failures_at_cap, failures_at_cap),
+        rounds=kept(state.rounds, rounds), status=kept(state.status, status.astype(jnp.int32)),
+        done=state.done | converged | budget_spent | rounds_spent,
+        history_threshold=record(state.history_threshold, threshold, jnp.nan),
+        history_rotations=record(state.history_rotations, r, -1),
+        history_cost=record(state.history_cost, cost, jnp.nan))
 
 
 def grover_min(costs, key, threshold=jnp.inf, config: GasConfig = GasConfig(),
@@ -346,7 +352,7 @@ def grover_min_traced(costs, key, threshold, config: GasConfig, tabulated=None) 
         return chunked_grover_min(CostTable(costs), key, threshold, config, fidelity, jnp.any(nan))
     data = config.search_engine.prepare(costs, tabulated)
     state = gas_init(key, threshold, data, n_total, config)
-    state = jax.lax.while_loop(lambda s: ~s.done, lambda s: gas_step(s, costs, data, config), state)
+    state = while_running(lambda operands, s: gas_step(s, *operands, config), state, (costs, data))
     return gas_result(state, threshold, jnp.any(nan), n_total)
 
 

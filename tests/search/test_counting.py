@@ -56,14 +56,16 @@ CONFIGS = {
 @pytest.mark.parametrize("name", list(CONFIGS))
 @pytest.mark.parametrize("n", [6, 10])
 def test_counting_search_has_the_analytic_distribution(rng, name, n):
-    """Two-sample tests at the 1 % level over 2000 keys: success (the true minimum), queries,
-    rounds; and every string found where both succeed is the true minimum."""
+    """Two-sample tests over 2000 keys: success (the true minimum), queries, rounds; and every
+    string found where both succeed is the true minimum.  Ten instances, three tests each:
+    Bonferroni, each at 1 %/30, so that the family wrongly fails one run in a hundred (at 1 %
+    each, about one run in four)."""
     config, start = CONFIGS[name]
     costs = integer_qubo_costs(rng, n)
     threshold = float(np.median(costs)) if start == "median" else jnp.inf
     analytic = searches(costs, config, threshold)
     chunked = searches(costs, dataclasses.replace(config, engine="counting"), threshold)
-    assert_same_search_distribution(analytic, chunked, costs.min())
+    assert_same_search_distribution(analytic, chunked, costs.min(), level=0.01 / (3 * len(CONFIGS) * 2))
     assert set(np.unique(chunked.status)) <= set(np.unique(analytic.status)) | {0}
 
 
@@ -160,3 +162,41 @@ def test_analytic_pivot_table_under_vmap_with_an_empty_set_terminates(rng):
         for a, b in zip(jax.tree.leaves(single), jax.tree.leaves(batched)):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b)[i])
     assert not bool(batched.improved[0]) and bool(batched.improved[1])
+
+
+@pytest.mark.parametrize("t", [0, 1, 5, 12, 16])
+def test_measured_strings_are_uniform_in_their_class_and_batched_as_alone(t):
+    """``chunked._measure`` over 4000 keys, batched: every failed round's string is unmarked and
+    every success's marked, each uniform in its class (chi-square at the 0.1 % level, pooled over
+    rounds); ``t = 12`` of 16 leaves rounds without an unmarked candidate (the descent), ``t = 1``
+    most successes without a marked one.  A few keys alone give the batch's strings bit for bit."""
+    from scipy import stats
+
+    from quantgraph.search import chunked
+
+    costs = jnp.asarray(np.random.default_rng(3).permutation(16).astype(float))
+    marked = counting.marked_set(costs, float(t) - 0.5 if t else -1.0)
+    assert int(marked.count) == t
+    table = counting.CostTable(costs)
+    everything = jnp.ones(chunked.CHUNK, bool)
+
+    def measure(key):
+        stream, words = chunked.RandomStream.of(key).next(jnp.bool_(True))
+        return chunked._measure(table, marked, stream.fallback_key(), words[2 * chunked.CHUNK:-1], words[-1],
+                                everything if t < 16 else ~everything, jnp.bool_(t > 0))
+
+    keys = jax.random.split(jax.random.key(5), 4000)
+    unmarked, unmarked_cost, member, member_cost = jax.tree.map(np.asarray, jax.jit(jax.vmap(measure))(keys))
+    is_marked = np.asarray(costs) < t - 0.5
+    np.testing.assert_array_equal(unmarked_cost, np.asarray(costs)[unmarked])
+    np.testing.assert_array_equal(member_cost, np.asarray(costs)[member])
+    for drawn, inside, n_class in ((unmarked.ravel(), False, 16 - t), (member, True, t)):
+        if n_class == 0 or (not inside and t == 16):
+            continue
+        assert np.all(is_marked[drawn] == inside)
+        observed = np.bincount(drawn, minlength=16)[is_marked == inside]
+        assert n_class == 1 or stats.chisquare(observed).pvalue > 1e-3
+    for i in range(5):
+        alone = jax.jit(measure)(keys[i])
+        np.testing.assert_array_equal(np.asarray(alone[0]), unmarked[i])
+        assert int(alone[2]) == member[i]

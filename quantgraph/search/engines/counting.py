@@ -10,7 +10,7 @@ children and a scan of one row.  GroverMin runs it in chunks of rounds between
 improvements (``search.chunked``), so a batch under ``vmap`` pays one counting
 pass per improvement, not a sort per window or a pass per round.  Its outcome
 distribution is the analytic engine's exactly; the strings it draws for the
-same key are not (a rank among the marked strings in index order, not in cost
+same key are not (uniform candidate strings, or a rank among the marked strings in index order, not in cost
 order).
 """
 

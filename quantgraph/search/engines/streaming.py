@@ -101,8 +101,8 @@ class Streaming(Engine):
 
     name = "streaming"
     bytes_per_string = 24   # on a cost vector in memory (the counting engine's); a stream: stream.stream_bytes
-    vmap_bits = 0           # batches run one window after another: under vmap both branches of a cond run,
-                            # a pass every chunk of rounds instead of one per improvement
+    vmap_bits = 0           # batches run one window after another: under vmap a pass runs for every member
+                            # whenever one improves, and every member's stream is held at once
 
     def __post_init__(self):
         if self.time_budget is not None:

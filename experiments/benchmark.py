@@ -80,12 +80,17 @@ NOTES = """
   gather measured about 80× a counting pass (timed by hand once, not by this
   script).
 * A batched search (`vmap`) runs every member's loop step until the busiest
-  member stops (about 21 steps at 12 bits, against 12 on average, in a numpy
-  simulation of the chunked process, not in this script), and each
-  step pays a counting pass and the draws for every member, improved or not:
-  21 passes over all 256 windows, where the evaluation is one. At 16 bits the
-  loop of single searches is no longer call-bound, so a batch cannot beat it
-  by 5×: it matches it.
+  member stops (about 21 steps at 12 bits, against 12 on average). A counting
+  pass, a descent of the marked set and a refill of random words run only at
+  steps where some member needs one (`search.retiring`), and finished members
+  are carried as they are instead of being selected anew, leaf by leaf, every
+  step. But among 256 members some one improves at nearly every step, so the
+  pass still runs for all of them most steps; gathering the improving members'
+  costs first would read them twice, as much as the pass it saves. Retiring
+  finished members into batches of half the size (measured: 1.2× faster at
+  12 bits) compiles the step once per level, 3.5 s each, and is not used. At
+  16 bits the loop of single searches is no longer call-bound, so a batch
+  cannot beat it by 5×: it matches it.
 """
 
 
@@ -419,14 +424,13 @@ def bench_batch_x0(n_states: int = 64) -> list[str]:
     rounds = np.asarray(qg.solve_batch(problem, keys, qg.QuantGraphConfig(), x0=x0).rounds)
     return rows + [
         "", f"Target ≥ 3× under GroverMin on this {cores}-core machine, the same engine in the batch and the "
-        "loop: see the rows above (the loop runs on one device in both). With the analytic engine a batched "
-        "window costs about what the loop's windows cost together: most of it is sorting each element's 4096 "
-        "costs (no cheaper per element in a batch), and every window's search runs until its slowest element "
-        f"stops (rounds per window: {rounds.mean():.0f} on average, {rounds.max(axis=0).mean():.0f} for the batch). "
-        "The counting engine sorts nothing and is several times faster in both columns; a batch of its searches "
-        "pays a counting pass per loop step of its busiest element, so it saves little more than the loop's "
-        f"per-call overhead. With one JAX device per core (`JAX_NUM_CPU_DEVICES={cores}`) `solve_batch` splits "
-        "the batch over the cores."]
+        "loop: see the rows above (the loop runs on one device in both). A batched window's search pays for a "
+        "counting pass, a descent of the marked set or a refill of random words only at steps where some element "
+        "needs one, and carries finished elements as they are (`search.retiring`); it still runs until its slowest "
+        f"element stops (rounds per window: {rounds.mean():.0f} on average, {rounds.max(axis=0).mean():.0f} for the "
+        "batch), and with the analytic engine it sorts every element's 4096 costs, no cheaper per element in a "
+        f"batch. With one JAX device per core (`JAX_NUM_CPU_DEVICES={cores}`) `solve_batch` splits the batch over "
+        "the cores."]
 
 
 def bench_batched_search(n_windows: int = 256) -> list[str]:

@@ -41,6 +41,7 @@ CHUNK = 16  # rounds simulated per loop step (8 and 32 measured slower under vma
 CANDIDATES = 2 * CHUNK  # uniform strings drawn per loop step (``_measure``)
 WORDS = 2 * CHUNK + CANDIDATES + 1  # random 64-bit words per loop step: r, success, candidates, a marked rank
 STEPS_PER_DRAW = 8  # loop steps per call of the key's generator (RandomStream)
+FALLBACK_STREAM = 2**31 - 1  # folded into a refill's key for fallback draws: past the refill's counters
 
 
 def chunked_fidelity(engine) -> float | None:
@@ -96,8 +97,9 @@ class RandomStream(NamedTuple):
         return stream._replace(used=stream.used + 1), stream.words[stream.used % STEPS_PER_DRAW]
 
     def fallback_key(self):
-        """A key for the current step's fallback draws (``_measure``), distinct per step."""
-        return jax.random.fold_in(self.key, self.used)
+        """A key for the current step's fallback draws (``_measure``), distinct per step and
+        from the counter blocks of the next refill (``FALLBACK_STREAM`` lies past them)."""
+        return jax.random.fold_in(jax.random.fold_in(self.key, FALLBACK_STREAM), self.used)
 
 
 def _next_key_and_words(key, n: int):
@@ -160,6 +162,10 @@ def chunked_grover_min(source, key, threshold, config, fidelity: float = 1.0, an
     from quantgraph.search.gas import GasState, gas_result  # gas imports this module
 
     n_total = source.n_total
+    if n_total & (n_total - 1) or not jax.config.jax_enable_x64:
+        raise ValueError(f"chunked GroverMin needs a power-of-two number of strings (got {n_total}) and "
+                         "jax_enable_x64 (its random words are 64-bit; quantgraph turns it on at import "
+                         "unless JAX_ENABLE_X64 says otherwise)")
     cap = math.sqrt(n_total)
     limit = config.round_limit(n_total)
     budget = config.query_budget(n_total)

@@ -200,3 +200,86 @@ def test_measured_strings_are_uniform_in_their_class_and_batched_as_alone(t):
         alone = jax.jit(measure)(keys[i])
         np.testing.assert_array_equal(np.asarray(alone[0]), unmarked[i])
         assert int(alone[2]) == member[i]
+
+
+@pytest.mark.parametrize("candidates_in", ["marked", "unmarked"])
+def test_fallback_draws_are_uniform_and_rounds_independent(candidates_in):
+    """Candidate words that all point into one class force the other class's descent: failed
+    rounds without an unmarked candidate, or a success without a marked one.  Every string is in
+    its class and uniform there, and two rounds' strings are independent (chi-square on their
+    joint table, 0.1 %)."""
+    from scipy import stats
+
+    from quantgraph.search import chunked
+
+    t = 6
+    costs = jnp.asarray(np.random.default_rng(4).permutation(16).astype(float))
+    marked = counting.marked_set(costs, t - 0.5)
+    is_marked = np.asarray(costs) < t - 0.5
+    pool = np.flatnonzero(is_marked if candidates_in == "marked" else ~is_marked).astype(np.uint64)
+    table = counting.CostTable(costs)
+
+    def measure(key):
+        stream, words = chunked.RandomStream.of(key).next(jnp.bool_(True))
+        pointing = jnp.asarray(pool)[words[2 * chunked.CHUNK:-1] % pool.size]  # every candidate in one class
+        return chunked._measure(table, marked, stream.fallback_key(), pointing, words[-1],
+                                jnp.ones(chunked.CHUNK, bool), jnp.bool_(True))
+
+    unmarked, _, member, _ = jax.tree.map(np.asarray, jax.jit(jax.vmap(measure))(jax.random.split(jax.random.key(9), 6000)))
+    assert np.all(~is_marked[unmarked]) and np.all(is_marked[member])
+    drawn, classes = (unmarked[:, :2], ~is_marked) if candidates_in == "marked" else (member[:, None], is_marked)
+    for column in drawn.T:
+        assert stats.chisquare(np.bincount(column, minlength=16)[classes]).pvalue > 1e-3
+    if candidates_in == "marked":  # rounds 0 and 1 both drawn by descent
+        joint = np.zeros((16, 16))
+        np.add.at(joint, (unmarked[:, 0], unmarked[:, 1]), 1)
+        joint = joint[np.ix_(classes, classes)]
+        assert stats.chi2_contingency(joint).pvalue > 1e-3
+
+
+def test_candidate_rounds_are_independent_and_differ():
+    """With candidates available, two failed rounds' strings are independent (joint table, 0.1 %)
+    and the success's string is independent of the first failure's."""
+    from scipy import stats
+
+    from quantgraph.search import chunked
+
+    t = 4
+    costs = jnp.asarray(np.random.default_rng(5).permutation(16).astype(float))
+    marked = counting.marked_set(costs, t - 0.5)
+    is_marked = np.asarray(costs) < t - 0.5
+    table = counting.CostTable(costs)
+
+    def measure(key):
+        stream, words = chunked.RandomStream.of(key).next(jnp.bool_(True))
+        return chunked._measure(table, marked, stream.fallback_key(), words[2 * chunked.CHUNK:-1], words[-1],
+                                jnp.ones(chunked.CHUNK, bool), jnp.bool_(True))
+
+    unmarked, _, member, _ = jax.tree.map(np.asarray, jax.jit(jax.vmap(measure))(jax.random.split(jax.random.key(8), 6000)))
+    for a, b, rows, cols in ((unmarked[:, 0], unmarked[:, 1], ~is_marked, ~is_marked),
+                             (unmarked[:, 0], member, ~is_marked, is_marked)):
+        joint = np.zeros((16, 16))
+        np.add.at(joint, (a, b), 1)
+        assert stats.chi2_contingency(joint[np.ix_(rows, cols)]).pvalue > 1e-3
+
+
+def test_chunked_search_batched_with_one_key_or_many_equals_alone(rng):
+    """Every leaf of every member: keys batched with shared costs, costs batched with one key
+    (the RandomStream's key broadcast in the batched loop), and two nested vmaps."""
+    stack = jnp.stack([jnp.asarray(integer_qubo_costs(rng, 7)) for _ in range(4)])
+    keys = jax.random.split(jax.random.key(21), 4)
+    config = GasConfig(engine="counting")
+    search = lambda c, k: grover_min_traced(c, k, jnp.inf, config)
+    alone = [[jax.jit(search)(stack[i], keys[j]) for j in range(4)] for i in range(4)]
+    cases = {(None, 0): lambda: jax.vmap(search, in_axes=(None, 0))(stack[0], keys),
+             (0, None): lambda: jax.vmap(search, in_axes=(0, None))(stack, keys[0]),
+             "nested": lambda: jax.vmap(lambda c: jax.vmap(lambda k: search(c, k))(keys))(stack)}
+    for case, run in cases.items():
+        batched = jax.tree.map(np.asarray, jax.jit(run)())
+        for i in range(4):
+            for j in range(4):
+                if case == (None, 0) and i > 0 or case == (0, None) and j > 0:
+                    continue
+                at = (i, j) if case == "nested" else (j if case == (None, 0) else i,)
+                for got, want in zip(jax.tree.leaves(batched), jax.tree.leaves(alone[i][j])):
+                    np.testing.assert_array_equal(got[at], np.asarray(want))

@@ -64,7 +64,9 @@ def test_same_key_same_result_with_and_without_jit_and_vmap():
         for field in ("index", "cost", "queries", "rounds", "status"):
             assert getattr(nojit, field) == getattr(plain[0], field), field
             np.testing.assert_array_equal(getattr(batched, field), [getattr(p, field) for p in plain])
-        np.testing.assert_array_equal(batched.threshold_history[0], plain[0].threshold_history)
+        for i, single in enumerate(plain):  # every leaf of every member, histories included
+            for got, want in zip(jax.tree.leaves(batched), jax.tree.leaves(single)):
+                np.testing.assert_array_equal(np.asarray(got)[i], np.asarray(want))
 
 
 def test_vmap_over_cost_vectors_matches_single_runs():

@@ -14,12 +14,11 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[all,test]'
 	touch $(STAMP)
 
-# one fresh JAX compilation cache per run, shared by the workers and the processes the tests start
-# (the CLI, the notebooks): what one compiles, the others load (about a fifth of the suite's time)
+# No persistent JAX compilation cache: sharing one between the workers and the processes the
+# tests start saved about a fifth of the suite's time, but XLA aborted the worker, twice in about
+# ten full runs and not reproducibly, inside the cache's executable.serialize().
 test: $(STAMP)
-	cache=$$(mktemp -d) && trap 'rm -rf "$$cache"' EXIT && \
-	JAX_COMPILATION_CACHE_DIR=$$cache JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=0 \
-	JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES=0 $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 demo: $(STAMP)
 	$(VENV)/bin/quantgraph demo

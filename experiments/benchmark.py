@@ -81,8 +81,9 @@ NOTES = """
   script).
 * A batched search (`vmap`) runs every member's loop step until the busiest
   member stops (about 21 steps at 12 bits, against 12 on average). A counting
-  pass, a descent of the marked set and a refill of random words run only at
-  steps where some member needs one (`search.retiring`), and finished members
+  pass and a descent of the marked set run only at steps where some member
+  needs one (`search.retiring`), a step computes its own random words
+  (counter-based Threefry, unrolled: `search.threefry`), and finished members
   are carried as they are instead of being selected anew, leaf by leaf, every
   step. But among 256 members some one improves at nearly every step, so the
   pass still runs for all of them most steps; gathering the improving members'
@@ -425,8 +426,7 @@ def bench_batch_x0(n_states: int = 64) -> list[str]:
     return rows + [
         "", f"Target ≥ 3× under GroverMin on this {cores}-core machine, the same engine in the batch and the "
         "loop: see the rows above (the loop runs on one device in both). A batched window's search pays for a "
-        "counting pass, a descent of the marked set or a refill of random words only at steps where some element "
-        "needs one, and carries finished elements as they are (`search.retiring`); it still runs until its slowest "
+        "counting pass or a descent of the marked set only at steps where some element needs one, and carries finished elements as they are (`search.retiring`); it still runs until its slowest "
         f"element stops (rounds per window: {rounds.mean():.0f} on average, {rounds.max(axis=0).mean():.0f} for the "
         "batch), and with the analytic engine it sorts every element's 4096 costs, no cheaper per element in a "
         f"batch. With one JAX device per core (`JAX_NUM_CPU_DEVICES={cores}`) `solve_batch` splits the batch over "

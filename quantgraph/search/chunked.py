@@ -26,8 +26,6 @@ distribution.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
-
 import jax
 import jax.numpy as jnp
 
@@ -36,12 +34,12 @@ from quantgraph.search.engines.noise import unwrap
 from quantgraph.search.engines.streaming import Streaming
 from quantgraph.search.results import RESULTS
 from quantgraph.search.retiring import where_any, while_running
+from quantgraph.search.threefry import CounterWords
 
 CHUNK = 16  # rounds simulated per loop step (8 and 32 measured slower under vmap)
 CANDIDATES = 2 * CHUNK  # uniform strings drawn per loop step (``_measure``)
 WORDS = 2 * CHUNK + CANDIDATES + 1  # random 64-bit words per loop step: r, success, candidates, a marked rank
-STEPS_PER_DRAW = 8  # loop steps per call of the key's generator (RandomStream)
-FALLBACK_STREAM = 2**31 - 1  # folded into a refill's key for fallback draws: past the refill's counters
+# (then CHUNK more, only where a failed round descends: ``_measure``)
 
 
 def chunked_fidelity(engine) -> float | None:
@@ -76,58 +74,19 @@ def _prefix_sum(x):
     return x
 
 
-class RandomStream(NamedTuple):
-    """A search's randomness, ``STEPS_PER_DRAW`` loop steps' words at a time: on XLA:CPU a call
-    of the key's generator is a loop of tiny operations whose cost hardly depends on how many
-    words it makes, so one call per step would cost as much as the rest of the step."""
-
-    key: jax.Array      # for the next refill, and (folded with ``used``) for a step's fallback draws
-    words: jax.Array    # (STEPS_PER_DRAW, WORDS) uint64
-    used: jax.Array     # rows of ``words`` consumed
-
-    @classmethod
-    def of(cls, key) -> "RandomStream":
-        return cls(key, jnp.zeros((STEPS_PER_DRAW, WORDS), jnp.uint64), jnp.int32(STEPS_PER_DRAW))
-
-    def next(self, live) -> tuple["RandomStream", jax.Array]:
-        """The stream after one step, and that step's ``WORDS`` words (refilled once every
-        ``STEPS_PER_DRAW`` steps: at the same steps for every running member of a batch)."""
-        refill = lambda: RandomStream(*_next_key_and_words(self.key, STEPS_PER_DRAW * WORDS), jnp.int32(0))
-        stream = where_any((self.used == STEPS_PER_DRAW) & live, refill, self)
-        return stream._replace(used=stream.used + 1), stream.words[stream.used % STEPS_PER_DRAW]
-
-    def fallback_key(self):
-        """A key for the current step's fallback draws (``_measure``), distinct per step and
-        from the counter blocks of the next refill (``FALLBACK_STREAM`` lies past them)."""
-        return jax.random.fold_in(jax.random.fold_in(self.key, FALLBACK_STREAM), self.used)
-
-
-def _next_key_and_words(key, n: int):
-    """One call of the key's generator: the key for the next refill and ``n`` random 64-bit
-    words, ``(STEPS_PER_DRAW, n / STEPS_PER_DRAW)``."""
-    typed = jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key)
-    shape = jax.random.key_data(key).shape if typed else key.shape
-    size = math.prod(shape)
-    words = jax.random.bits(key, (size + 2 * n,), jnp.uint32)
-    head = words[:size].reshape(shape)
-    pairs = words[size:].reshape(n, 2).astype(jnp.uint64)
-    following = jax.random.wrap_key_data(head, impl=jax.random.key_impl(key)) if typed else head
-    return following, ((pairs[:, 0] << 32) | pairs[:, 1]).reshape(STEPS_PER_DRAW, -1)
-
-
 def _uniform(words):
     """``U[0, 1)`` on the grid of ``2^-53`` from 64 random bits."""
     return (words >> 11).astype(jnp.float64) * 2.0**-53
 
 
-def _measure(source, marked, key, candidate_words, member_word, failed, improved):
+def _measure(source, marked, words: CounterWords, candidate_words, member_word, failed, improved):
     """The strings the chunk's rounds measure: for each ``failed`` round a uniform unmarked
     string, and if ``improved`` one uniform marked string, all independent.  ``CANDIDATES``
     uniform strings (``candidate_words`` modulo ``N``, a power of two) come first: their
     unmarked ones, in order, serve the failed rounds, the first marked one the success (given
     which candidates are marked, each is uniform in its class).  A round left without a
-    candidate draws a rank (with ``key`` for a failure, ``member_word`` for the success) and
-    descends the marked set's tree (``source.draw``), which runs only if some member of the
+    candidate draws a rank (from the step's words ``WORDS …`` for a failure, ``member_word`` for
+    the success) and descends the marked set's tree (``source.draw``), which runs only if some member of the
     batch needs it."""
     n_total = source.n_total
     t = marked.count
@@ -137,8 +96,8 @@ def _measure(source, marked, key, candidate_words, member_word, failed, improved
     k = jnp.arange(CHUNK)
     at = jnp.minimum(jnp.sum(unmarked_through[None, :] <= k[:, None], axis=1), CANDIDATES - 1)
     short = failed & (k >= unmarked_through[-1])
-    uniform = lambda i, size: jax.random.uniform(jax.random.fold_in(key, i), (size,))
-    drawn = where_any(short, lambda: source.draw(marked, _rank(uniform(1, CHUNK), n_total - t), inside=False),
+    drawn = where_any(short, lambda: source.draw(marked, _rank(_uniform(words.words(WORDS, CHUNK)), n_total - t),
+                                                 inside=False),
                       (candidates[at], candidate_costs[at]))
     first_marked = jnp.minimum(jnp.sum(unmarked_through == jnp.arange(1, CANDIDATES + 1)), CANDIDATES - 1)
     no_candidate = improved & (unmarked_through[-1] == CANDIDATES)
@@ -172,11 +131,11 @@ def chunked_grover_min(source, key, threshold, config, fidelity: float = 1.0, an
     threshold = jnp.asarray(threshold, jnp.float64)
     bounds = rotation_bounds(config, n_total, limit + 1)
 
-    def step(operands, s):  # a GasState: key holds a RandomStream, marked_count the MarkedSet, m the rounds since an improvement
+    def step(operands, s):  # a GasState: key holds the CounterWords, marked_count the MarkedSet, m the rounds since an improvement
         source, bounds = operands
         steps = jnp.arange(CHUNK)
         live = ~s.done  # under vmap a finished member's step runs too, and is thrown away: it asks for nothing
-        stream, words = s.key.next(live)
+        words = s.key.words(0, WORDS)
         u_rotation, u_marked = _uniform(words[:CHUNK]), _uniform(words[CHUNK:2 * CHUNK])
         t = s.marked_count.count
         tau = s.threshold
@@ -206,7 +165,7 @@ def chunked_grover_min(source, key, threshold, config, fidelity: float = 1.0, an
 
         # the measured strings: uniform unmarked on failures, uniform marked on the success
         unmarked, unmarked_cost, member, member_cost = _measure(
-            source, s.marked_count, stream.fallback_key(), words[2 * CHUNK:-1], words[-1], taken & ~measured & live, improved & live)
+            source, s.marked_count, s.key, words[2 * CHUNK:-1], words[-1], taken & ~measured & live, improved & live)
         index = jnp.where(measured, member, unmarked)
         measured_cost = jnp.where(measured, member_cost, unmarked_cost)
         cost = jnp.where(taken, measured_cost, jnp.inf)
@@ -223,7 +182,7 @@ def chunked_grover_min(source, key, threshold, config, fidelity: float = 1.0, an
                            jnp.where(budget_spent[last], int(RESULTS.budget_spent), int(RESULTS.rounds_spent)))
         kept = lambda old, new: jnp.where(live, new, old)  # and keeps the rest: while_running's contract
         return GasState(
-            key=jax.tree.map(kept, s.key, stream), threshold=kept(tau, new_tau), marked_count=marked,
+            key=jax.tree.map(kept, s.key, s.key.next()), threshold=kept(tau, new_tau), marked_count=marked,
             m=kept(s.m, jnp.where(improved, 0, s.m + last + 1)),
             best_index=kept(s.best_index, jnp.where(better, index[first_best], s.best_index)),
             best_cost=kept(s.best_cost, jnp.where(better, cost[first_best], s.best_cost)),
@@ -236,7 +195,7 @@ def chunked_grover_min(source, key, threshold, config, fidelity: float = 1.0, an
 
     padded = limit + CHUNK
     state = GasState(
-        key=RandomStream.of(key), threshold=threshold, marked_count=source.marked_set(threshold), m=jnp.int64(0),
+        key=CounterWords.of(key), threshold=threshold, marked_count=source.marked_set(threshold), m=jnp.int64(0),
         best_index=jnp.int64(0), best_cost=jnp.float64(jnp.inf), queries=jnp.int64(0),
         since_improvement=jnp.int64(0), failures_at_cap=jnp.int64(0), rounds=jnp.int64(0),
         status=jnp.int32(int(RESULTS.successful)), done=jnp.bool_(False),

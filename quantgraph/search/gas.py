@@ -161,7 +161,7 @@ class GasState(NamedTuple):
     ``marked_count``: the engine's count ``t`` of the threshold (the counting engine keeps its
     ``MarkedSet`` there); ``m``: the rotation bound (the chunked loop, ``search.chunked``, keeps
     the rounds since the last improvement, which fix it); ``key``: the PRNG key (the chunked
-    loop keeps a ``chunked.RandomStream``).
+    loop keeps ``threefry.CounterWords``).
     """
 
     key: jax.Array

@@ -13,6 +13,7 @@ from conftest import assert_same_search_distribution
 from quantgraph.search.engines import counting
 from quantgraph.search.gas import GasConfig, grover_min_traced
 from quantgraph.search.results import RESULTS
+from quantgraph.search.threefry import CounterWords
 
 KEYS = jax.random.split(jax.random.key(11), 2000)
 
@@ -181,8 +182,9 @@ def test_measured_strings_are_uniform_in_their_class_and_batched_as_alone(t):
     everything = jnp.ones(chunked.CHUNK, bool)
 
     def measure(key):
-        stream, words = chunked.RandomStream.of(key).next(jnp.bool_(True))
-        return chunked._measure(table, marked, stream.fallback_key(), words[2 * chunked.CHUNK:-1], words[-1],
+        stream = CounterWords.of(key)
+        words = stream.words(0, chunked.WORDS)
+        return chunked._measure(table, marked, stream, words[2 * chunked.CHUNK:-1], words[-1],
                                 everything if t < 16 else ~everything, jnp.bool_(t > 0))
 
     keys = jax.random.split(jax.random.key(5), 4000)
@@ -220,9 +222,10 @@ def test_fallback_draws_are_uniform_and_rounds_independent(candidates_in):
     table = counting.CostTable(costs)
 
     def measure(key):
-        stream, words = chunked.RandomStream.of(key).next(jnp.bool_(True))
+        stream = CounterWords.of(key)
+        words = stream.words(0, chunked.WORDS)
         pointing = jnp.asarray(pool)[words[2 * chunked.CHUNK:-1] % pool.size]  # every candidate in one class
-        return chunked._measure(table, marked, stream.fallback_key(), pointing, words[-1],
+        return chunked._measure(table, marked, stream, pointing, words[-1],
                                 jnp.ones(chunked.CHUNK, bool), jnp.bool_(True))
 
     unmarked, _, member, _ = jax.tree.map(np.asarray, jax.jit(jax.vmap(measure))(jax.random.split(jax.random.key(9), 6000)))
@@ -251,8 +254,9 @@ def test_candidate_rounds_are_independent_and_differ():
     table = counting.CostTable(costs)
 
     def measure(key):
-        stream, words = chunked.RandomStream.of(key).next(jnp.bool_(True))
-        return chunked._measure(table, marked, stream.fallback_key(), words[2 * chunked.CHUNK:-1], words[-1],
+        stream = CounterWords.of(key)
+        words = stream.words(0, chunked.WORDS)
+        return chunked._measure(table, marked, stream, words[2 * chunked.CHUNK:-1], words[-1],
                                 jnp.ones(chunked.CHUNK, bool), jnp.bool_(True))
 
     unmarked, _, member, _ = jax.tree.map(np.asarray, jax.jit(jax.vmap(measure))(jax.random.split(jax.random.key(8), 6000)))
@@ -265,7 +269,7 @@ def test_candidate_rounds_are_independent_and_differ():
 
 def test_chunked_search_batched_with_one_key_or_many_equals_alone(rng):
     """Every leaf of every member: keys batched with shared costs, costs batched with one key
-    (the RandomStream's key broadcast in the batched loop), and two nested vmaps."""
+    (the CounterWords' key broadcast in the batched loop), and two nested vmaps."""
     stack = jnp.stack([jnp.asarray(integer_qubo_costs(rng, 7)) for _ in range(4)])
     keys = jax.random.split(jax.random.key(21), 4)
     config = GasConfig(engine="counting")

@@ -33,6 +33,7 @@ is the median of several repetitions after compilation.  Sections:
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib.util
 import math
 import os
@@ -314,6 +315,21 @@ def bench_streaming() -> list[str]:
                     f"{run['peak_rss'] / 2**30:.2f} GiB | {stream_bytes(n) / 2**30:.2f} GiB + JAX |")
     from quantgraph.window import stream
 
+    rows += ["", "| n | keys | warm search, mean (s) | min – max (s) | estimate (s) | mean / estimate |",
+             "|---|---|---|---|---|---|"]
+    for n in (24, 26, 28):  # the estimate's calibration: warm searches, compilation excluded
+        qubo, keys = random_qubo(n, n), range(4)
+        search = jax.jit(lambda k: qg.search.gas.grover_min_stream_traced(qubo, k, jnp.inf,
+                                                                          GasConfig(engine="streaming")))
+        jax.block_until_ready(search(jax.random.key(100)))
+        walls = []
+        for k in keys:
+            start = time.perf_counter()
+            jax.block_until_ready(search(jax.random.key(k)))
+            walls.append(time.perf_counter() - start)
+        estimate = estimate_seconds(n)
+        rows.append(f"| {n} | {len(walls)} | {np.mean(walls):.2f} | {min(walls):.2f} – {max(walls):.2f} | "
+                    f"{estimate:.2f} | {np.mean(walls) / estimate:.2f} |")
     rows.append("")
     for n in (16, 20):  # 12 bits are in the tests (tests/search/test_streaming.py)
         keys = jax.random.split(jax.random.key(n), 2000)
@@ -339,7 +355,8 @@ def bench_streaming() -> list[str]:
                     f"{t_stream:.0f} s and analytic {t_analytic:.0f} s, each one key after another.")
     rows += ["", "Each large run is a fresh process (`benchmark.py --stream-run N`): its wall includes "
              "compilation and its peak RSS the JAX runtime. The estimate is the one `Streaming(time_budget=...)` "
-             "checks against (`engines.streaming.estimate_seconds`)."]
+             "checks against (`engines.streaming.estimate_seconds`, compilation excluded: 10–25 s here); the "
+             "second table is its calibration, warm searches of keys 0–3 on `random_qubo(n, n)`."]
     return rows
 
 
@@ -668,7 +685,7 @@ def bench_gate_level(runs: int = 3, peer_runs: int = 3, noise=(None, (1e-4, 1e-3
         costs = window.costs().astype(np.float64)
         best = float(costs.min())
         thresholds = np.unique(costs).size + 1   # every cost and +inf (a cold start)
-        peer_cell = "not installed", "–"
+        peer_cell = ("not installed", "–") if not peer else ("not run", "–")
         if peer and peer_runs:
             results = [grover_optimizer_run(window, seed) for seed in range(peer_runs)]
             peer_cell = (f"{np.median([t for t, _ in results]):.1f}",
@@ -704,7 +721,8 @@ def bench_gate_level(runs: int = 3, peer_runs: int = 3, noise=(None, (1e-4, 1e-3
              "estimated from two thresholds' Aer runs. GroverOptimizer: qiskit-optimization's defaults "
              f"(`num_iterations=3`), `StatevectorSampler`, {peer_runs} seeds"
              + ("" if peer else " (qiskit-optimization is not installed here: `pip install qiskit-optimization`)")
-             + "."]
+             + (" (not run: `--gate-level-peer-runs 0`; the next section runs it on the integers ≤ 64 window)"
+                if peer and not peer_runs else "") + "."]
     return rows
 
 
@@ -825,7 +843,12 @@ def main(argv=None) -> int:
     parser.add_argument("--stream-run", type=int, metavar="N", help=argparse.SUPPRESS)
     parser.add_argument("--only", metavar="NAMES", help="rerun only these sections (comma-separated keys: "
                         + ", ".join(SECTION_KEYS) + "); every other section is carried over from --out")
+    parser.add_argument("--gate-level-peer-runs", type=int, metavar="K",
+                        help="GroverOptimizer runs per window in the gate_level section (default 3; several "
+                             "minutes each, 0 leaves them out)")
     args = parser.parse_args(argv)
+    if args.gate_level_peer_runs is not None and args.gate_level_peer_runs < 0:
+        parser.error(f"--gate-level-peer-runs takes a count ≥ 0, got {args.gate_level_peer_runs}")
     if args.stream_run:  # one streamed search in this process (bench_streaming)
         import json
 
@@ -846,6 +869,8 @@ def main(argv=None) -> int:
         parser.error(f"--only takes section keys from {', '.join(SECTION_KEYS)}, got {args.only!r}")
     previous = previous_sections(args.out)
     for key, title, fn in sections_to_run(bandwidth, fresh):
+        if key == "gate_level" and args.gate_level_peer_runs is not None:
+            fn = functools.partial(fn, peer_runs=args.gate_level_peer_runs)
         if key not in only if only is not None else (key in ("studies", "graph_study") and args.skip_studies):
             same = [old for old in previous if old.split(" (")[0] == title.split(" (")[0]]
             if same:
@@ -862,7 +887,8 @@ def main(argv=None) -> int:
                            text=True).stdout.strip()
     text = ["# Benchmarks", "",
             f"Command: `python experiments/benchmark.py{'' if only is None else ' --only ' + args.only}"
-            f"{' --skip-studies' if args.skip_studies else ''}` "
+            f"{' --skip-studies' if args.skip_studies else ''}"
+            f"{'' if args.gate_level_peer_runs is None else f' --gate-level-peer-runs {args.gate_level_peer_runs}'}` "
             f"(commit {commit or 'unknown'}{' with uncommitted changes' if dirty else ''}{rerun}). "
             f"Machine: {machine()}. Medians after compilation; ratios measured side by side in one run per section.",
             ""]

@@ -18,7 +18,6 @@ and returns one count per row, the only arrays that grow with ``n`` (``stream_by
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import jax
@@ -202,11 +201,3 @@ def stream_costs(tables: Tables) -> jax.Array:
     shape = tables.layout
     blocks = jnp.arange(2**shape.n_hi // shape.block_hi)
     return jax.lax.map(lambda b: _block_costs(tables, b), blocks).reshape(-1)
-
-
-def expected_passes(n_bits: int) -> float:
-    """Full passes a cold-started search expects: the marked count falls by a factor ``e`` per
-    improvement on average, and passes restricted to the non-empty rows cost about one more
-    once it is below half the rows (plus the last pass and the window's check)."""
-    shape = layout(n_bits)
-    return max(math.log(2.0**n_bits / max(shape.n_rows / 2, 1)), 0.0) + 3.0

@@ -116,28 +116,40 @@ class Streaming(Engine):
 
 
 _RATE: list[float] = []
+REFERENCE_BITS = 24   # pass_rate's pass: 2^24 strings
+FULL_PASSES = 6.0     # full passes of a cold-started search (fitted: estimate_seconds)
+ROW_PASSES = 27.5     # reference passes per 2^22 rows: restricted passes, draws, the steps' work
 
 
 def pass_rate() -> float:
-    """Strings per second of one pass on this machine (measured once, on a 2^24-string pass)."""
+    """Strings per second of one full pass on this machine (the median of three passes over
+    ``2^REFERENCE_BITS`` strings, measured once per process)."""
     if not _RATE:
-        n = 24
+        n = REFERENCE_BITS
         tables = stream.Tables(jnp.zeros(2 ** (n // 2)), jnp.zeros(2 ** (n - n // 2)),
                                jnp.zeros((n - n // 2, 2 ** (n // 2))))
         count = jax.jit(stream.count_rows)
         count(tables, 0.0).block_until_ready()
-        start = time.perf_counter()
-        count(tables, 0.0).block_until_ready()
-        _RATE.append(2**n / max(time.perf_counter() - start, 1e-9))
+        seconds = []
+        for _ in range(3):
+            start = time.perf_counter()
+            count(tables, 0.0).block_until_ready()
+            seconds.append(time.perf_counter() - start)
+        _RATE.append(2**n / max(sorted(seconds)[1], 1e-9))
     return _RATE[0]
 
 
 def estimate_seconds(n_bits: int) -> float:
-    """A cold-started search's expected time on this machine: ``stream.expected_passes(n)``
-    full passes at ``pass_rate()`` (a cost per string that grows with ``n_hi``, scaled from
-    the measured 12 bits of ``hi`` to ``n − ⌊n/2⌋``)."""
+    """A cold-started search's expected wall on this machine, compilation excluded:
+    ``FULL_PASSES · 2^n + ROW_PASSES · 2^24 · rows / 2^22`` strings at ``pass_rate()``.  A search
+    makes a few full passes while its marked strings fill most rows; past that its restricted
+    passes and draws scale with the rows (``stream.layout``: ``2^22`` of them from 26 bits up).
+    Fitted to warm means over 4–6 keys on random QUBOs (2-core EPYC): 0.68, 2.48, 4.75 and
+    15.6 s at 24, 26, 28 and 30 bits against 0.62, 2.47, 5.9 and 19.8 s estimated; a single
+    search varies by about a third either way (``benchmark.py --only streaming`` remeasures)."""
     shape = stream.layout(n_bits)
-    return stream.expected_passes(n_bits) * 2**n_bits / pass_rate() * max(shape.n_hi, 1) / 12
+    strings = FULL_PASSES * 2.0**n_bits + ROW_PASSES * 2.0**REFERENCE_BITS * shape.n_rows / 2**22
+    return strings / pass_rate()
 
 
 def check_stream(n_bits: int, engine, what: str, history_bytes: int = 0, qubo=None) -> None:
@@ -171,6 +183,6 @@ def check_stream(n_bits: int, engine, what: str, history_bytes: int = 0, qubo=No
         seconds = estimate_seconds(n_bits)
         if seconds > budget:
             raise ValueError(f"{what}: streaming a window of {n_bits} bits is expected to take about {seconds:.3g} s "
-                             f"here ({stream.expected_passes(n_bits):.1f} passes over 2**{n_bits} strings at "
-                             f"{pass_rate():.3g} strings/s), more than time_budget={budget:g} s. "
+                             f"here, compilation excluded (about {FULL_PASSES:g} passes over 2**{n_bits} strings and the rows' "
+                             f"work, at {pass_rate():.3g} strings/s), more than time_budget={budget:g} s. "
                              "Use fewer bits, or GasConfig(engine=Streaming(time_budget=None)) to run it anyway")

@@ -81,18 +81,26 @@ NOTES = """
   gather measured about 80× a counting pass (timed by hand once, not by this
   script).
 * A batched search (`vmap`) runs every member's loop step until the busiest
-  member stops (about 21 steps at 12 bits, against 12 on average). A counting
-  pass and a descent of the marked set run only at steps where some member
-  needs one (`search.retiring`), a step computes its own random words
-  (counter-based Threefry, unrolled: `search.threefry`), and finished members
-  are carried as they are instead of being selected anew, leaf by leaf, every
-  step. But among 256 members some one improves at nearly every step, so the
-  pass still runs for all of them most steps; gathering the improving members'
-  costs first would read them twice, as much as the pass it saves. Retiring
-  finished members into batches of half the size (measured: 1.2× faster at
-  12 bits) compiles the step once per level, 3.5 s each, and is not used. At
-  16 bits the loop of single searches is no longer call-bound, so a batch
-  cannot beat it by 5×: it matches it.
+  member stops (23–24 steps for 256 12-bit windows, about 12 for one alone).
+  A counting pass and a descent of the marked set run only at steps where
+  some member needs one (`search.retiring`), a step computes its own random
+  words (counter-based Threefry, unrolled: `search.threefry`), and finished
+  members are carried as they are instead of being selected anew, leaf by
+  leaf, every step. Profiled by hand (`jax.profiler`, 256 windows of 12 bits,
+  idle machine, not by this script): a step takes about 0.75 ms, about 3 µs
+  per member, against 5 µs per member for the whole batched evaluation. The
+  counting pass is a third of it (about 1 µs per member, 4096 costs) and runs
+  at 20 of 24 steps, since among 256 members some one improves at nearly
+  every step; the gather of each member's 32 candidate costs is about a
+  quarter (XLA:CPU's element gathers cost tens of ns). So even a batch that
+  stopped every member at its own last step would cost about 7× the
+  evaluation; ≤ 5× needs that and steps a third cheaper. Retiring finished
+  members into batches of half the size (measured: 1.2× faster) compiles the
+  step once per level, 3.5 s each, and is not used.
+* At 16 bits a single search takes about 1.6 ms, so a loop of them is not
+  call-bound: per member the batch does the same work as a single search,
+  and matches the loop. Being 5× faster would take a search 5× cheaper,
+  which the single search would then have too.
 """
 
 
@@ -197,24 +205,34 @@ def bench_grover_iteration() -> list[str]:
     return rows
 
 
-def bench_gas_vs_all_costs() -> list[str]:
-    rows = ["| n | engine | all_costs (ms) | GroverMin incl. its table (ms) | ratio | rounds | queries/√N | found min |",
-            "|---|---|---|---|---|---|---|---|"]
+def bench_gas_vs_all_costs(keys: int = 5) -> list[str]:
+    """One GroverMin (cost vector in memory, cold start) against one ``all_costs`` of the same
+    random QUBO: per engine, the median over ``keys`` keys of each key's median time."""
+    rows = ["| n | engine | all_costs (ms) | GroverMin incl. its table, median over keys (ms) | ratio | "
+            "fastest – slowest key (ms) | rounds, median | queries/√N, median | found min |",
+            "|---|---|---|---|---|---|---|---|---|"]
     met = []
     for n in (20, 24):
         qubo = random_qubo(n, n)
         costs = qg.all_costs(qubo)
         t_costs = median_time(lambda: qg.all_costs(qubo).block_until_ready())
-        key = jax.random.key(1)
         for engine in ("analytic", "counting"):
             config = GasConfig(engine=engine)
-            t_gas = median_time(lambda: qg.grover_min(costs, key, config=config).cost.block_until_ready(), reps=5)
-            res = qg.grover_min(costs, key, config=config)
-            found = float(res.cost) == float(jnp.min(costs))
+            times, results = [], []
+            for k in range(keys):
+                key = jax.random.key(k)
+                times.append(median_time(lambda: qg.grover_min(costs, key, config=config).cost.block_until_ready(),
+                                         reps=5))
+                results.append(qg.grover_min(costs, key, config=config))
+            t_gas = float(np.median(times))
+            found = sum(float(r.cost) == float(jnp.min(costs)) for r in results)
             met.append((f"{n} ({engine})", t_gas <= 3 * t_costs))
             rows.append(f"| {n} | {engine} | {t_costs * 1e3:.1f} | {t_gas * 1e3:.1f} | {t_gas / t_costs:.1f}× | "
-                        f"{int(res.rounds)} | {int(res.queries) / math.sqrt(2**n):.2f} | {found} |")
-    rows += ["", f"Target ≤ 3× met for n = {_list(n for n, ok in met if ok)}; missed for n = "
+                        f"{min(times) * 1e3:.1f} – {max(times) * 1e3:.1f} | "
+                        f"{np.median([int(r.rounds) for r in results]):.0f} | "
+                        f"{np.median([int(r.queries) for r in results]) / math.sqrt(2**n):.2f} | {found}/{keys} |")
+    rows += ["", f"Keys 0–{keys - 1}, the same for both engines (their draws differ, so their rounds do). "
+             f"Target ≤ 3× met for n = {_list(n for n, ok in met if ok)}; missed for n = "
              f"{_list(n for n, ok in met if not ok)}."]
     return rows
 

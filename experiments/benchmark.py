@@ -737,10 +737,10 @@ def bench_gate_level(runs: int = 3, peer_runs: int = 3, noise=(None, (1e-4, 1e-3
     rows += ["", f"Lazy: {runs} seeds per row on one cache; the eager table is what `engine=\"tabulated\"` "
              "simulates before its search starts (`circuits.tabulate`: every threshold × 16 rotations), "
              "estimated from two thresholds' Aer runs. GroverOptimizer: qiskit-optimization's defaults "
-             f"(`num_iterations=3`), `StatevectorSampler`, {peer_runs} seeds"
-             + ("" if peer else " (qiskit-optimization is not installed here: `pip install qiskit-optimization`)")
-             + (" (not run: `--gate-level-peer-runs 0`; the next section runs it on the integers ≤ 64 window)"
-                if peer and not peer_runs else "") + "."]
+             "(`num_iterations=3`), `StatevectorSampler`, "
+             + (f"{peer_runs} seeds" if peer and peer_runs else
+                "not run here (`--gate-level-peer-runs 0`; the next section runs it on the integers ≤ 64 window)"
+                if peer else "not installed here (`pip install qiskit-optimization`)") + "."]
     return rows
 
 
@@ -886,6 +886,7 @@ def main(argv=None) -> int:
     if only is not None and not only <= set(SECTION_KEYS):
         parser.error(f"--only takes section keys from {', '.join(SECTION_KEYS)}, got {args.only!r}")
     previous = previous_sections(args.out)
+    ran = set()
     for key, title, fn in sections_to_run(bandwidth, fresh):
         if key == "gate_level" and args.gate_level_peer_runs is not None:
             fn = functools.partial(fn, peer_runs=args.gate_level_peer_runs)
@@ -895,18 +896,19 @@ def main(argv=None) -> int:
                 sections.append((same[0], previous[same[0]]))
             continue
         rows = fn()
+        ran.add(key)
         print(f"\n{title}\n" + "\n".join(rows), flush=True)
         sections.append((title, rows))
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                             text=True).stdout.strip()
     rerun = "" if only is None else ("; only the sections named rerun, every other one is carried over from the "
                                      "previous report under the commit that measured it")
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT, capture_output=True,
-                           text=True).stdout.strip()
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "quantgraph", "experiments",
+                            "pyproject.toml"], cwd=ROOT, capture_output=True, text=True).stdout.strip()  # what is measured
     text = ["# Benchmarks", "",
             f"Command: `python experiments/benchmark.py{'' if only is None else ' --only ' + args.only}"
             f"{' --skip-studies' if args.skip_studies else ''}"
-            f"{'' if args.gate_level_peer_runs is None else f' --gate-level-peer-runs {args.gate_level_peer_runs}'}` "
+            f"{'' if args.gate_level_peer_runs is None or 'gate_level' not in ran else f' --gate-level-peer-runs {args.gate_level_peer_runs}'}` "
             f"(commit {commit or 'unknown'}{' with uncommitted changes' if dirty else ''}{rerun}). "
             f"Machine: {machine()}. Medians after compilation; ratios measured side by side in one run per section.",
             ""]

@@ -26,6 +26,7 @@ distribution.
 from __future__ import annotations
 
 import math
+
 import jax
 import jax.numpy as jnp
 

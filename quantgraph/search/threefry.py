@@ -28,6 +28,7 @@ def _rotate_left(x, d: int):
 def threefry2x32(key, x0, x1):
     """Threefry-2x32-20 of the counter ``(x0, x1)`` (uint32 arrays, broadcast) under ``key``
     (``(2,)`` uint32): the two uint32 output words."""
+    key = jnp.asarray(key, jnp.uint32)
     ks = (key[0], key[1], key[0] ^ key[1] ^ _PARITY)
     x = [jnp.asarray(x0, jnp.uint32) + ks[0], jnp.asarray(x1, jnp.uint32) + ks[1]]
     for block in range(5):
@@ -47,11 +48,24 @@ class CounterWords(NamedTuple):
 
     @classmethod
     def of(cls, key) -> "CounterWords":
-        """Words keyed by ``key`` (a typed JAX key of any implementation, or a raw uint32 one)."""
-        return cls(jax.random.bits(key, (2,), jnp.uint32), jnp.uint32(0))
+        """Words keyed by ``key``.  A threefry key (typed, or raw ``uint32[2]``) gives its first
+        two ``jax.random.bits``; a typed key of another implementation its key data folded
+        through ``threefry2x32``, elementwise, so that under ``vmap`` every member's words
+        depend on its own key alone (``jax.random.bits`` of a batch of ``rbg`` keys is one
+        generator call, keyed by the first)."""
+        typed = jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key)
+        if not typed or str(jax.random.key_impl(key)) == "threefry2x32":
+            return cls(jax.random.bits(key, (2,), jnp.uint32), jnp.uint32(0))
+        data = jax.random.key_data(key).reshape(-1)
+        data = jnp.pad(data, (0, data.shape[0] % 2))
+        folded = jnp.zeros(2, jnp.uint32)
+        for i in range(0, data.shape[0], 2):
+            folded = jnp.stack(threefry2x32(folded, data[i], data[i + 1]))
+        return cls(folded, jnp.uint32(0))
 
     def words(self, first: int, count: int) -> jax.Array:
-        """Words ``first … first + count − 1`` of this step, uint64."""
+        """Words ``first … first + count − 1`` of this step, uint64 (with ``jax_enable_x64``;
+        the chunked search refuses to run without it)."""
         high, low = threefry2x32(self.key, self.step, jnp.arange(first, first + count, dtype=jnp.uint32))
         return (high.astype(jnp.uint64) << np.uint64(32)) | low.astype(jnp.uint64)
 

@@ -287,3 +287,14 @@ def test_chunked_search_batched_with_one_key_or_many_equals_alone(rng):
                 at = (i, j) if case == "nested" else (j if case == (None, 0) else i,)
                 for got, want in zip(jax.tree.leaves(batched), jax.tree.leaves(alone[i][j])):
                     np.testing.assert_array_equal(got[at], np.asarray(want))
+
+
+def test_chunked_search_with_rbg_keys_batched_equals_alone(rng):
+    """Keys of another implementation: batched, every leaf of every member is its search alone."""
+    costs = jnp.asarray(integer_qubo_costs(rng, 7))
+    keys = jax.random.split(jax.random.key(3, impl="rbg"), 4)
+    search = lambda k: grover_min_traced(costs, k, jnp.inf, GasConfig(engine="counting"))
+    batched = jax.tree.map(np.asarray, jax.jit(jax.vmap(search))(keys))
+    for j in range(4):
+        for got, want in zip(jax.tree.leaves(batched), jax.tree.leaves(jax.jit(search)(keys[j]))):
+            np.testing.assert_array_equal(got[j], np.asarray(want))

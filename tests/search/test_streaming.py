@@ -208,3 +208,14 @@ def test_streaming_refuses_before_any_work(rng, monkeypatch):
         qg.solve(qg.double_integrator_problem(), KEYS[0], qg.QuantGraphConfig(global_bits=20))
     with pytest.raises(TypeError, match="streaming engine"):
         GasConfig(engine="streaming").base_engine.prepare(jnp.zeros(4))
+
+
+def test_estimate_grows_at_most_with_the_strings():
+    """Each bit more costs more, and at most twice as much: full passes double, the rows' work
+    at most doubles (constant past 26 bits)."""
+    from quantgraph.search.engines import streaming
+
+    seconds = np.array([streaming.estimate_seconds(n) for n in range(12, 45)])
+    ratios = seconds[1:] / seconds[:-1]
+    assert np.all(ratios > 1.0) and np.all(ratios <= 2.0 + 1e-12)
+    assert seconds[-1] > 100 * streaming.AUTO_TIME_BUDGET  # 44 bits: days

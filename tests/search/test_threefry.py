@@ -33,13 +33,26 @@ def test_counter_words_are_per_step_distinct_and_uniform_bits():
     steps × 64 words have every bit set about half the time (binomial, 5 standard deviations)."""
     words = CounterWords.of(jax.random.key(3))
     np.testing.assert_array_equal(np.asarray(words.words(0, 65))[10:20], np.asarray(words.words(10, 10)))
-    table = np.stack([np.asarray(w.words(0, 64)) for w in
-                      [jax.tree.map(lambda x: x, words._replace(step=jnp.uint32(s))) for s in range(64)]])
+    table = np.stack([np.asarray(words._replace(step=jnp.uint32(s)).words(0, 64)) for s in range(64)])
     assert np.unique(table).size == table.size
     assert not np.array_equal(np.asarray(words.words(0, 8)), np.asarray(words.next().words(0, 8)))
     bits = (table.ravel()[:, None] >> np.arange(64, dtype=np.uint64)) & np.uint64(1)
     ones = bits.sum(axis=0)
     n = table.size
     assert np.all(np.abs(ones - n / 2) < 5 * np.sqrt(n / 4))
-    raw = CounterWords.of(jax.random.PRNGKey(3))  # a raw uint32 key works too
-    assert raw.key.dtype == jnp.uint32 and raw.key.shape == (2,)
+    raw = CounterWords.of(jax.random.PRNGKey(3))  # a raw uint32 key is the same threefry key
+    np.testing.assert_array_equal(np.asarray(raw.key), np.asarray(words.key))
+    high, low = threefry2x32(words.key, words.step, jnp.arange(3, dtype=jnp.uint32))
+    np.testing.assert_array_equal(np.asarray(words.words(0, 3)),
+                                  (np.asarray(high, np.uint64) << np.uint64(32)) | np.asarray(low, np.uint64))
+
+
+@pytest.mark.parametrize("impl", ["threefry2x32", "rbg", "unsafe_rbg"])
+def test_counter_words_of_batched_keys_equal_alone(impl):
+    """Each member's words depend on its own key only, whatever the key's implementation
+    (``jax.random.bits`` of a batch of rbg keys would draw them from the first)."""
+    keys = jax.random.split(jax.random.key(7, impl=impl), 5)
+    batched = np.asarray(jax.jit(jax.vmap(lambda k: CounterWords.of(k).words(0, 4)))(keys))
+    alone = np.stack([np.asarray(CounterWords.of(k).words(0, 4)) for k in keys])
+    np.testing.assert_array_equal(batched, alone)
+    assert np.unique(alone).size == alone.size

@@ -144,9 +144,11 @@ def estimate_seconds(n_bits: int) -> float:
     ``FULL_PASSES · 2^n + ROW_PASSES · 2^24 · rows / 2^22`` strings at ``pass_rate()``.  A search
     makes a few full passes while its marked strings fill most rows; past that its restricted
     passes and draws scale with the rows (``stream.layout``: ``2^22`` of them from 26 bits up).
-    Fitted to warm means over 4–6 keys on random QUBOs (2-core EPYC): 0.68, 2.48, 4.75 and
-    15.6 s at 24, 26, 28 and 30 bits against 0.62, 2.47, 5.9 and 19.8 s estimated; a single
-    search varies by about a third either way (``benchmark.py --only streaming`` remeasures)."""
+    Fitted by hand to warm means over 4–6 keys on random QUBOs (2-core EPYC): 0.68, 2.48, 4.75
+    and 15.6 s at 24, 26, 28 and 30 bits against 0.62, 2.47, 5.9 and 19.8 s estimated; a single
+    search varies by about a third either way.  A full pass cost 2.2–3.2 ns per string there
+    (``n_hi`` 12–15), with no trend in ``n_hi``; past 32 bits the estimate is an extrapolation.
+    ``benchmark.py --only streaming`` remeasures 24–28 bits warm, and 30 and 32 bits cold."""
     shape = stream.layout(n_bits)
     strings = FULL_PASSES * 2.0**n_bits + ROW_PASSES * 2.0**REFERENCE_BITS * shape.n_rows / 2**22
     return strings / pass_rate()

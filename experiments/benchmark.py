@@ -86,8 +86,8 @@ NOTES = """
   some member needs one (`search.retiring`), a step computes its own random
   words (counter-based Threefry, unrolled: `search.threefry`), and finished
   members are carried as they are instead of being selected anew, leaf by
-  leaf, every step. Profiled by hand (`jax.profiler`, 256 windows of 12 bits,
-  idle machine, not by this script): a step takes about 0.75 ms, about 3 µs
+  leaf, every step. Profiled (`python experiments/profile_batched_search.py`,
+  256 windows of 12 bits, idle machine): a step takes about 0.75 ms, about 3 µs
   per member, against 5 µs per member for the whole batched evaluation. The
   counting pass is a third of it (about 1 µs per member, 4096 costs) and runs
   at 20 of 24 steps, since among 256 members some one improves at nearly
@@ -95,8 +95,9 @@ NOTES = """
   quarter (XLA:CPU's element gathers cost tens of ns). So even a batch that
   stopped every member at its own last step would cost about 7× the
   evaluation; ≤ 5× needs that and steps a third cheaper. Retiring finished
-  members into batches of half the size (measured: 1.2× faster) compiles the
-  step once per level, 3.5 s each, and is not used.
+  members into batches of half the size (a variant timed by hand and not
+  kept, so no command here reruns it: 1.2× faster) compiles the step once per
+  level, 3.5 s each, and is not used.
 * At 16 bits a single search takes about 1.6 ms, so a loop of them is not
   call-bound: per member the batch does the same work as a single search,
   and matches the loop. Being 5× faster would take a search 5× cheaper,

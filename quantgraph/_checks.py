@@ -66,6 +66,34 @@ def as_float_array(name: str, value: Any, ndim: int | tuple[int, ...] | None = N
     return out
 
 
+SMALLEST_NORMAL = float(np.finfo(np.float64).tiny)   # 2.2e-308: XLA on CPU flushes smaller magnitudes to 0
+
+
+def check_normal(name: str, value: Any) -> None:
+    """Refuse a concrete ``value`` with a nonzero entry of magnitude below float64's smallest
+    normal (``SMALLEST_NORMAL``): XLA on CPU flushes such subnormals to zero, so the computation
+    would use another number than the one given (a QUBO coefficient ``-1e-320`` would tie with 0)."""
+    if not is_concrete(value):
+        return
+    arr = np.asarray(value, dtype=np.float64)
+    small = (arr != 0) & (np.abs(arr) < SMALLEST_NORMAL)
+    if small.any():
+        where = "" if arr.ndim == 0 else f" at index {tuple(int(i) for i in np.argwhere(small)[0])}"
+        raise ValueError(f"{name} has a subnormal entry {float(arr[small].flat[0])!r}{where} (nonzero, magnitude below "
+                         f"float64's smallest normal {SMALLEST_NORMAL:.3g}), which XLA flushes to 0 on CPU: "
+                         "rescale the problem (every entry by one factor) or write 0")
+
+
+def check_pytree(name: str, obj: Any, advice: str) -> list:
+    """``obj``'s leaves; refuse an ``obj`` that is no JAX pytree (JAX takes it for one leaf), which the
+    solver cannot compile over (``name``: what it is, ``advice``: how to make it one)."""
+    leaves = jax.tree.leaves(obj)
+    if any(leaf is obj for leaf in leaves):
+        raise TypeError(f"{name} must be a JAX pytree so that the solver can compile over it; "
+                        f"{type(obj).__name__} is not: {advice}")
+    return leaves
+
+
 def check_shape(name: str, arr: jax.Array, shapes: tuple[tuple[int, ...], ...]) -> None:
     if tuple(arr.shape) not in shapes:
         raise ValueError(
@@ -165,7 +193,10 @@ def check_key(key: Any, batch: bool = False) -> jax.Array:
         ok = key.ndim == dims
     else:  # a legacy raw key: uint32 pairs
         ok = key.dtype == np.uint32 and key.ndim == dims + 1 and key.shape[-1] == 2
-    if not ok or (batch and key.shape[0] == 0):
+    if ok and batch and key.shape[0] == 0:
+        raise ValueError(f"keys is an empty batch (shape {tuple(key.shape)}, e.g. jax.random.split(key, 0)): "
+                         "pass at least one key")
+    if not ok:
         traced = "a traced array" if isinstance(key, jax.core.Tracer) else "an array"
         raise TypeError(f"{want}, got {traced} of dtype {key.dtype} and shape {tuple(key.shape)}")
     return key if isinstance(key, jax.core.Tracer) else jnp.asarray(key)

@@ -46,7 +46,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from quantgraph._checks import MEMORY_VARIABLE, check_int, check_number, format_bytes, memory_limit_bytes
+from quantgraph._checks import (MEMORY_VARIABLE, SMALLEST_NORMAL, check_int, check_number, format_bytes,
+                                memory_limit_bytes)
 from quantgraph._extras import require
 from quantgraph.window.qubo import Qubo, make_qubo
 
@@ -173,7 +174,7 @@ def from_quadratic_program(program, penalty=None) -> ProgramQubo:
     A = np.asarray(objective.quadratic.to_array(), float)
     a = np.asarray(objective.linear.to_array(), float)
     A = A if A.size else np.zeros((n, n))
-    _check_magnitude(A, a, float(objective.constant), "program")
+    _check_magnitude(A, a, float(objective.constant), "program", [v.name for v in program.variables])
     qubo = make_qubo(sign * A, sign * a, sign * float(objective.constant))
     return ProgramQubo(qubo, [v.name for v in program.variables], maximize, penalty, converter)
 
@@ -388,7 +389,7 @@ def _parse(text: str, source: str, base) -> ProgramQubo:
     Q, q, c = _objective(objective, index, source)
     for number, content, start in bounds:
         _check_bound(number, content, start, index, source)
-    _check_magnitude(Q, q, c, source)
+    _check_magnitude(Q, q, c, source, names)
     return ProgramQubo(make_qubo(Q if sense == "min" else -Q, q if sense == "min" else -q,
                                  c if sense == "min" else -c), names, sense == "max")
 
@@ -397,7 +398,17 @@ MAX_LP_VARIABLES = 4096
 MAX_MAGNITUDE = 1e300   # Σ|coefficients| below this: no string's cost overflows
 
 
-def _check_magnitude(Q, q, c, source: str) -> None:
+def _check_magnitude(Q, q, c, source: str, names: list) -> None:
+    """Refuse NaN, a sum of magnitudes that could overflow a cost, and a subnormal coefficient
+    (nonzero, below ``SMALLEST_NORMAL``: XLA flushes it to 0 on CPU), named by its variables."""
+    for label, part in (("the coefficient of", q), ("the coefficient of", Q), ("the constant", np.asarray(c))):
+        small = (part != 0) & (np.abs(part) < SMALLEST_NORMAL)
+        if small.any():
+            at = tuple(int(i) for i in np.argwhere(small)[0])
+            what = label if not at else f"{label} {' * '.join(names[i] for i in at)}"
+            raise LpError(f"{source}: {what} is {float(part[at])!r}, subnormal (nonzero, magnitude below float64's "
+                          f"smallest normal {SMALLEST_NORMAL:.3g}), which XLA flushes to 0 on CPU: rescale the "
+                          "objective or write 0")
     with np.errstate(over="ignore", invalid="ignore"):
         total = float(np.abs(Q).sum() + np.abs(q).sum() + abs(c))
     if math.isnan(total):

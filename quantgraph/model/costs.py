@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph._checks import as_float_array, check_int, pytree_dataclass, set_field
+from quantgraph._checks import as_float_array, check_int, check_normal, check_pytree, pytree_dataclass, set_field
 from quantgraph.model.ops import JAX_OPS, MathOps, check_indexing, trace_user
 
 
@@ -82,6 +82,8 @@ class QuadraticCost(_Addable):
             raise ValueError(f"x_ref must have {n_x} entries per row to match Q, got {tuple(x_ref.shape)}")
         if u_ref.shape[-1] != n_u:
             raise ValueError(f"u_ref must have {n_u} entries per row to match R, got {tuple(u_ref.shape)}")
+        for name, W in (("Q", Q), ("R", R), ("P", P)):
+            check_normal(name, W)   # a weight XLA flushes to 0 would tie strings the given one orders
         for name, value in (("Q", symmetric_part(Q)), ("R", symmetric_part(R)), ("P", symmetric_part(P)),
                             ("x_ref", x_ref), ("u_ref", u_ref)):
             set_field(self, name, value)
@@ -143,6 +145,8 @@ class AngleCost(_Addable):
     def __post_init__(self):
         for name in ("weight", "terminal_weight", "reference"):
             set_field(self, name, as_float_array(name, getattr(self, name), ndim=0))
+        for name in ("weight", "terminal_weight"):
+            check_normal(name, getattr(self, name))
         set_field(self, "index", check_int("index", self.index, 0))
 
     def check_dims(self, n_states: int, n_inputs: int, horizon: int) -> None:
@@ -257,11 +261,8 @@ def check_cost(cost, x: jax.Array, u: jax.Array) -> None:
         raise TypeError(f"cost must be an instance ({cost.__name__}(...)), not the class {cost.__name__}")
     if not (callable(getattr(cost, "stage", None)) and callable(getattr(cost, "terminal", None))):
         raise TypeError(f"cost must have stage(x, u, k) and terminal(x); got {name}")
-    leaves = jax.tree.leaves(cost)
-    if any(leaf is cost for leaf in leaves):
-        raise TypeError(f"cost must be a JAX pytree so that the solver can compile over it; {name} is not: "
-                        "use FunctionCost(stage_fn, terminal_fn) for cost functions of your own, or register the "
-                        "class with jax.tree_util (a subclass of a quantgraph cost must be registered too)")
+    check_pytree("cost", cost, "use FunctionCost(stage_fn, terminal_fn) for cost functions of your own, or register "
+                 "the class with jax.tree_util (a subclass of a quantgraph cost must be registered too)")
     quadratic = getattr(cost, "is_quadratic", False)
     if not isinstance(quadratic, (bool, np.bool_)):
         raise TypeError(f"{name}.is_quadratic must be True or False, got {quadratic!r}")

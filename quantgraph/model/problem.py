@@ -25,7 +25,8 @@ class TrajectoryProblem:
       system: ``LinearSystem``, ``CartPole`` or your own class decorated with
         ``@quantgraph.system`` (``n_states``, ``n_inputs``, ``step(x, u, ops)``; ``systems.system``);
         its ``step`` is traced once here (``check_step``), and an ``is_linear`` one, whose windows
-        are the QUBO of ``A``, ``B``, must have ``step(x, u) = A x + B u`` (``check_linearity``).
+        are the QUBO of ``A``, ``B``, must have ``step(x, u) = A x + B u`` (``check_linearity`` at
+        a few points here; ``solve`` checks the closed loop's points, ``check_linear_loop``).
       cost: a cost (``costs.py``) with ``stage(x, u, k)`` and ``terminal(x)``.
       grid: ``ControlGrid`` (broadcast to the system's inputs); a pytree child, so its
         bounds are differentiable leaves and only its ``bits`` is static.

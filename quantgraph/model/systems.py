@@ -15,8 +15,9 @@ Every system has ``n_states``, ``n_inputs``, ``is_linear`` and a pure
 ``step(x, u, ops=JAX_OPS)``; systems are pytrees, so ``jax.grad`` reaches their parameters.
 A system with ``is_linear = True`` also has fields ``A``, ``B``: its windows are solved as
 the QUBO of ``x⁺ = A x + B u`` and ``step`` is never called there, so ``TrajectoryProblem``
-verifies ``step(x, u) = A x + B u`` (``check_linearity``) and traces ``step`` once
-(``check_step``) before it trusts either.
+verifies ``step(x, u) = A x + B u`` at a few points (``check_linearity``: a sample, no proof)
+and traces ``step`` once (``check_step``) before it trusts either, and ``solve`` verifies it
+again along the closed loop it ran (``check_linear_loop``), refusing the result on a mismatch.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ import jax.numpy as jnp
 import jax.scipy.linalg
 import numpy as np
 
-from quantgraph._checks import as_float_array, check_shape, is_concrete, pytree_dataclass, set_field
+from quantgraph._checks import (as_float_array, check_int, check_normal, check_pytree, check_shape, is_concrete,
+                                pytree_dataclass, set_field)
 from quantgraph.model.ops import JAX_OPS, MathOps, check_indexing, trace_user
 
 
@@ -103,14 +105,9 @@ def check_system(system) -> None:
     if not callable(system.step):
         raise TypeError(f"{name}.step must be a method step(x, u, ops=JAX_OPS), got {system.step!r}")
     for attr in ("n_states", "n_inputs"):
-        value = getattr(system, attr)
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise TypeError(f"system.{attr} must be a positive int, got {value!r} ({name})")
-    leaves = jax.tree.leaves(system)
-    if any(leaf is system for leaf in leaves):
-        raise TypeError(f"system must be a JAX pytree so that the solver can compile over it; {name} is not: "
-                        "decorate its class with @quantgraph.system (a frozen dataclass whose fields are its "
-                        "parameters), or register it with jax.tree_util")
+        check_int(f"{name}.{attr}", getattr(system, attr), 1)
+    leaves = check_pytree("system", system, "decorate its class with @quantgraph.system (a frozen dataclass whose "
+                          "fields are its parameters), or register it with jax.tree_util")
     for leaf in leaves:
         try:
             numeric = not isinstance(leaf, (str, bytes)) and jnp.issubdtype(jnp.result_type(leaf), jnp.number)
@@ -156,6 +153,7 @@ def _check_matrices(system) -> None:
                              f"x⁺ = A x + B u), got shape {tuple(jnp.shape(value))}")
         if is_concrete(value) and not np.all(np.isfinite(np.asarray(value))):
             raise ValueError(f"{name}.{field} must be finite (no NaN or inf), got {np.asarray(value)!r}")
+        check_normal(f"{name}.{field}", value)
 
 
 def _call_step(system, x, u):
@@ -232,7 +230,9 @@ def check_linearity(system, xs, us, rtol: float = LINEARITY_RTOL) -> None:
     """Refuse an ``is_linear`` system whose ``step`` is not ``x⁺ = A x + B u`` (what its windows
     are solved as): ``|step(x, u) − (A x + B u)| ≤ rtol·(|A||x| + |B||u| + |step(x, u)|)`` at every
     point (rows of ``xs``, ``us``; see ``linearity_points``), so an offset at ``(0, 0)`` is refused
-    too.  Needs concrete values: a system with traced leaves is not checked here (``solve_batch``
+    too.  A sample of points cannot prove linearity (a saturation outside them passes):
+    ``check_linear_loop`` checks the points a solve visits.
+    Needs concrete values: a system with traced leaves is not checked here (``solve_batch``
     checks a batched problem's elements once their values exist, ``problem.check_elements``).
     The shipped ``LinearSystem`` is ``A x + B u`` by definition and passes without a call."""
     if not getattr(system, "is_linear", False) or type(system) is LinearSystem:
@@ -240,11 +240,10 @@ def check_linearity(system, xs, us, rtol: float = LINEARITY_RTOL) -> None:
     if not all(is_concrete(leaf) for leaf in jax.tree.leaves(system)):
         return
     f, lin, size = (np.asarray(a) for a in _linear_parts(system, jnp.asarray(xs), jnp.asarray(us)))
-    gap = np.abs(f - lin)
-    bad = ~(gap <= rtol * (size + np.abs(f)))  # NaN counts as bad
+    gap, bad = _mismatch(f, lin, size, rtol)
     if not bad.any():
         return
-    i = int(np.argwhere(bad.any(axis=1))[0, 0])
+    i = int(np.argwhere(bad)[0, 0])
     name = type(system).__name__
     with np.printoptions(precision=6):
         raise ValueError(
@@ -254,6 +253,66 @@ def check_linearity(system, xs, us, rtol: float = LINEARITY_RTOL) -> None:
             "Either set is_linear = False (the windows then roll step out), or make A and B the discrete-time "
             "matrices of step (for ẋ = A_c x + B_c u, LinearSystem.from_continuous gives the exact zero-order "
             "hold; an Euler step x + dt·(A_c x + B_c u) has A = I + dt·A_c, B = dt·B_c)")
+
+
+def _mismatch(f, lin, size, rtol):
+    """``|f − lin|`` and, per point (last axis reduced), whether it passes ``rtol·(size + |f|)``
+    (NaN counts as a mismatch; equal infinities do not)."""
+    gap = np.abs(f - lin)
+    return gap, (~(gap <= rtol * (size + np.abs(f))) & (f != lin)).any(axis=-1)
+
+
+_batched_linear_parts = jax.jit(jax.vmap(_linear_parts))   # one system per batch element
+
+
+def check_linear_loop(system, xs, us, plans, batched: bool = False, rtol: float = LINEARITY_RTOL) -> None:
+    """Refuse a closed loop whose windows were the QUBO of ``x⁺ = A x + B u`` (an ``is_linear``
+    system) where ``step`` is not: ``check_linearity``'s test, with the real ``step``, at every
+    applied transition ``(x_k, u_k)``, ``k < T``, and along each window ``t``'s chosen plan as the
+    windows predicted it, ``z_0 = x_t``, ``z_{j+1} = A z_j + B p_j`` (``j < N_c``).  ``xs``
+    ``(…, T+1, n_x)``, ``us`` ``(…, T, n_u)``, ``plans`` ``(…, W, N_c, n_u)``, leading axes a batch
+    (``batched``: the system's leaves carry it too).  One vectorised ``step`` over all points;
+    points with a non-finite ``x`` or ``u`` (a diverged loop) are not compared.  The shipped
+    ``LinearSystem``, ``A x + B u`` by definition, and traced values are not checked."""
+    if type(system) is LinearSystem or not all(is_concrete(leaf) for leaf in (*jax.tree.leaves(system), xs)):
+        return
+    xs, us, plans = (np.asarray(a, np.float64) for a in (xs, us, plans))
+    lead = xs.shape[:-2]  # () for one solve, (B,) for a batch
+    xs, us, plans = (a.reshape((-1,) + a.shape[len(lead):]) for a in (xs, us, plans))
+    A, B = (np.asarray(m, np.float64) for m in (system.A, system.B))
+    A, B = (np.broadcast_to(m.reshape((-1,) + m.shape[-2:]), (xs.shape[0],) + m.shape[-2:]) for m in (A, B))
+    n_t, (n_w, n_c) = us.shape[1], plans.shape[1:3]
+    z, predicted = xs[:, :n_w], []
+    for j in range(n_c):  # the window's linear prediction: N_c small steps, all windows at once
+        predicted.append(z)
+        z = np.einsum("bij,bwj->bwi", A, z) + np.einsum("bij,bwj->bwi", B, plans[:, :, j])
+    points_x = np.concatenate([xs[:, :-1], np.stack(predicted, 2).reshape(xs.shape[0], -1, xs.shape[-1])], 1)
+    points_u = np.concatenate([us, plans.reshape(xs.shape[0], -1, us.shape[-1])], 1)
+    if batched:
+        parts = _batched_linear_parts(system, jnp.asarray(points_x), jnp.asarray(points_u))
+    else:
+        flat = _linear_parts(system, jnp.asarray(points_x.reshape(-1, xs.shape[-1])),
+                             jnp.asarray(points_u.reshape(-1, us.shape[-1])))
+        parts = [a.reshape(points_x.shape) for a in flat]
+    f, lin, size = (np.asarray(a) for a in parts)
+    gap, bad = _mismatch(f, lin, size, rtol)
+    bad &= np.isfinite(points_x).all(-1) & np.isfinite(points_u).all(-1)
+    if not bad.any():
+        return
+    b, i = (int(v) for v in np.argwhere(bad)[0])
+    where = (f"the applied transition at time step k = {i}" if i < n_t else
+             f"window t = {(i - n_t) // n_c}'s predicted step k = {(i - n_t) // n_c + (i - n_t) % n_c} "
+             f"(its plan's row {(i - n_t) % n_c})")
+    element = f" (element {b} of the batch)" if lead else ""
+    name = type(system).__name__
+    with np.printoptions(precision=6):
+        raise ValueError(
+            f"{name}.is_linear is True, so this solve's windows were the QUBO of x⁺ = A x + B u, but {name}.step "
+            f"is not A x + B u along the closed loop{element}: at {where}, x = {points_x[b, i]}, "
+            f"u = {points_u[b, i]}, step gives {f[b, i]} and A x + B u gives {lin[b, i]} (off by up to "
+            f"{_largest(gap[b, i]):.3g}). The construction's check samples a few points and cannot prove "
+            f"linearity; this solve is refused. Set is_linear = False on {name} (the windows then roll step "
+            "out), or make step exactly A x + B u")
 
 
 @pytree_dataclass
@@ -273,6 +332,8 @@ class LinearSystem:
         if B.shape[0] != A.shape[0] or B.shape[1] == 0:
             raise ValueError(f"B must have shape ({A.shape[0]}, n_u) with n_u >= 1 to match "
                              f"A of shape {tuple(A.shape)}, got {tuple(B.shape)}")
+        check_normal("A", A)
+        check_normal("B", B)
         set_field(self, "A", A)
         set_field(self, "B", B)
 

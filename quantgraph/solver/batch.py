@@ -13,8 +13,9 @@ import numpy as np
 from quantgraph._checks import as_float_array, check_int, check_key, format_bytes, is_concrete, memory_limit_bytes
 from quantgraph.model.problem import TrajectoryProblem
 from quantgraph.search import budgets
-from quantgraph.solver.config import (MAX_CHUNK, ROLLOUT_BATCH, QuantGraphConfig, check_config, check_search,
-                                      solve_bytes, streams_window, watched)
+from quantgraph.model.systems import check_linear_loop
+from quantgraph.solver.config import (MAX_CHUNK, ROLLOUT_BATCH, QuantGraphConfig, check_config, check_loop_time,
+                                      check_search, qubo_windows, solve_bytes, streams_window, watched)
 from quantgraph.solver.receding import solve_traced
 from quantgraph.solver.soft import check_temperature
 from quantgraph.solver.results import Solution, raise_on_failure
@@ -108,6 +109,7 @@ def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = Qua
     n = n_problems if x0 is None else x0.shape[0]
     keys = _check_keys(keys, n)
     n = keys.shape[0]
+    check_loop_time(element, config, search, check, n, "solve_batch")
 
     devices = jax.devices()
     mesh = jax.sharding.Mesh(np.array(devices), (BATCH_AXIS,)) if len(devices) > 1 else None
@@ -127,6 +129,8 @@ def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = Qua
                                                memory_limit=limit), is_watched)
         parts.append(sol if filled == size else jax.tree.map(lambda a: a[:filled], sol))
     solution = parts[0] if len(parts) == 1 else jax.tree.map(lambda *a: jnp.concatenate(a), *parts)
+    if qubo_windows(element):  # as in solve: step must have been A x + B u where each loop went
+        check_linear_loop(problem.system, solution.xs, solution.us, solution.plans, batched=n_problems is not None)
     if throw:
         raise_on_failure(solution, config.gas.stop)
     return solution

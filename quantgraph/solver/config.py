@@ -12,10 +12,13 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
+
 from quantgraph._checks import MEMORY_VARIABLE, check_int, check_window_size, format_bytes, memory_limit_bytes
 from quantgraph.model.problem import TrajectoryProblem
 from quantgraph.search import budgets
 from quantgraph.search.engines import Streaming, Tabulated
+from quantgraph.search.engines.counting import memory_pass_rate
 from quantgraph.search.engines.streaming import check_stream
 from quantgraph.search.gas import GasConfig, streaming_config, streams
 from quantgraph.solver.policies import POLICY_OBJECTS, is_policy
@@ -25,6 +28,16 @@ POLICIES = tuple(POLICY_OBJECTS)
 LOOKAHEADS = ("terminal", "next-stage")
 ROLLOUT_BATCH = 4096   # strings rolled out at once (window_costs' batch_size); ~16·(n_x + n_u + 2) bytes each
 MAX_CHUNK = 1024       # keys per compiled call of solve_batch; more adds memory, not speed
+LOOP_BUDGET = 3600.0   # seconds a whole solve may be expected to take (QuantGraphConfig.time_budget)
+# the closed loop's work besides its searches, in strings of a counting pass (memory_pass_rate), measured
+# on a loaded 2-core EPYC at 5.2e8 strings/s: a step of a window QUBO's scan over T (1.6-2.9 us), a step
+# of a batch of rollouts (16-22 us at 64 strings) and each string's share of it (25-90 for the double
+# integrator and the cart pole); and each search's fixed cost past its engine's estimate (the loop's step,
+# setup and bookkeeping: 2-4 ms measured per search of 10-12 bits in the paper's double integrator)
+SEARCH_STRINGS = 1e6
+QUBO_STEP_STRINGS = 1500.0
+ROLLOUT_STEP_STRINGS = 8192.0
+STRING_STEP_STRINGS = 64.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,6 +60,10 @@ class QuantGraphConfig:
         state part of ``ℓ_{k+1}``; ``φ`` at the last step).
       window_terminal: whether a window charges ``φ`` at its end (the text,
         default) or only its running costs (``False``, the scripts).
+      time_budget: seconds a whole solve (every window and the local stage; a batch: every
+        element) may be expected to take, ``None``: no limit; checked before any work
+        (``check_loop_time``; each search has its engine's own ``time_budget`` too).  Not part
+        of the compiled program: configs that differ only in it compare equal.
     """
 
     local_bits: int | None = None
@@ -57,8 +74,10 @@ class QuantGraphConfig:
     prediction_horizon: int | None = None
     local_lookahead: str = "terminal"
     window_terminal: bool = True
+    time_budget: float | None = dataclasses.field(default=LOOP_BUDGET, compare=False)
 
     def __post_init__(self):
+        object.__setattr__(self, "time_budget", budgets.check_budget(self.time_budget))
         if self.local_bits is not None:
             check_int("local_bits", self.local_bits, 1, 31)
         if isinstance(self.global_bits, (list, tuple)):
@@ -118,6 +137,10 @@ def check_config(problem: TrajectoryProblem, config: QuantGraphConfig, search: s
         raise TypeError(f"problem must be a TrajectoryProblem, got {type(problem).__name__}")
     if not isinstance(config, QuantGraphConfig):
         raise TypeError(f"config must be a QuantGraphConfig, got {type(config).__name__}")
+    if np.ndim(problem.x0) != 1:
+        raise ValueError(f"problem is a batch (its x0 has shape {np.shape(problem.x0)}: built under jax.vmap, every "
+                         "leaf leads with a batch axis); solve it with quantgraph.solve_batch(problem, keys, ...), "
+                         "or pass one element")
     n_c = config.control_horizon
     if n_c > problem.horizon:
         raise ValueError(f"control_horizon must be <= the horizon T={problem.horizon}, got {n_c}")
@@ -149,6 +172,73 @@ def check_config(problem: TrajectoryProblem, config: QuantGraphConfig, search: s
             budgets.check_time(searcher, n_bits, config.gas, what, passes=1.0 if check else 0.0)
         elif search == "exhaustive":
             budgets.check_time(searcher, n_bits, config.gas, what, passes=1.0, search=False)
+
+
+def loop_work(problem: TrajectoryProblem, config: QuantGraphConfig, search: str = "gas",
+              check: bool = True) -> list[budgets.Estimate]:
+    """The work of one solve, one ``search.budgets.Estimate`` per kind: each global window's search
+    (the engine's ``estimate``, as ``check_config`` times it, plus the exhaustive check's pass) times
+    the windows of its width; their costs: a QUBO's scan over the ``T`` steps and one pass over the
+    strings, or every string rolled out over the steps its window predicts; and the local stage's
+    ``T`` one-step searches and costs."""
+    T, window = problem.horizon, config.window
+    n_windows = len(window.starts(T))
+    qubo = qubo_windows(problem)
+    work = []
+    for n_bits, searcher, what, streamed in window_searches(problem, config):
+        local = what.startswith("local")
+        strings = 2.0**n_bits
+        if local:
+            count, steps = T, float(T)
+            costs = steps * (ROLLOUT_STEP_STRINGS + strings * STRING_STEP_STRINGS)
+        else:
+            starts = (window.starts(T) if not isinstance(config.global_bits, tuple) else
+                      [t for t, b in enumerate(config.bits_per_window(n_windows))
+                       if b * problem.n_inputs * config.control_horizon == n_bits])
+            count, steps = len(starts), _predicted_steps(window, T, starts)
+            costs = (count * (T * QUBO_STEP_STRINGS + (0.0 if streamed else strings)) if qubo else
+                     steps * (-(-strings // ROLLOUT_BATCH) * ROLLOUT_STEP_STRINGS + strings * STRING_STEP_STRINGS))
+        work.append(budgets.Estimate(costs + count * SEARCH_STRINGS, memory_pass_rate, "strings",
+                                     f"the costs and loop steps of {count} windows of {n_bits} bits ({what})", ""))
+        found = budgets.estimate(searcher, n_bits, config.gas)
+        if found is not None and (local or search != "soft" and search != "straight-through"):
+            if not local and search != "gas":  # exhaustive (or the soft searches): one pass, no GroverMin
+                found = found._replace(strings=strings)
+            elif not local and check:
+                found = found.plus(strings)
+            work.append(found._replace(strings=count * found.strings, work=f"{count} searches: {found.work}"))
+    return work
+
+
+def _predicted_steps(window: Window, T: int, starts) -> float:
+    """``Σ_t (e_t − t)`` over the window ``starts`` (a ``range``: in closed form, with
+    ``e_t − t = min(N_p, T − t)``)."""
+    if not isinstance(starts, range):
+        return float(sum(window.end(t, T) - t for t in starts))
+    a, b, n_p = starts.start, starts.stop, window.prediction_horizon
+    cut = a if n_p is None else min(max(T - n_p + 1, a), b)   # t < cut predicts N_p steps, later ones T − t
+    return float((cut - a) * (n_p or 0)) + (b - cut) * T - (cut + b - 1) * (b - cut) / 2
+
+
+def check_loop_time(problem: TrajectoryProblem, config: QuantGraphConfig, search: str = "gas", check: bool = True,
+                    elements: int = 1, what: str = "solve") -> None:
+    """Refuse, before any work, a solve (``elements`` of them: a batch) whose ``loop_work`` is
+    expected to take more than ``config.time_budget`` seconds (accepted without measuring a rate
+    where it fits the budget even at ``search.budgets.SLOW_RATE``)."""
+    budget = config.time_budget
+    work = loop_work(problem, config, search, check) if budget is not None else []
+    if not work or elements * sum(w.strings for w in work) / budgets.SLOW_RATE <= budget:
+        return
+    seconds = elements * sum(w.seconds() for w in work)
+    if seconds > budget:
+        n_windows = len(config.window.starts(problem.horizon))
+        batch = f" for a batch of {elements} elements" if elements > 1 else ""
+        raise ValueError(
+            f"{what}: the closed loop over T={problem.horizon} steps ({n_windows} windows"
+            f"{', a local stage' if config.local_bits is not None else ''}){batch} is expected to take about "
+            f"{seconds:.3g} s here, compilation excluded ({'; '.join(w.work for w in work)}), more than "
+            f"QuantGraphConfig.time_budget={budget:g} s. Use a shorter horizon or fewer bits, a larger "
+            "time_budget, or QuantGraphConfig(..., time_budget=None) to run it anyway")
 
 
 def window_searches(problem: TrajectoryProblem, config: QuantGraphConfig, limit: int | None = None):

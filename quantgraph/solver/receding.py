@@ -31,14 +31,14 @@ import jax.numpy as jnp
 
 from quantgraph._checks import check_key, memory_limit_bytes
 from quantgraph.model.problem import TrajectoryProblem, trajectory_cost, trajectory_feasible
-from quantgraph.model.systems import rollout
+from quantgraph.model.systems import check_linear_loop, rollout
 from quantgraph.search.engines.counting import CostTable
 from quantgraph.search.engines.streaming import QuboStream
 from quantgraph.search.gas import grover_min_traced, stream_search, streaming_config
 from quantgraph.search.results import RESULTS
 from quantgraph.search import budgets
-from quantgraph.solver.config import (ROLLOUT_BATCH, QuantGraphConfig, check_config, check_search, streams_window,
-                                      watched)
+from quantgraph.solver.config import (ROLLOUT_BATCH, QuantGraphConfig, check_config, check_loop_time, check_search,
+                                      qubo_windows, streams_window, watched)
 from quantgraph.solver.local import local_stage_traced
 from quantgraph.solver.soft import SOFT_SEARCHES, check_temperature, soft_decision
 from quantgraph.solver.results import Solution, raise_on_failure
@@ -86,14 +86,21 @@ def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraph
 
     Each window's search is refused before any work if it is expected to take more than its
     engine's ``time_budget``, and stopped (``search.results.TimeBudgetExceeded``) if it runs past
-    it (``search.budgets``).
+    it (``search.budgets``); the whole closed loop is refused before any work if it is expected to
+    take more than ``config.time_budget`` (``config.check_loop_time``).  A system of one's own with
+    ``is_linear`` (its windows the QUBO of ``A``, ``B``) is checked after the loop: ``step`` must be
+    ``A x + B u`` at every applied transition and along every window's chosen plan
+    (``systems.check_linear_loop``), or the solve is refused.
     """
     check_config(problem, config, search, check)
     check_search(search, check, throw, config)
+    check_loop_time(problem, config, search, check)
     temperature = check_temperature(search, temperature)
     key, limit = check_key(key), memory_limit_bytes()
     solution = budgets.run(lambda: _solve(problem, key, config, search, check, temperature, limit),
                            watched(problem, config, search, limit))
+    if qubo_windows(problem):  # solved through A and B: step must have been A x + B u where the loop went
+        check_linear_loop(problem.system, solution.xs, solution.us, solution.plans)
     if throw:
         raise_on_failure(solution, config.gas.stop)
     return solution

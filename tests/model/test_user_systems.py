@@ -143,6 +143,62 @@ def test_round_off_between_step_and_a_x_plus_b_u_is_accepted_and_linear_system_p
     qg.TrajectoryProblem(qg.LinearSystem(A, B), cost, qg.ControlGrid(-3.0, 7.0, 2), 3, jnp.zeros(3))
 
 
+@qg.system
+class SpeedLimited:
+    """``Direct``'s matrices with the speed clipped to ``|v| ≤ vmax``: ``A x + B u`` near the origin
+    only, so it passes the construction's sampled check (issue 27's review: its closed loop cost
+    336.49 solved as the linear model against 241.99 on the real step)."""
+    A: jax.Array
+    B: jax.Array
+    vmax: float = 6.0
+    n_states, n_inputs, is_linear = 2, 1, True
+
+    def step(self, x, u, ops=JAX_OPS):
+        nxt = ops.matvec(self.A, x) + ops.matvec(self.B, u)
+        return jnp.stack([nxt[0], jnp.clip(nxt[1], -self.vmax, self.vmax)])
+
+
+SAT_A, SAT_B = np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[0.05], [1.0]])
+
+
+def test_a_step_linear_only_near_the_origin_is_refused_along_the_closed_loop():
+    """It passes ``TrajectoryProblem``'s sampled check, and before the solve returned the linear
+    model's loop as if it were the real one (every window "optimal")."""
+    cost = qg.QuadraticCost(Q=np.diag([1.0, 0.0]), R=np.array([[0.0]]), P=np.diag([10.0, 0.0]),
+                            x_ref=np.array([40.0, 0.0]))
+    problem = qg.TrajectoryProblem(SpeedLimited(SAT_A, SAT_B), cost, qg.ControlGrid(-2.0, 2.0, 2), 8, jnp.zeros(2))
+    config = qg.QuantGraphConfig(global_bits=2, control_horizon=2)
+    with pytest.raises(ValueError, match=r"SpeedLimited.step is not A x \+ B u along the closed loop: at the applied "
+                                         r"transition at time step k = 3, x = \[0.9 6. \], u = \[2.\], step gives "
+                                         r"\[1.6 6. \] and A x \+ B u gives \[1.6 8. \] \(off by up to 2\).*"
+                                         r"Set is_linear = False on SpeedLimited"):
+        qg.solve(problem, jax.random.key(0), config, search="exhaustive", check=False)
+
+
+def test_check_linear_loop_compares_every_transition_and_every_predicted_plan_at_once():
+    """``check_linear_loop`` on the arrays ``solve``/``solve_batch`` return: a plan row that no
+    transition applied is compared along the window's linear prediction; a batch names its element;
+    a diverged (non-finite) point and the shipped ``LinearSystem`` are not compared."""
+    from quantgraph.model.systems import check_linear_loop
+
+    system, zeros = SpeedLimited(SAT_A, SAT_B, 1.0), np.zeros((4, 2))
+    us, plans = np.zeros((3, 1)), np.zeros((2, 2, 1))
+    check_linear_loop(system, zeros, us, plans)  # the origin: linear
+    ahead = plans.copy()
+    ahead[0, 1] = 2.0  # window 0's second row, never applied: from z_1 = 0, v = 2 is clipped to 1
+    with pytest.raises(ValueError, match=r"at window t = 0's predicted step k = 1 \(its plan's row 1\), "
+                                         r"x = \[0. 0.\], u = \[2.\], step gives \[0.1 1. \] and A x \+ B u "
+                                         r"gives \[0.1 2. \]"):
+        check_linear_loop(system, zeros, us, ahead)
+    batch = SpeedLimited(np.stack([SAT_A] * 2), np.stack([SAT_B] * 2), np.array([1.0, 10.0]))  # as under vmap
+    check_linear_loop(batch, np.stack([zeros] * 2), np.stack([us] * 2), np.stack([plans, ahead]), batched=True)
+    with pytest.raises(ValueError, match=r"along the closed loop \(element 0 of the batch\)"):
+        check_linear_loop(batch, np.stack([zeros] * 2), np.stack([us] * 2), np.stack([ahead, plans]), batched=True)
+    diverged = np.full((4, 2), np.inf)
+    check_linear_loop(Direct(AD, BD), diverged, us, plans)
+    check_linear_loop(qg.LinearSystem(AD, BD), zeros, us, ahead)
+
+
 # ------------------------------------------------------------------ 2. is_linear needs A and B
 
 def test_is_linear_without_a_and_b_is_refused_when_declared():
@@ -190,6 +246,8 @@ jax.tree_util.register_pytree_node(_Registered, lambda s: (tuple(getattr(s, n) f
     (_Registered(True, A=np.eye(1), B="one"), TypeError, r"field of value 'one', which is not a number"),
     (_Registered(True, A=[[1.0]], B=np.eye(1)), TypeError, r"_Registered.A must be a real array .*got list"),
     (_Registered("yes", A=np.eye(1), B=np.eye(1)), TypeError, r"is_linear must be True or False, got 'yes'"),
+    # XLA flushes a subnormal to 0 on CPU: the QUBO would use another B than the one given
+    (_Registered(True, A=np.eye(1), B=np.array([[1e-320]])), ValueError, r"_Registered.B has a subnormal entry 1e-320"),
 ])
 def test_is_linear_matrices_are_checked_at_the_problem(system, error, match):
     """Before: ``AttributeError`` (or a shape error) from inside the QUBO builder."""
@@ -197,29 +255,43 @@ def test_is_linear_matrices_are_checked_at_the_problem(system, error, match):
         _problem(system, cost=COST1, grid=GRID1, x0=(1.0,))
 
 
-def test_declarations_of_a_system_class_are_checked_at_the_decorator():
-    with pytest.raises(TypeError, match=r"is_linear has a type annotation"):
-        @qg.system
-        class Annotated:
-            is_linear: bool = False
-            n_states, n_inputs = 1, 1
+@pytest.mark.parametrize("body, match", [
+    ({"__annotations__": {"is_linear": bool}, "is_linear": False}, r"is_linear has a type annotation"),
+    ({"is_linear": "no"}, r"is_linear must be True or False, got 'no'"),
+    ({"step": None}, r"Declared must define step\(self, x, u"),
+])
+def test_declarations_of_a_system_class_are_checked_at_the_decorator(body, match):
+    attrs = {"n_states": 1, "n_inputs": 1, "step": lambda self, x, u, ops=JAX_OPS: x, **body}
+    with pytest.raises(TypeError, match=match):
+        qg.system(type("Declared", (), attrs))
 
-            def step(self, x, u):
-                return x
 
-    with pytest.raises(TypeError, match=r"is_linear must be True or False, got 'no'"):
-        @qg.system
-        class Worded:
-            is_linear = "no"
-            n_states, n_inputs = 1, 1
+@pytest.mark.parametrize("n_states, error, match", [
+    (np.int64(1), None, None),                      # a numpy integer is a count (before: refused)
+    (np.array(1), None, None),
+    (True, TypeError, r"Counted.n_states must be an integer, got True"),
+    (1.0, TypeError, r"Counted.n_states must be an integer, got 1.0"),
+    (0, ValueError, r"Counted.n_states must be >= 1, got 0"),
+])
+def test_the_counts_of_a_system_are_integers_numpy_ones_included(n_states, error, match):
+    system = qg.system(type("Counted", (), {"n_states": n_states, "n_inputs": np.int32(1),
+                                            "step": lambda self, x, u, ops=JAX_OPS: x + u}))()
+    if error is None:
+        assert _problem(system, cost=COST1, grid=GRID1, x0=(1.0,)).n_states == 1
+    else:
+        with pytest.raises(error, match=match):
+            _problem(system, cost=COST1, grid=GRID1, x0=(1.0,))
 
-            def step(self, x, u):
-                return x
 
-    with pytest.raises(TypeError, match=r"NoStep must define step\(self, x, u"):
-        @qg.system
-        class NoStep:
-            n_states, n_inputs = 1, 1
+def test_a_system_that_is_no_pytree_is_refused_naming_the_decorator():
+    class Plain:
+        n_states, n_inputs = 1, 1
+
+        def step(self, x, u, ops=JAX_OPS):
+            return x + u
+
+    with pytest.raises(TypeError, match=r"system must be a JAX pytree.*Plain is not: decorate its class"):
+        _problem(Plain(), cost=COST1, grid=GRID1, x0=(1.0,))
 
 
 @pytest.mark.parametrize("value", [[1, 2], {"a": 1}, np.array([1.0, 2.0])])

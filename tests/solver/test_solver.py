@@ -158,6 +158,41 @@ def test_bad_solver_input(build, match):
         build()
 
 
+def test_a_batched_problem_given_to_solve_is_pointed_to_solve_batch():
+    """Built under ``jax.vmap`` every leaf leads with the batch axis; before, ``solve`` failed on a
+    shape deep inside its checks."""
+    problems = jax.tree.map(lambda a: np.stack([a] * 3), qg.double_integrator_problem())  # what vmap builds
+    for call in (qg.solve, qg.local_stage):
+        with pytest.raises(ValueError, match=r"problem is a batch \(its x0 has shape \(3, 2\).*solve_batch"):
+            call(problems, jax.random.key(0), PAPER)
+
+
+def test_a_closed_loop_expected_to_pass_its_time_budget_is_refused_before_any_work(monkeypatch):
+    """Before, only each window's search had a budget: ``--horizon 10000`` ran with no estimate.
+    The rate is pinned (no kernel is timed); the paper's loop at T = 12 takes about 0.06 s."""
+    from quantgraph.search import budgets
+    from quantgraph.solver.config import check_loop_time, loop_work
+
+    monkeypatch.setitem(budgets._RATES, "memory pass", 1e9)
+    problem, tiny = qg.double_integrator_problem(), qg.QuantGraphConfig(local_bits=10, time_budget=1e-3)
+    seconds = sum(w.seconds() for w in loop_work(problem, tiny))
+    assert 0.01 < seconds < 0.1, seconds
+    expected = (rf"the closed loop over T=12 steps \(11 windows, a local stage\) is expected to take about "
+                rf"{seconds:.3g} s here.*more than QuantGraphConfig.time_budget=0.001 s.*time_budget=None")
+    with pytest.raises(ValueError, match="solve: " + expected):
+        qg.solve(problem, jax.random.key(0), tiny)
+    with pytest.raises(ValueError, match=r"solve_batch: .*for a batch of 4 elements is expected to take about "
+                                         rf"{4 * seconds:.3g} s"):
+        qg.solve_batch(problem, jax.random.split(jax.random.key(0), 4), tiny)
+    long = qg.double_integrator_problem(horizon=10_000)
+    check_loop_time(long, PAPER)   # the default budget (an hour) takes it: about 100 s at this rate
+    with pytest.raises(ValueError, match=r"T=10000 steps \(9999 windows, a local stage\).*time_budget=60 s"):
+        check_loop_time(long, qg.QuantGraphConfig(local_bits=10, time_budget=60))
+    assert qg.QuantGraphConfig(time_budget=None) == PAPER.__class__()  # not part of the compiled program
+    with pytest.raises(ValueError, match=r"time_budget must be a positive number of seconds or None, got 0"):
+        qg.QuantGraphConfig(time_budget=0)
+
+
 @pytest.mark.parametrize("state,expected", [
     ((0.0, 0.049, 0.0, 0.49), True), ((0.0, 0.051, 0.0, 0.0), False), ((0.0, 0.0, 0.0, -0.51), False),
     ((5.0, 2 * np.pi - 0.04, 9.0, 0.0), True), ((0.0, -2 * np.pi + 0.04, 0.0, 0.3), True),

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import quantgraph as qg
+from quantgraph.interop import parse_lp
 from quantgraph.window.qubo import window_qubo_traced, all_costs_traced
 from quantgraph.window.rollout import window_costs_traced
 from quantgraph.window.spec import Window
@@ -356,3 +357,23 @@ def test_all_costs_into_a_donated_buffer(rng):
         jax.jit(lambda b: qg.all_costs(qubo, out=b))(jnp.zeros(2**10))
     np.testing.assert_array_equal(np.asarray(qg.all_costs(qubo, "float32", out=jnp.zeros(2**10, jnp.float32))),
                                   np.asarray(qg.all_costs(qubo, "float32")))
+
+
+@pytest.mark.parametrize("build, match", [
+    (lambda: qg.make_qubo(np.zeros((1, 1)), [-1e-320]), r"q has a subnormal entry -1e-320 at index \(0,\)"),
+    (lambda: qg.make_qubo([[0.0, 5e-324], [0.0, 0.0]], [1.0, 1.0]), r"Q has a subnormal entry 5e-324 at index \(0, 1\)"),
+    (lambda: qg.make_qubo(np.zeros((1, 1)), [1.0], 1e-310), r"c has a subnormal entry 1e-310"),
+    (lambda: parse_lp("Minimize\n obj: 1e-320 x + y\nBinary\n x y\nEnd"),
+     r"the coefficient of x is 1e-320, subnormal"),
+    (lambda: parse_lp("Minimize\n obj: x + [ 2e-320 x * y ] / 2\nBinary\n x y\nEnd"),
+     r"the coefficient of x \* y is 1e-320, subnormal"),
+    (lambda: qg.QuadraticCost(Q=np.diag([1.0, 1e-320]), R=1.0), r"Q has a subnormal entry 1e-320 at index \(1, 1\)"),
+    (lambda: qg.LinearSystem(np.eye(2), [[1e-320], [1.0]]), r"B has a subnormal entry 1e-320"),
+])
+def test_subnormal_coefficients_are_refused_naming_the_argument(build, match):
+    """XLA:CPU flushes subnormals to zero: before, a QUBO with q = -1e-320 on its one bit reported
+    b = 0 as optimal (the flushed tie), and an LP's 1e-320 coefficient vanished from its QUBO."""
+    with pytest.raises(ValueError, match=match):
+        build()
+    qubo = qg.make_qubo(np.zeros((1, 1)), [-2.3e-308])  # the smallest normals stay, and order the strings
+    assert int(np.argmin(np.asarray(qg.all_costs(qubo)))) == 1

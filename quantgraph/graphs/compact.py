@@ -24,6 +24,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from quantgraph._checks import check_window_size
+from quantgraph.search import budgets
+from quantgraph.search.engines.base import DEFAULT_TIME_BUDGET
 
 MAX_PATHS = 2**62       # path indices are int64
 CHUNK = 2**16           # strings decoded at once
@@ -124,33 +126,83 @@ def _reachable(heads, source: int) -> list[bool]:
     return seen
 
 
-def compact_costs(encoding: CompactEncoding) -> jax.Array:
+def compact_costs(encoding: CompactEncoding, time_budget=DEFAULT_TIME_BUDGET,
+                  unlimited: str = "time_budget=None") -> jax.Array:
     """Every string's path cost, ``(2^n,)`` with ``n = ⌈log₂ P⌉``; ``+inf`` at and above ``P``
-    (decoded ``CHUNK`` strings at a time)."""
+    (decoded ``CHUNK`` strings at a time).  Refused before any work past the memory limit, or past
+    ``time_budget`` seconds (``None``: no limit; ``solve_graph`` passes its engine's, the budget of the
+    search that follows) at ``walk_estimate``'s time (``unlimited``: how to run it anyway)."""
     check_window_size(encoding.n_bits, BYTES_PER_STRING, "compact path costs",
                       "The graph has too many source→target paths for one window")
-    steps = -(-encoding.steps // 4) * 4   # a walk stays at the target: longer scans share compilations
-    return _all_costs(*_tables(encoding), encoding.n_paths, encoding.source, encoding.target,
-                      encoding.n_bits, steps)
+    tables = _tables(encoding)
+    steps = _scan_steps(encoding.steps)
+    check_walk_time(walk_estimate(encoding.n_bits, steps, int(tables[0].shape[1])), time_budget,
+                    "compact path costs", f"walking the {encoding.n_paths} paths of a window of {encoding.n_bits} "
+                    f"bits", unlimited)
+    return _all_costs(*tables, encoding.n_paths, encoding.source, encoding.target, encoding.n_bits, steps)
+
+
+def _scan_steps(steps: int) -> int:
+    """The walk's scan length: ``steps`` up to a multiple of 4 (a walk stays at the target once
+    there, so graphs of similar depth share one compilation)."""
+    return -(-steps // 4) * 4
+
+
+WALK_REFERENCE = (18, 16, 8)   # walk_rate's reference walk: 2^18 strings, 16 steps, 8 slots
+
+
+def walk_estimate(n_bits: int, steps: int, slots: int, rate=None) -> budgets.Estimate:
+    """A walk's work: ``2^n · L · (slots + 4)`` slot reads (each of ``L`` steps scans the node's
+    ``slots`` padded out-edges, plus the gathers and carries: the compact walk measured 10 ns + 3.3 ns
+    per slot per string-step on a loaded 2-core EPYC, about 3–6·10⁸ reads/s), at ``rate`` (default
+    ``walk_rate``; the per-step encoding's is ``dag.per_step_rate``)."""
+    return budgets.Estimate(2.0**n_bits * steps * (slots + 4), rate or walk_rate, "slot reads",
+                            f"2**{n_bits} strings walked {steps} steps over {slots} out-edge slots",
+                            "Use a graph with fewer source→target paths")
+
+
+def walk_rate() -> float:
+    """Slot reads per second of the compact walk on this machine: the median of three walks of
+    ``WALK_REFERENCE`` (``budgets.measured_rate``: once per process, the first time an estimate
+    needs it)."""
+    n, steps, slots = WALK_REFERENCE
+
+    def make():
+        zeros = jnp.zeros((64, slots), jnp.int64)
+        return lambda: _all_costs(zeros, jnp.zeros((64, slots)), zeros + 1, zeros, 2**n, 0, 1, n, steps)
+
+    return budgets.measured_rate("compact walk", make, 2**n * steps * (slots + 4))
+
+
+def check_walk_time(found: budgets.Estimate, time_budget, what: str, subject: str, unlimited: str) -> None:
+    """Refuse, before any work, a walk over every string whose estimate ``found`` exceeds
+    ``time_budget`` seconds (``None``: no limit), as the search engines refuse a search
+    (``budgets.check_estimate``: the message names the estimate, the budget and how to raise it)."""
+    budgets.check_estimate(found, budgets.check_budget(time_budget), what, subject, unlimited)
 
 
 def decode_compact(encoding: CompactEncoding, index: int) -> list[int] | None:
     """The node indices of path ``index``, or ``None`` at or above ``P``."""
     index = int(index)
-    if not 0 <= index < encoding.n_paths:
-        return None
-    node, rest, path = encoding.source, index, [encoding.source]
-    while node != encoding.target:
-        c = _slot(encoding.offset[node], encoding.via[node], rest)
-        rest -= int(encoding.offset[node, c])
-        node = int(encoding.successor[node, c])
-        path.append(node)
-    return path
+    return decode_compact_many(encoding, [index])[0] if 0 <= index < encoding.n_paths else None
 
 
-def _slot(offset, via, rest):
-    """The out-edge slot whose paths hold ``rest``: ``offset ≤ rest < offset + via``."""
-    return int(np.argmax((offset <= rest) & (rest < offset + via)))
+def decode_compact_many(encoding: CompactEncoding, indices) -> list[list[int]]:
+    """The node indices of the paths ``indices`` (each in ``[0, P)``) at once: ``path_walk``'s steps
+    in numpy, at each node the slot with ``offset ≤ rest < offset + via``."""
+    rest = np.asarray(indices, np.int64).reshape(-1)
+    node = np.full(rest.shape, encoding.source, np.int64)
+    visited = [node]
+    for _ in range(encoding.steps):
+        low, via = encoding.offset[node], encoding.via[node]
+        slot = np.argmax((low <= rest[:, None]) & (rest[:, None] < low + via), axis=1)
+        moving = node != encoding.target
+        rest = np.where(moving, rest - low[np.arange(node.size), slot], rest)
+        node = np.where(moving, encoding.successor[node, slot], node)
+        visited.append(node)
+    table = np.stack(visited, axis=1)   # each row stays at the target once there
+    ends = np.argmax(table == encoding.target, axis=1)
+    return [row[:end + 1].tolist() for row, end in zip(table, ends)]
 
 
 def _tables(encoding: CompactEncoding):

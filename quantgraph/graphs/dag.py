@@ -38,12 +38,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph._checks import (MEMORY_VARIABLE, _scalar, check_key, check_number, check_window_size, format_bytes,
+from quantgraph._checks import (MEMORY_VARIABLE, _scalar, _shown, check_key, check_window_size, format_bytes,
                                 memory_limit_bytes, set_field)
 from quantgraph._extras import require
-from quantgraph.graphs.compact import (check_path_costs, compact_costs, compact_encoding, decode_compact,
-                                      longest_path_edges)
+from quantgraph.graphs.compact import (check_path_costs, check_walk_time, compact_costs, compact_encoding,
+                                      decode_compact, decode_compact_many, longest_path_edges, walk_estimate)
 from quantgraph.model.encoding import fields_from_index
+from quantgraph.search import budgets
+from quantgraph.search.engines.base import DEFAULT_TIME_BUDGET
 from quantgraph.search.gas import GasConfig, grover_min
 from quantgraph.search.results import RESULTS, SolveError
 from quantgraph.solver.results import failed_windows
@@ -65,18 +67,18 @@ class WeightedDigraph:
     @classmethod
     def from_edges(cls, edges, nodes=None):
         """Build from ``[(u, v, w), ...]``; node names are any hashable values but bools and floats
-        (strings, ints, tuples such as a grid's ``(i, j)``); each weight a real number, finite and
-        ``>= 0`` (bools and complex numbers are refused).  ``nodes``: names kept even without an edge;
-        they come first, in the order given, then the edges' other names in order of first appearance."""
-        names, triples = _parse_edges(edges, cls.__name__, nodes)
-        tails, heads, weights = (np.asarray(c) for c in zip(*triples))
-        return cls._build(names, tails, heads, weights.astype(np.float64))
+        (strings, ints, tuples such as a grid's ``(i, j)``); each weight by the one rule of every
+        constructor (``edge_weights``: a real number, ``Fraction`` included and rounded to the nearest
+        float64, finite and ``>= 0``).  ``nodes``: names kept even without an edge; they come first, in
+        the order given, then the edges' other names in order of first appearance."""
+        names, tails, heads, weights = _parse_edges(edges, cls.__name__, nodes)
+        return cls._build(names, tails, heads, weights)
 
     @classmethod
     def from_arrays(cls, tails, heads, weights, nodes=None):
         """Build from three equal-length arrays, edge ``k`` being ``tails[k] → heads[k]`` of weight
-        ``weights[k]`` (node indices in ``0 … n−1``; real weights, finite and ``>= 0``: booleans,
-        complex numbers and strings are refused), checked vectorised: the way in for graphs of
+        ``weights[k]`` (node indices in ``0 … n−1``; weights by the rule of every constructor,
+        ``edge_weights``), checked vectorised: the way in for graphs of
         millions of edges.  ``nodes``: the names of indices ``0 … n−1`` (default the indices, ``n``
         one past the largest); nodes without edges are kept.  A graph needs at least one edge (every
         query asks for a path between two different nodes); the size is checked against the memory
@@ -89,7 +91,6 @@ class WeightedDigraph:
             raise ValueError(f"tails, heads and weights must be 1-d arrays of one length, got shapes "
                              f"{shapes[0]}, {shapes[1]} and {shapes[2]}")
         tails, heads = (_index_array(name, a) for name, a in (("tails", tails), ("heads", heads)))
-        weights = real_array("weights", weights)
         if nodes is None:
             largest = int(max(tails.max(), heads.max()))
             check_graph_size(f"{cls.__name__}.from_arrays: the largest node index is {largest}, so", largest + 1,
@@ -101,12 +102,15 @@ class WeightedDigraph:
             n = len(nodes)
             check_graph_size(f"{cls.__name__}.from_arrays: nodes names {n} nodes, so", n, tails.size)
         names = list(range(n)) if nodes is None else list(nodes)
-        _check_edge_arrays(cls.__name__, names, tails, heads, weights)
+        _check_edge_arrays(cls.__name__, names, tails, heads)
+        weights = edge_weights(weights, lambda k: f"the weight of edge {names[tails[k]]!r}->{names[heads[k]]!r} "
+                                                  f"(weights[{k}])")
         return cls._build(names, tails, heads, weights)
 
     def __post_init__(self):
         """A graph built directly, ``WeightedDigraph(nodes, edges)``, is checked as ``from_arrays``
-        checks its arrays (the ``from_*`` constructors check once, and skip this)."""
+        checks its arrays, weights by ``edge_weights`` (the ``from_*`` constructors check once, and skip
+        this)."""
         kind = type(self).__name__
         if not isinstance(self.nodes, tuple) or not isinstance(self.edges, tuple):
             raise TypeError(f"{kind}(nodes, edges) takes a tuple of node names and a tuple of (tail index, head "
@@ -119,8 +123,10 @@ class WeightedDigraph:
             raise ValueError(f"each edge of a {kind} must be a (tail index, head index, weight) triple, got {bad!r}")
         tails, heads, weights = (list(c) for c in zip(*self.edges))
         tails, heads = _index_array("edge tails", tails), _index_array("edge heads", heads)
-        weights = real_array("edge weights", weights)
-        _check_edge_arrays(kind, list(self.nodes), tails, heads, weights)
+        names = list(self.nodes)
+        _check_edge_arrays(kind, names, tails, heads)
+        weights = edge_weights(weights, lambda k: f"the weight of edge {names[tails[k]]!r}->{names[heads[k]]!r} "
+                                                  f"(edges[{k}])")
         set_field(self, "edges", tuple(zip(tails.tolist(), heads.tolist(), weights.tolist())))
 
     @classmethod
@@ -168,21 +174,23 @@ class WeightedDigraph:
         ``i → j``, explicit zeros of a sparse matrix included (zero weight); a dense matrix's zeros
         are no edge.  ``nodes``: the names of rows ``0 … n−1`` (default their indices); rows without
         edges stay nodes, so ``to_scipy`` gives the same matrix back (edges in row-major order).  The
-        matrix must hold real numbers (complex and boolean matrices are refused) and at least one edge;
-        its size is checked against the memory limit before it is converted."""
+        matrix must hold real numbers (complex and boolean matrices are refused; a dense object matrix,
+        of ``Fraction`` say, entry by entry) and at least one edge, its weights by the rule of every
+        constructor (``edge_weights``); its size is checked against the memory limit before it is
+        converted."""
         sparse = require("scipy.sparse", "graphs", f"{cls.__name__}.from_scipy")
         if sparse.issparse(matrix):
             shape, dtype = tuple(matrix.shape), matrix.dtype
         else:
             dense = np.asarray(matrix)
             shape, dtype = dense.shape, dense.dtype
-            if dense.ndim != 2 or not np.issubdtype(dtype, np.number):
+            if dense.ndim != 2 or not (np.issubdtype(dtype, np.number) or dtype == object):
                 raise TypeError(f"matrix must be a square numeric matrix, got {type(matrix).__name__} "
                                 f"of shape {dense.shape} and dtype {dtype}")
         if np.issubdtype(dtype, np.complexfloating):
             raise TypeError(f"matrix must be real, got dtype {dtype}: an edge weight has no imaginary part "
                             "(pass matrix.real if that is meant)")
-        if dtype == bool or not np.issubdtype(dtype, np.number):
+        if dtype == bool or not (np.issubdtype(dtype, np.number) or dtype == object):
             raise TypeError(f"matrix must hold real numbers (the weights), got dtype {dtype}")
         if len(shape) != 2 or shape[0] != shape[1]:
             raise ValueError(f"matrix must be square (n × n), got shape {tuple(shape)}")
@@ -288,7 +296,8 @@ class WeightedDAG(WeightedDigraph):
 
 
 def _parse_edges(edges, kind: str, nodes=None):
-    """Names (``nodes`` first, then by first appearance) and ``(tail, head, weight)`` index triples, checked."""
+    """Names (``nodes`` first, then by first appearance), tails, heads (index arrays) and weights
+    (``edge_weights``), checked."""
     if isinstance(edges, (str, bytes)) or not hasattr(edges, "__iter__"):
         raise TypeError(f"edges must be an iterable of (tail, head, weight), got {type(edges).__name__}")
     edges = list(edges)
@@ -318,23 +327,18 @@ def _parse_edges(edges, kind: str, nodes=None):
             if name not in seen:
                 seen[name] = len(names)
                 names.append(name)
-        w = _scalar(w)
-        if isinstance(w, (complex, np.complexfloating)):
-            raise TypeError(f"the weight of edge {u!r}->{v!r} must be real, got {w!r}: an edge weight has no "
-                            "imaginary part")
-        w = check_number(f"the weight of edge {u!r}->{v!r}", w)
-        if w < 0:
-            raise ValueError(f"the weight of edge {u!r}->{v!r} is {w!r}: weights must be >= 0 (a path's "
-                             "cost is the sum of its weights, compared with the local stage's τ₀)")
         if u == v:
             raise ValueError(f"edge {u!r}->{v!r} is a self-loop; a {kind} has none (it never shortens a path)")
         triples.append((seen[u], seen[v], w))
     pairs = [(a, b) for a, b, _ in triples]
+    weights = edge_weights([w for _, _, w in triples],
+                           lambda k: f"the weight of edge {names[pairs[k][0]]!r}->{names[pairs[k][1]]!r}")
     if len(set(pairs)) != len(pairs):
         once: set = set()
         dup = next(p for p in pairs if p in once or once.add(p))
         raise ValueError(f"edge {names[dup[0]]!r}->{names[dup[1]]!r} is given twice")
-    return names, triples
+    tails, heads = (np.array(c, np.int64) for c in zip(*pairs))
+    return names, tails, heads, weights
 
 
 GRAPH_BYTES_PER_ITEM = 400   # a graph's Python objects and tables, per node and per edge (measured: about 270)
@@ -352,37 +356,78 @@ def check_graph_size(what: str, n_nodes: int, n_edges: int) -> None:
                          f"{format_bytes(limit)} (half the RAM, or {MEMORY_VARIABLE})")
 
 
-def real_array(name: str, values) -> np.ndarray:
-    """``values`` as a float64 numpy array of real numbers; complex numbers, booleans, strings and other
-    non-numbers are refused, naming ``name`` (and the entry, where one entry is at fault)."""
+def real_number(value, subject: str) -> float:
+    """One real number as a float64, the rule of every weight and estimate: a ``numbers.Real``
+    (Python and numpy ints and floats, ``fractions.Fraction``; a 0-d array is unwrapped) that is not a
+    bool, stored as ``float(value)``: the nearest float64 (an int or a ``Fraction`` that a float64 cannot
+    hold exactly is rounded, as ``float`` rounds it; one past the largest float is a ``ValueError``).
+    Complex numbers, strings, ``Decimal`` and other non-numbers are a ``TypeError`` naming ``subject``."""
+    value = _scalar(value)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        why = ": it has no imaginary part" if isinstance(value, (complex, np.complexfloating)) else ""
+        raise TypeError(f"{subject} must be real (an int, a float or a Fraction; not a bool), got "
+                        f"{_shown(value)}{why}")
     try:
-        raw = np.asarray(values) if not isinstance(values, np.ndarray) else values
-    except OverflowError:   # a Python int past int64
-        raw = np.asarray(values, dtype=object)
+        return float(value)
+    except OverflowError:
+        raise ValueError(f"{subject} is {_shown(value)}, too large for a float64 (above about 1.8e308)") from None
+
+
+def real_array(name: str, values, subject=None) -> np.ndarray:
+    """``values`` as a float64 numpy array, entry ``k`` by ``real_number`` (named ``subject(k)``,
+    default ``name[k]``): a list, a tuple or an object array entry by entry; a numeric array at once
+    (the same rounding: ``astype(float64)``).  Arrays of complex numbers, booleans or strings are
+    refused as a whole, naming ``name``."""
+    subject = subject or (lambda k: f"{name}[{k}]")
+    if isinstance(values, (list, tuple)):
+        return np.array([real_number(v, subject(k)) if not _plain(v) else v for k, v in enumerate(values)],
+                        dtype=np.float64).reshape(len(values))
+    raw = np.asarray(values)
     if np.iscomplexobj(raw):
         raise TypeError(f"{name} must be real, got a complex array (dtype {raw.dtype}): an edge weight or a "
                         "cost estimate has no imaginary part (pass .real if that is meant)")
-    if isinstance(values, (list, tuple)):
-        flat = raw.reshape(-1).tolist() if raw.dtype == object else list(values) if raw.ndim == 1 else []
-        k = next((k for k, v in enumerate(flat) if isinstance(v, (bool, np.bool_, complex, np.complexfloating, str,
-                                                                  bytes))), None)
-        if k is not None:
-            raise TypeError(f"{name} must be real numbers, got {flat[k]!r} at {name}[{k}]")
     if raw.dtype == bool:
         raise TypeError(f"{name} must be real numbers, got booleans (dtype bool)")
     if raw.dtype == object:
         flat = raw.reshape(-1)
-        k = next((k for k, v in enumerate(flat) if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real)),
-                 None)
-        if k is not None:
-            raise TypeError(f"{name} must be real numbers, got {flat[k]!r} at {name}[{k}]")
-        try:
-            return raw.astype(np.float64)
-        except OverflowError:
-            raise ValueError(f"{name} holds an integer too large for a float64 (above about 1.8e308)") from None
+        return np.array([real_number(v, subject(k)) for k, v in enumerate(flat)], np.float64).reshape(raw.shape)
     if not (np.issubdtype(raw.dtype, np.integer) or np.issubdtype(raw.dtype, np.floating)):
         raise TypeError(f"{name} must be an array of real numbers, got dtype {raw.dtype}")
-    return raw.astype(np.float64)
+    with np.errstate(over="ignore"):
+        out = raw.astype(np.float64)
+    lost = np.flatnonzero(np.isinf(out).reshape(-1) & np.isfinite(raw).reshape(-1))   # a long double past float64
+    if lost.size:
+        k = int(lost[0])
+        raise ValueError(f"{subject(k)} is {raw.reshape(-1)[k]!r}, too large for a float64 (above about 1.8e308)")
+    return out
+
+
+def _plain(value) -> bool:
+    """A Python float or int already safe for ``np.array`` (the fast path of a long list)."""
+    return type(value) is float or (type(value) is int and -2**63 <= value < 2**63)
+
+
+def edge_weights(values, edge) -> np.ndarray:
+    """The weights of every constructor, one rule (``real_array``, then finite and ``>= 0``): each a
+    real number (``real_number``: Python and numpy ints and floats and ``fractions.Fraction``, stored as
+    the nearest float64, e.g. ``Fraction(1, 3)`` as ``float(Fraction(1, 3))``; bools, complex numbers,
+    strings and ``Decimal`` refused), finite and ``>= 0`` as given (``-0.0`` is 0; a negative
+    ``Fraction`` that rounds to ``-0.0`` is refused).  ``edge(k)`` names entry ``k``'s edge in errors:
+    ``"the weight of edge 'a'->'b'"``."""
+    out = real_array("weights", values, edge)
+    bad = ~np.isfinite(out) | (out < 0)
+    for k in np.flatnonzero((out == 0) & np.signbit(out)):   # -0.0 given, or a negative number rounded to it
+        bad[k] = _entry(values, k) < 0
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{edge(k)} is {_shown(_entry(values, k))}: weights must be >= 0 and finite (a path's "
+                         "cost is the sum of its weights)")
+    return out
+
+
+def _entry(values, k: int):
+    """Entry ``k`` of a list or array, as given (a 0-d array unwrapped)."""
+    return _scalar(values[k]) if isinstance(values, (list, tuple)) else np.asarray(values).reshape(-1)[k]
 
 
 def _check_dag(graph, what: str) -> None:
@@ -394,9 +439,9 @@ def _check_dag(graph, what: str) -> None:
                         "on a WeightedDigraph)")
 
 
-def _check_edge_arrays(kind: str, names: list, tails: np.ndarray, heads: np.ndarray, weights: np.ndarray) -> None:
-    """Node names hashable and distinct; edge ends node indices; weights finite and ``>= 0``; no
-    self-loop, no edge twice."""
+def _check_edge_arrays(kind: str, names: list, tails: np.ndarray, heads: np.ndarray) -> None:
+    """Node names hashable and distinct; edge ends node indices; no self-loop, no edge twice (the
+    weights: ``edge_weights``)."""
     for name in names:
         _check_name(name)
     if len(set(names)) != len(names):
@@ -406,11 +451,6 @@ def _check_edge_arrays(kind: str, names: list, tails: np.ndarray, heads: np.ndar
         if idx.min() < 0 or idx.max() >= n:
             k = int(np.flatnonzero((idx < 0) | (idx >= n))[0])
             raise ValueError(f"{what}[{k}] = {int(idx[k])} is not a node index in 0 … {n - 1}")
-    bad = ~np.isfinite(weights) | (weights < 0)
-    if bad.any():
-        k = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"weights[{k}] (edge {names[tails[k]]!r}->{names[heads[k]]!r}) is {float(weights[k])!r}: "
-                         "weights must be finite and >= 0")
     loops = tails == heads
     if loops.any():
         k = int(np.flatnonzero(loops)[0])
@@ -540,12 +580,44 @@ def _reaches(graph: WeightedDAG, target: int) -> list[bool]:
     return reach
 
 
-def path_costs(encoding: PathEncoding) -> jax.Array:
-    """Every string's path cost, ``(2**(L·b),)``; ``+inf`` for invalid strings."""
-    check_window_size(encoding.n_bits, 24, "path_costs",
-                      "Use a graph with fewer steps from source to target or fewer successors per node")
+def per_step_bytes(steps: int) -> int:
+    """Peak bytes per string of ``path_costs`` with ``L = steps``: ``16·(L + 2)``.  It holds every
+    string's ``L`` choices twice (``(2^n, L)`` int64 and the scan's transposed copy: ``16·L``), its
+    index, its cost and the walk's carries; XLA's memory analysis of the compiled walk gives
+    ``16·L + 16`` (plus a few KiB) at ``L = 4 … 26``, and the measured peak RSS ``375`` bytes per string at
+    ``L = n = 22`` (formula: 384)."""
+    return 16 * (steps + 2)
+
+
+def path_costs(encoding: PathEncoding, time_budget=DEFAULT_TIME_BUDGET, unlimited: str = "time_budget=None"
+               ) -> jax.Array:
+    """Every string's path cost, ``(2**(L·b),)``; ``+inf`` for invalid strings.  Refused, before
+    anything is allocated, past the memory limit at ``per_step_bytes(L)`` per string, or past
+    ``time_budget`` seconds (``None``: no limit; ``solve_graph`` passes its engine's) at
+    ``compact.walk_estimate``'s work and ``per_step_rate`` (measured 40–70 ns per string-step)."""
+    check_window_size(encoding.n_bits, per_step_bytes(encoding.steps), "path_costs (the per-step encoding)",
+                      "Use encoding='compact' (16 bytes per string, fewer strings), or a graph with fewer steps "
+                      "from source to target or fewer successors per node")
+    found = walk_estimate(encoding.n_bits, encoding.steps, 2**encoding.bits_per_step, per_step_rate)
+    check_walk_time(found._replace(instead="Use encoding='compact'"), time_budget, "path_costs (the per-step encoding)",
+                    f"walking the 2**{encoding.n_bits} strings of the per-step encoding", unlimited)
     return _path_costs(jnp.asarray(encoding.successor), jnp.asarray(encoding.weight),
                        encoding.steps, encoding.bits_per_step, encoding.source, encoding.target)
+
+
+PER_STEP_REFERENCE = (9, 2)   # per_step_rate's reference walk: 9 steps of 2 bits (2^18 strings)
+
+
+def per_step_rate() -> float:
+    """Slot reads per second (``compact.walk_estimate``'s unit) of the per-step walk on this machine:
+    the median of three walks of ``PER_STEP_REFERENCE`` (``budgets.measured_rate``: once per process)."""
+    steps, bits = PER_STEP_REFERENCE
+
+    def make():
+        successor, weight = jnp.zeros((64, 2**bits), jnp.int64), jnp.zeros((64, 2**bits))
+        return lambda: _path_costs(successor, weight, steps, bits, 0, 1)
+
+    return budgets.measured_rate("per-step walk", make, 2 ** (steps * bits) * steps * (2**bits + 4))
 
 
 def _walk(successor, weight, choices, source, target):
@@ -568,14 +640,23 @@ def _path_costs(successor, weight, steps, bits, source, target):
 
 def decode_path(encoding: PathEncoding, index: int) -> list[int] | None:
     """The node indices of string ``index``'s path, or ``None`` if it is invalid."""
-    node, path = encoding.source, [encoding.source]
-    for c in np.asarray(fields_from_index(int(index), encoding.steps, encoding.bits_per_step)):
-        node = int(encoding.successor[node, c])
-        if node < 0:
-            return None
-        if node != path[-1]:
-            path.append(node)
-    return path if node == encoding.target else None
+    return decode_paths(encoding, [int(index)])[0]
+
+
+def decode_paths(encoding: PathEncoding, indices) -> list[list[int] | None]:
+    """``decode_path`` of many strings at once (the choices ``(s >> k·b) & (2^b − 1)`` walked in
+    numpy); the target's self-loop adds no node."""
+    index = np.asarray(indices, np.int64).reshape(-1)
+    node = np.full(index.shape, encoding.source, np.int64)
+    visited = [node]
+    for k in range(encoding.steps):
+        choice = (index >> (k * encoding.bits_per_step)) & (2**encoding.bits_per_step - 1)
+        node = np.where(node >= 0, encoding.successor[np.maximum(node, 0), choice], -1)
+        visited.append(node)
+    table = np.stack(visited, axis=1)
+    ends = np.argmax(table == encoding.target, axis=1)
+    return [row[:end + 1].tolist() if last == encoding.target else None
+            for row, end, last in zip(table, ends, node)]
 
 
 class GraphSolution(NamedTuple):
@@ -627,7 +708,8 @@ def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasCon
     ``SolveError`` when a search did not succeed (a spent budget counts only without
     ``stop="budget"``).  A graph on which a ``source → target`` path's cost overflows to ``inf`` is
     refused (monolithic: any path, as its string would look like no path; receding: the optimum,
-    a window's continuation or the walk)."""
+    a window's continuation or the walk).  The monolithic window's costs (a walk of every string) are
+    refused before any work past the engine's ``time_budget`` (``search.budgets``), as its search is."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     if mode == "receding":
@@ -644,14 +726,19 @@ def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasCon
         if not isinstance(flag, (bool, np.bool_)):
             raise TypeError(f"{name} must be True or False, got {flag!r}")
     local, throw = bool(local), bool(throw)
+    if not isinstance(gas, GasConfig):
+        raise TypeError(f"gas must be a GasConfig, got {type(gas).__name__}")
     key = check_key(key)
+    engine = gas.base_engine   # the window's costs are timed against the search's budget
+    budget = (getattr(engine, "time_budget", None), f"GasConfig(engine={budgets.engine_call(engine)})")
     if encoding == "compact":
         compact = compact_encoding(graph, source, target)
-        costs, decode = compact_costs(compact), partial(decode_compact, compact)
+        costs, decode, many = compact_costs(compact, *budget), partial(decode_compact, compact), \
+            partial(decode_compact_many, compact)
         s, g, steps = compact.source, compact.target, compact.steps
     else:
         enc = path_encoding(graph, source, target)
-        costs, decode = path_costs(enc), partial(decode_path, enc)
+        costs, decode, many = path_costs(enc, *budget), partial(decode_path, enc), partial(decode_paths, enc)
         s, g, steps = enc.source, enc.target, enc.steps
     key_local, key_global = jax.random.split(key)
     local_nodes, local_cost, local_queries, local_status = [s], math.inf, 0, int(RESULTS.successful)
@@ -666,7 +753,7 @@ def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasCon
         nodes, cost = local_nodes, local_cost
     values = np.asarray(costs)
     valid = np.flatnonzero(np.isfinite(values))
-    paths = ([([graph.nodes[i] for i in decode(string)], float(values[string])) for string in valid]
+    paths = ([([graph.nodes[i] for i in walk], float(values[string])) for walk, string in zip(many(valid), valid)]
              if valid.size <= PATHS_LISTED else None)
     pruned = float(np.mean(values[valid] > local_cost)) if local else 0.0
     _, optimum = dag_shortest_path(graph, source, target)

@@ -28,6 +28,7 @@ import numpy as np
 from quantgraph._checks import check_int, check_number
 from quantgraph._extras import require
 from quantgraph.graphs.dag import WeightedDAG, WeightedDigraph, check_graph_size
+from quantgraph.graphs.receding import consistent_closure
 
 
 class GraphInstance(NamedTuple):
@@ -122,12 +123,15 @@ def _max_weight(max_weight) -> int:
 
 
 def euclidean_heuristic(instance: GraphInstance) -> np.ndarray:
-    """``h(v) = min_weight·|x_v − x_target|`` in node order: a consistent lower bound on the cost to the
-    target (each edge weighs at least ``min_weight`` times the distance it spans)."""
+    """``h(v) = min_weight·|x_v − x_target|`` in node order: a lower bound on the cost to the target
+    (each edge weighs at least ``min_weight`` times the distance it spans), consistent in exact
+    arithmetic and made so in floats, where the norms can miss the triangle inequality by rounding, by
+    ``receding.consistent_closure`` (which changes only the nodes where it misses)."""
     if instance.positions is None:
         raise ValueError(f"a {instance.family} instance has no node positions for a Euclidean estimate")
     t = instance.graph.index(instance.target)
-    return instance.min_weight * np.linalg.norm(instance.positions - instance.positions[t], axis=1)
+    bound = instance.min_weight * np.linalg.norm(instance.positions - instance.positions[t], axis=1)
+    return consistent_closure(instance.graph, bound)
 
 
 def build(family: str, nodes: int, seed: int) -> GraphInstance:

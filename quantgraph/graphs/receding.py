@@ -46,8 +46,8 @@ from __future__ import annotations
 
 import heapq
 import math
-import numbers
 import sys
+from fractions import Fraction
 from functools import partial
 from typing import NamedTuple
 
@@ -55,9 +55,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph._checks import _scalar, check_int, check_key
+from quantgraph._checks import check_int, check_key
 from quantgraph._extras import require
-from quantgraph.graphs.dag import WeightedDigraph, real_array
+from quantgraph.graphs.dag import WeightedDigraph, real_array, real_number
 from quantgraph.search.gas import GasConfig, grover_min, grover_min_traced
 from quantgraph.search.results import RESULTS
 
@@ -101,13 +101,26 @@ def dijkstra(graph, source, reverse: bool = False, target=None, potential=None) 
     ``potential`` ``h`` (node order, an array or a function of a node's name; each value a real
     number ``>= 0`` or ``+inf``) makes it A*, keyed by ``d + h``.  ``h`` is checked to be
     **consistent** (a consistency check, not only admissibility) on every edge ``u → v`` of the
-    search's direction: ``h(u) ≤ w + h(v)`` (``check_potential``: up to ``POTENTIAL_ULPS`` units in
-    the last place of rounding).  ``+inf`` at ``v`` imposes nothing; ``+inf`` at ``u`` with a finite
-    ``h(v)`` is refused (``u`` would reach the target), so the ``+inf`` nodes are exactly nodes that
-    cannot reach the target and only lead to one another: they are settled after every finite-keyed
-    node, by distance alone.  A node whose distance drops after it was settled (a potential
-    consistent only up to rounding) is settled again, so the distances without ``target`` are plain
-    Dijkstra's.  Raises ``ValueError`` when a reached node's distance (or ``d + h``) overflows ``inf``."""
+    search's direction: ``h(u) ≤ w + h(v)`` exactly, in the float64 sum the search adds
+    (``check_potential``, no slack).  ``+inf`` at ``v`` imposes nothing; ``+inf`` at ``u`` with a
+    finite ``h(v)`` is refused (``u`` would reach the target), so the ``+inf`` nodes are exactly nodes
+    that cannot reach the target and only lead to one another: they are settled after every
+    finite-keyed node, by distance alone.  A node whose distance drops after it was settled is settled
+    again, so the distances without ``target`` are plain Dijkstra's, exactly.
+
+    With ``target`` the distance returned there is Dijkstra's exactly too, float for float, although
+    float sums are not additive (a rounding can make a path cheaper than its real sum, so an ``h``
+    consistent in every sense can still rank a node too late; e.g. ``1 + 2⁻⁵⁴·1.5`` rounds back to
+    1): the search stops only once the smallest key ``K`` left satisfies
+    ``K·(1 − (2n − 1)·2⁻⁵³) ≥ d(target) + h(target)`` (``_stop_key``, exact; ``K ≥ d(target)``
+    without a potential).  Proof: ``h(u) ≤ fl(w + h(v)) ≤ (w + h(v))(1 + ε)``, ``ε = 2⁻⁵³``, telescoped
+    along the ``k ≤ n − 1`` edges of a simple path ``v → target`` gives
+    ``Σw ≥ h(v)(1 + ε)^−k − h(target)``; its float cost from ``d`` is at least ``(d + Σw)(1 − ε)^k``;
+    and ``K_v = fl(d + h(v)) ≤ (d + h(v))(1 + ε)``;
+    so every completion through an open node costs at least ``K·(1 − ε)^(2k+1) − h(target)``, and a
+    cheaper path would pass through an open node (label-correcting search).  The extra work over
+    stopping at the target is the nodes keyed within that relative margin (about ``2n·10⁻¹⁶``).
+    Raises ``ValueError`` when a reached node's distance (or ``d + h``) overflows ``inf``."""
     _check_graph(graph, "dijkstra")
     s = graph.index(source)
     if not isinstance(reverse, (bool, np.bool_)):
@@ -123,21 +136,18 @@ def dijkstra(graph, source, reverse: bool = False, target=None, potential=None) 
     return _dijkstra(graph, s, bool(reverse), g, h)
 
 
-POTENTIAL_ULPS = 4   # the rounding a consistent formula (a Euclidean distance, say) may miss by
-
-
 def check_potential(graph, h: np.ndarray, what: str = "potential", reverse: bool = False) -> None:
     """Refuse ``h`` (node order) unless it is consistent on every edge ``u → v`` (reversed with
-    ``reverse``): ``h(u) ≤ w + h(v)`` up to ``POTENTIAL_ULPS`` units in the last place of the larger
-    side; one vectorised pass.  ``+inf`` at ``v``: no condition; ``+inf`` at ``u`` with ``h(v)`` finite:
-    inconsistent.  With ``h(target) = 0`` consistency implies admissibility (``h(v)`` at most the
-    cost to the target, by induction along a shortest path)."""
+    ``reverse``): ``h(u) ≤ fl(w + h(v))`` exactly, the float64 sum the search adds, no slack (one
+    vectorised pass; ``consistent_closure`` lowers a lower bound that misses by rounding).  ``+inf`` at
+    ``v``: no condition; ``+inf`` at ``u`` with ``h(v)`` finite: inconsistent.  With ``h(target) = 0``
+    consistency implies admissibility (``h(v)`` at most the cost to the target, by induction along a
+    shortest path, up to the rounding ``dijkstra``'s stopping rule allows for)."""
     tails, heads = (graph.heads, graph.tails) if reverse else (graph.tails, graph.heads)
     w = graph.weights
     with np.errstate(invalid="ignore", over="ignore"):
         left, right = h[tails], w + h[heads]
-        scale = np.where(np.isfinite(left), np.maximum(np.abs(left), np.abs(right)), np.abs(right))
-        bad = np.isfinite(right) & (left > right + POTENTIAL_ULPS * np.spacing(scale))
+        bad = np.isfinite(h[heads]) & ((left > right) | np.isinf(left))
     if bad.any():
         k = int(np.flatnonzero(bad)[0])
         u, v = graph.nodes[tails[k]], graph.nodes[heads[k]]
@@ -145,8 +155,10 @@ def check_potential(graph, h: np.ndarray, what: str = "potential", reverse: bool
         raise ValueError(
             f"the {what} is not consistent on the edge {arrow}: {what}[{u!r}] = {float(left[k])!r} is more than "
             f"the edge's weight {float(w[k])!r} plus {what}[{v!r}] = {float(h[heads[k]])!r}; A* and the walk need "
-            f"h(u) <= w + h(v) on every edge (an estimate above the true cost, or +inf at a node that reaches "
-            f"the target, gives wrong distances)")
+            f"h(u) <= w + h(v) on every edge, exactly in floats (an estimate above the true cost, or +inf at a "
+            f"node that reaches the target, gives wrong distances; "
+            f"quantgraph.graphs.receding.consistent_closure(graph, h) lowers a lower bound that misses by rounding "
+            f"until it holds)")
 
 
 def _dijkstra(graph, source: int, reverse: bool = False, target: int | None = None, potential=None):
@@ -174,23 +186,41 @@ def _dijkstra(graph, source: int, reverse: bool = False, target: int | None = No
 
     push(source, 0.0)
     relaxed, overflow = 0, False
-    while live or dead:
-        _, v, d = heappop(live) if live else heappop(dead)
+    h_target = None if h is None or target is None else h[target]
+    stop = inf if target is None else _stop_key(dist[target], h_target, n)
+    while live or (dead and target is None):   # a +inf-potential node never leads to the target
+        key, v, d = heappop(live) if live else heappop(dead)
+        if key >= stop:
+            break      # no open node can lead to a shorter distance to the target (see dijkstra)
         if d > dist[v]:
             continue   # a stale entry: a shorter distance was found since
-        if v == target:
-            break
         for w, weight in heads[v]:
             relaxed += 1
             nd = d + weight
             if nd < dist[w]:
                 dist[w] = nd
                 push(w, nd)
+                if w == target:
+                    stop = _stop_key(nd, h_target, n)
             elif nd == inf:
                 overflow = True
     if overflow:
         _check_no_overflow(graph, heads, source, target, dist)
     return np.asarray(dist, float), relaxed
+
+
+def _stop_key(distance: float, h_target: float | None, n: int) -> float:
+    """The least float key ``K`` with ``K·(1 − (2n − 1)·2⁻⁵³) ≥ distance + h(target)`` (exact rational
+    arithmetic; ``+inf`` past the largest float): A* may stop once every key left is at least this,
+    and plain Dijkstra (``h_target`` ``None``) at ``distance`` itself (see ``dijkstra``)."""
+    if h_target is None or distance == math.inf:
+        return distance
+    bound = (Fraction(distance) + Fraction(h_target)) / (1 - Fraction(2 * n - 1, 2**53))
+    try:
+        key = float(bound)
+    except OverflowError:
+        return math.inf
+    return key if Fraction(key) >= bound else math.nextafter(key, math.inf)
 
 
 def _check_no_overflow(graph, heads, source: int, target: int | None, dist) -> None:
@@ -233,9 +263,8 @@ def landmark_heuristic(graph, target, landmarks: int | None = None, seed: int = 
     refused) picked farthest-first (the first at random, ``seed``; a node already chosen is not chosen
     again), with the exact distances from and to each by scipy's Dijkstra.  The bound is consistent in
     exact arithmetic; in floating point its differences can miss by rounding, so it is then lowered
-    to ``min(h(u), min_{u→v} w + h(v))`` closed over the graph (one Dijkstra from a super-source with
-    an edge of weight ``h(v)`` to each ``v``, on the reversed edges), which makes it exactly consistent
-    (``h(u) ≤ w + h(v)`` in floats) and keeps it a lower bound."""
+    to ``min(h(u), min_{u→v} w + h(v))`` closed over the graph (``consistent_closure``), which makes it
+    exactly consistent (``h(u) ≤ w + h(v)`` in floats) and keeps it a lower bound."""
     _check_graph(graph, "landmark_heuristic")
     n = len(graph.nodes)
     if landmarks is None:
@@ -247,7 +276,6 @@ def landmark_heuristic(graph, target, landmarks: int | None = None, seed: int = 
     g = graph.index(target)
     seed = check_int("seed", seed, 0)
     csgraph = require("scipy.sparse.csgraph", "graphs", "landmark_heuristic")
-    sparse = require("scipy.sparse", "graphs", "landmark_heuristic")
     forward = graph.to_scipy()[0]
     backward = forward.T.tocsr()
     distances = lambda matrix, v: csgraph.dijkstra(matrix, directed=True, indices=v)   # explicit zeros are edges
@@ -271,13 +299,27 @@ def landmark_heuristic(graph, target, landmarks: int | None = None, seed: int = 
     reaches = np.zeros(n, bool)
     reaches[csgraph.breadth_first_order(backward, g, directed=True, return_predecessors=False)] = True
     bound[~reaches] = np.inf
-    # the consistent closure: node n is a super-source with an edge of weight bound[v] to every finite v
+    return consistent_closure(graph, bound)
+
+
+def consistent_closure(graph, bound) -> np.ndarray:
+    """The largest potential below ``bound`` (node order, values ``>= 0`` or ``+inf``) that is exactly
+    consistent in floats on every edge: ``h(u) = min(bound(u), min_{u→v} fl(w + h(v)))``, closed over
+    the graph by one scipy Dijkstra from a super-source with an edge of weight ``bound(v)`` to every
+    finite ``v``, on the reversed edges (scipy adds ``fl(d + w)``, the sum ``check_potential`` tests).
+    A consistent ``bound`` comes back unchanged, and a lower bound on the cost to the target stays one;
+    a formula that misses consistency by rounding (a Euclidean distance, ALT's differences) is lowered
+    only where it misses."""
+    csgraph = require("scipy.sparse.csgraph", "graphs", "consistent_closure")
+    sparse = require("scipy.sparse", "graphs", "consistent_closure")
+    n = len(graph.nodes)
+    bound = np.asarray(bound, float)
     finite = np.flatnonzero(np.isfinite(bound))
     rows = np.concatenate([graph.heads, np.full(finite.size, n)])
     cols = np.concatenate([graph.tails, finite])
     data = np.concatenate([graph.weights, bound[finite]])
     closure = sparse.csr_array((data, (rows, cols)), shape=(n + 1, n + 1))
-    return distances(closure, n)[:n]
+    return csgraph.dijkstra(closure, directed=True, indices=n)[:n]
 
 
 def _heuristic(graph, target: int, heuristic) -> np.ndarray:
@@ -310,27 +352,23 @@ def _is_zero(value) -> bool:
 
 def _checked_values(graph, given, what: str, target: int | None = None) -> np.ndarray:
     """One value per node (an array in node order, or a function of a node's name), each a real
-    number ``>= 0`` (bools, complex numbers and strings refused) and not NaN; ``+inf`` (a node that
+    number by the weights' rule (``dag.real_number``) ``>= 0`` and not NaN; ``+inf`` (a node that
     cannot reach the target) is allowed; ``target`` is not checked."""
     n = len(graph.nodes)
     if callable(given):
         values = np.empty(n)
         for i, name in enumerate(graph.nodes):
             got = given(name)
-            value = _scalar(got)
-            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.integer, np.floating)):
+            try:
+                values[i] = real_number(got, f"the {what} at {name!r}")
+            except TypeError:
                 raise TypeError(f"the {what} must return a real number for every node; at {name!r} it returned "
-                                f"{got!r} ({type(got).__name__})")
-            values[i] = float(value)
+                                f"{got!r} ({type(got).__name__})") from None
     else:
         if isinstance(given, (str, bytes, dict, set)):
             raise TypeError(f"{what} must be an array of {n} numbers or a function of a node's name, "
                             f"got {type(given).__name__}")
-        try:
-            values = real_array(what, given)
-        except ValueError:
-            raise TypeError(f"{what} must be an array of {n} numbers or a function of a node's name, "
-                            f"got {type(given).__name__}") from None
+        values = real_array(what, given)
         if values.shape != (n,):
             raise ValueError(f"a {what} array must hold one value per node, shape ({n},), got {values.shape}")
     bad = np.isnan(values) | (values < 0)
@@ -347,17 +385,18 @@ def continuations(graph, node: int, target: int, horizon: int, blocked) -> tuple
     """Every continuation of the window at ``node`` (depth first), its cost in edges, and the edges
     scanned: ``(paths as node lists, edge costs, scanned)``; a path that cannot be continued before
     ``horizon`` edges (a dead end, or every head already on it or ``blocked``) is not one.  More than
-    ``MAX_CONTINUATIONS`` are refused as soon as they are found."""
-    paths, costs, scanned, limit = [], [], 0, MAX_CONTINUATIONS
+    ``MAX_CONTINUATIONS`` are refused before any is listed (``more_continuations_than``)."""
+    limit = MAX_CONTINUATIONS
+    if more_continuations_than(graph, node, target, horizon, blocked, limit):
+        raise ValueError(f"the window at {graph.nodes[node]!r} has more than {limit} continuations of "
+                         f"{horizon} edges (counted before listing them): use a shorter control_horizon")
+    paths, costs, scanned = [], [], 0
     stack = [(node, [node], 0.0)]
     while stack:
         v, path, cost = stack.pop()
         if v == target or len(path) - 1 == horizon:
             paths.append(path)
             costs.append(cost)
-            if len(paths) > limit:
-                raise ValueError(f"the window at {graph.nodes[node]!r} has more than {limit} continuations of "
-                                 f"{horizon} edges: use a shorter control_horizon")
             continue
         edges = graph.out_edges(v)
         scanned += len(edges)
@@ -365,6 +404,79 @@ def continuations(graph, node: int, target: int, horizon: int, blocked) -> tuple
             if not blocked[w] and w not in path:
                 stack.append((w, path + [w], cost + weight))
     return paths, costs, scanned
+
+
+def more_continuations_than(graph, node: int, target: int, horizon: int, blocked, limit: int) -> bool:
+    """Whether the window at ``node`` has more than ``limit`` continuations (``continuations``' paths),
+    decided without listing them.  Bounds first, each cheap: at most ``d^horizon`` (one of at most
+    ``d`` out-edges per step, ``d`` the largest out-degree); at most the walks of that shape
+    (``_shaped_walks`` over the free heads: a walk may repeat a node); at least the paths that climb a
+    breadth-first ranking from ``node`` (the same count over the edges to a later-ranked node: such a
+    walk is a simple path).  Only a window whose bounds straddle ``limit`` is counted, depth first,
+    stopping past ``limit``."""
+    if node == target:
+        return limit < 1
+    if "max out-degree" not in graph.memo:
+        graph.memo["max out-degree"] = int(np.bincount(graph.tails).max())
+    excluded = set(np.flatnonzero(blocked).tolist()) | {node}   # blocked, or on the path so far
+    if graph.memo["max out-degree"] ** horizon <= limit \
+            or _shaped_walks(graph, node, target, horizon, lambda v, w: w not in excluded, limit) <= limit:
+        return False
+    rank = {v: r for r, v in enumerate(_breadth_first(graph, node, excluded))}
+    if _shaped_walks(graph, node, target, horizon, lambda v, w: w not in excluded and rank[w] > rank[v],
+                     limit) > limit:
+        return True
+    count = 0
+
+    def walk(v: int, depth: int) -> None:
+        nonlocal count
+        edges = graph.out_edges(v)
+        if depth + 1 == horizon:
+            count += sum(w not in excluded for w, _ in edges)
+            return
+        for w, _ in edges:
+            if w in excluded:
+                continue
+            if w == target:
+                count += 1
+            else:
+                excluded.add(w)
+                walk(w, depth + 1)
+                excluded.discard(w)
+            if count > limit:
+                return
+
+    walk(node, 0)
+    return count > limit
+
+
+def _shaped_walks(graph, node: int, target: int, horizon: int, allowed, limit: int) -> int:
+    """Walks from ``node`` over the edges ``allowed(v, w)`` of a continuation's shape (``horizon``
+    edges, or fewer ending at the target, which they do not pass), by dynamic programming over the
+    nodes reached after each step; counts saturate at ``limit + 1``."""
+    ways, ends = {node: 1}, 0
+    for _ in range(horizon):
+        reached: dict = {}
+        for v, k in ways.items():
+            for w, _ in graph.out_edges(v):
+                if allowed(v, w):
+                    if w == target:
+                        ends = min(ends + k, limit + 1)
+                    else:
+                        reached[w] = min(reached.get(w, 0) + k, limit + 1)
+        ways = reached
+    return min(ends + sum(ways.values()), limit + 1)
+
+
+def _breadth_first(graph, node: int, excluded: set):
+    """The nodes reached from ``node`` avoiding ``excluded``, in breadth-first order."""
+    seen, queue = {node}, [node]
+    for v in queue:
+        for w, _ in graph.out_edges(v):
+            if w not in seen and w not in excluded:
+                seen.add(w)
+                queue.append(w)
+    return queue
 
 
 def receding_walk(graph, source, target, key, control_horizon: int = 2, heuristic=None,

@@ -319,7 +319,8 @@ def _entry(kind, how, weight):
 
 
 ENTRIES = ["edges", "arrays-list", "arrays", "scipy-dense", "scipy-sparse", "networkx"]
-NAMES = {"edges": "the weight of edge 'b'->'c'", "arrays-list": "weights", "arrays": "weights",
+NAMES = {"edges": "the weight of edge 'b'->'c'", "arrays-list": r"the weight of edge 1->2 \(weights\[1\]\)",
+         "arrays": "weights",
          "scipy-dense": "matrix", "scipy-sparse": "matrix", "networkx": "the weight of edge 'b'->'c'"}
 
 
@@ -487,8 +488,8 @@ def test_encodings_refuse_overflow_directly():
 
 @pytest.mark.parametrize("kind,nodes,edges,error,match", [
     (qg.WeightedDigraph, ("a", "b"), ((0, 1, -1.0),), ValueError, ">= 0"),
-    (qg.WeightedDigraph, ("a", "b"), ((0, 1, 1 + 1j),), TypeError, "edge weights must be real"),
-    (qg.WeightedDigraph, ("a", "b"), ((0, 1, True),), TypeError, "edge weights must be real numbers"),
+    (qg.WeightedDigraph, ("a", "b"), ((0, 1, 1 + 1j),), TypeError, r"edge 'a'->'b' \(edges\[0\]\) must be real"),
+    (qg.WeightedDigraph, ("a", "b"), ((0, 1, True),), TypeError, r"'a'->'b' \(edges\[0\]\) must be real .*got True"),
     (qg.WeightedDigraph, ("a", "b"), ((0, 2, 1.0),), ValueError, "not a node index"),
     (qg.WeightedDigraph, ("a", "b"), (), ValueError, "no edges"),
     (qg.WeightedDigraph, ["a", "b"], ((0, 1, 1.0),), TypeError, "takes a tuple"),
@@ -529,3 +530,198 @@ def test_integers_too_large_for_a_float_are_a_value_error(build):
     """Python ints past float64 gave OverflowError tracebacks from float() (hostile review)."""
     with pytest.raises(ValueError, match="too large for a float64"):
         build()
+
+
+# ------------------------------------------------- the second hostile review (issue 27, reliability)
+
+def _chain_graph():
+    """s→u (1), then ten edges of 1.5·2⁻⁵⁴ to t (each rounds away after 1), and s→t of 1 + 2⁻⁵¹:
+    float Dijkstra gives d(t) = 1; h, the exact cost-to-go (every value exact), ranks u too late."""
+    tiny = 1.5 * 2.0**-54
+    chain = ["u"] + [f"v{i}" for i in range(1, 10)] + ["t"]
+    edges = [("s", "u", 1.0), ("s", "t", 1.0 + 2.0**-51)] + [(a, b, tiny) for a, b in zip(chain, chain[1:])]
+    graph = qg.WeightedDigraph.from_edges(edges)
+    h = np.zeros(len(graph.nodes))
+    for k, name in enumerate(chain):
+        h[graph.index(name)] = (len(chain) - 1 - k) * tiny
+    return graph, h
+
+
+def test_a_star_settles_the_exact_float_distance_where_sums_round():
+    """A potential consistent exactly (no rounding anywhere in h) used to let A* stop at t with 1 + 2⁻⁵¹,
+    2 ulps off float Dijkstra's 1: the stop now waits for every key within the rounding margin."""
+    graph, h = _chain_graph()
+    right = graph.weights + h[graph.heads]
+    assert np.all(h[graph.tails] <= right)                         # consistent, with no slack
+    truth = _scipy_distances(graph, graph.index("s"))
+    assert truth[graph.index("t")] == 1.0
+    for target in ("t", None):
+        dist, _ = qg.dijkstra(graph, "s", target=target, potential=h)
+        assert dist[graph.index("t")] == 1.0
+    np.testing.assert_array_equal(qg.dijkstra(graph, "s", potential=h)[0], truth)
+
+
+def test_a_potential_one_ulp_inconsistent_near_2_53_is_refused():
+    """Near 2⁵³ (spacing 2) a potential 2 and 6 over w + h(v) passed the old 4-ulp slack and gave
+    d(t) two off; the check is now exact, and one ulp over is refused, one ulp under accepted."""
+    big = 2.0**53
+    graph = qg.WeightedDigraph.from_edges([("s", "x", 0.0), ("x", "z", 2.0), ("s", "y", 0.0), ("y", "z", 4.0),
+                                           ("z", "t", big)])
+    for over in (8.0, 4.0):   # w + h(z) = 2**53 + 2: h(x) 3 ulps and 1 ulp over
+        h = {"s": big + 2, "x": big + over, "y": big + 4, "z": big, "t": 0.0}
+        with pytest.raises(ValueError, match=r"not consistent on the edge 'x'->'z'.*exactly in floats"):
+            qg.dijkstra(graph, "s", target="t", potential=lambda v: h[v])
+    h = {"s": big + 2, "x": big + 2, "y": big + 4, "z": big, "t": 0.0}
+    dist, _ = qg.dijkstra(graph, "s", target="t", potential=lambda v: h[v])
+    assert dist[graph.index("t")] == _scipy_distances(graph, 0)[graph.index("t")] == big + 2
+
+
+def test_a_star_equals_scipy_on_random_float_graphs_where_sums_round():
+    """Random digraphs whose weights mix 1 + k·2⁻⁵² and 1.5·2⁻⁵⁴ edges (sums that round), potentials
+    scipy's exact cost-to-go (float-consistent by construction), ALT, and their consistent closure
+    lowered by a random factor: A*'s single-pair distance equals scipy's, bit for bit."""
+    from quantgraph.graphs.receding import consistent_closure
+
+    rng = np.random.default_rng(27)
+    for case in range(30):
+        n = int(rng.integers(8, 30))
+        graph = _random_instance(rng, n)
+        m = graph.weights.size   # tiny edges vanish after a heavy one; heavy ones differ by ulps (near ties)
+        weights = np.where(rng.random(m) < 0.6, 1.5 * 2.0**-54, 1.0 + rng.integers(0, 8, m) * 2.0**-52)
+        graph = qg.WeightedDigraph.from_arrays(graph.tails, graph.heads, weights, nodes=range(n))
+        source, target = int(rng.integers(n)), int(rng.integers(3 * n // 4))
+        truth = _scipy_distances(graph, source)
+        to_target = _scipy_distances(graph, target, reverse=True)
+        lowered = consistent_closure(graph, to_target * rng.uniform(0.5, 1.0, n))
+        for h in (to_target, qg.landmark_heuristic(graph, target, seed=case), lowered):
+            dist, _ = qg.dijkstra(graph, source, target=target, potential=h)
+            assert dist[target] == truth[target], (case, dist[target], truth[target])
+
+
+def test_consistent_closure_keeps_a_consistent_bound_and_lowers_only_misses():
+    from quantgraph.graphs.receding import check_potential, consistent_closure
+
+    inst = families.geometric_graph(300, 3)
+    h = families.euclidean_heuristic(inst)
+    check_potential(inst.graph, h)
+    np.testing.assert_array_equal(consistent_closure(inst.graph, h), h)
+    graph = qg.WeightedDigraph.from_edges([("a", "b", 1.0), ("b", "c", 1.0)])
+    off = np.array([np.nextafter(2.0, 3.0), 1.0, 0.0])            # one ulp over at a
+    np.testing.assert_array_equal(consistent_closure(graph, off), [2.0, 1.0, 0.0])
+
+
+FRACTION_ENTRIES = [how for how in ENTRIES if how != "scipy-sparse"]   # scipy.sparse itself refuses object dtype
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("how", FRACTION_ENTRIES + ["direct"])
+def test_fraction_weights_follow_one_rule_at_every_entry_point(kind, how):
+    """Fraction is a real number: accepted everywhere and stored as float(w), the nearest float64;
+    negative (even one that rounds to -0.0) and past the largest float refused; Decimal is not a
+    numbers.Real and is refused everywhere (from_edges used to refuse Fraction, from_arrays to take it)."""
+    from decimal import Decimal
+    from fractions import Fraction
+
+    def build(weight):
+        if how == "direct":
+            return kind(("a", "b", "c"), ((0, 1, 1.0), (1, 2, weight)))
+        return _entry(kind, how, weight)
+
+    graph = build(Fraction(1, 3))
+    assert sorted(w for *_, w in graph.edges) == [float(Fraction(1, 3)), 1.0]
+    for bad, match in ((Fraction(-1, 3), ">= 0"), (Fraction(-1, 10**400), r">= 0"),
+                       (Fraction(10**400), "too large for a float64")):
+        with pytest.raises(ValueError, match=match):
+            build(bad)
+    with pytest.raises(TypeError, match="must be real"):
+        build(Decimal("0.5"))
+
+
+def test_per_step_memory_is_refused_at_its_real_size(monkeypatch):
+    """The per-step walk holds every string's L choices twice: 16·(L + 2) bytes per string, not 24.  A
+    26-bit chain of 26 steps (30 GiB) used to pass a 28 GB limit and fail in XLA; it is refused before
+    anything is allocated.  The formula bounds XLA's own memory analysis of a compiled walk."""
+    from quantgraph.graphs.dag import _path_costs, per_step_bytes
+
+    edges = []
+    for i in range(13):
+        edges += [(f"v{i}", f"a{i}", 1.0), (f"v{i}", f"b{i}", 1.5), (f"a{i}", f"v{i + 1}", 1.0),
+                  (f"b{i}", f"v{i + 1}", 0.25)]
+    graph = qg.WeightedDAG.from_edges(edges)
+    monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", "28e9")
+    with pytest.raises(ValueError, match=r"26 bits .* \(448 bytes per string\).*encoding='compact'"):
+        qg.solve_graph(graph, "v0", "v13", KEY, encoding="per-step")
+    steps, bits = 6, 2
+    table = jax.ShapeDtypeStruct((16, 4), np.int64), jax.ShapeDtypeStruct((16, 4), np.float64)
+    memory = _path_costs.lower(*table, steps, bits, 0, 1).compile().memory_analysis()
+    assert memory.temp_size_in_bytes + memory.output_size_in_bytes <= per_step_bytes(steps) * 2 ** (steps * bits)
+
+
+def _layered(layers):
+    """v0 → (a_i or b_i) → v_{i+1}: 2**layers paths of 2·layers edges."""
+    edges = []
+    for i in range(layers):
+        edges += [(f"v{i}", f"a{i}", 1.0 + i % 3), (f"v{i}", f"b{i}", 1.5), (f"a{i}", f"v{i + 1}", 1.0),
+                  (f"b{i}", f"v{i + 1}", 0.25 * (i % 5))]
+    return qg.WeightedDAG.from_edges(edges)
+
+
+@pytest.mark.parametrize("encoding,rate", [("compact", "compact walk"), ("per-step", "per-step walk")])
+def test_a_monolithic_window_past_the_time_budget_is_refused_before_any_work(monkeypatch, encoding, rate):
+    """2**27 paths took 81 s with nothing said: the window's walk is now estimated against the engine's
+    time_budget and refused with the estimate, the budget and how to run it anyway (the rate is set
+    here, not measured)."""
+    from quantgraph.search import budgets
+    from quantgraph.search.engines import Analytic
+
+    monkeypatch.setitem(budgets._RATES, rate, 1e8 if encoding == "compact" else 1e6)
+    graph, target = (_layered(27), "v27") if encoding == "compact" else (_layered(10), "v10")
+    gas = qg.GasConfig(engine=Analytic(time_budget=10))
+    what = "compact path costs: walking" if encoding == "compact" else r"path_costs \(the per-step encoding\): walking"
+    with pytest.raises(ValueError, match=what + r".* expected to take about \d.* s here.*more than time_budget=10 s.*"
+                                         r"GasConfig\(engine=Analytic\(time_budget=None\)\) to run it anyway"):
+        qg.solve_graph(graph, "v0", target, KEY, gas=gas, encoding=encoding)
+
+
+def _listed(graph, node, target, horizon, blocked):
+    """Every continuation by brute force (no limit): simple paths of ``horizon`` edges or ending at target."""
+    out = []
+
+    def walk(path):
+        v = path[-1]
+        if v == target or len(path) - 1 == horizon:
+            out.append(path)
+            return
+        for w, _ in graph.out_edges(v):
+            if not blocked[w] and w not in path:
+                walk(path + [w])
+
+    walk([node])
+    return len(out)
+
+
+def test_continuations_are_counted_before_they_are_listed(monkeypatch):
+    """more_continuations_than agrees with brute force on random digraphs at every limit around the
+    count; a window of 2**20+ continuations (K30, N_c = 64: 60 s of listing before) is refused after a
+    few thousand node visits, never listing one."""
+    from quantgraph.graphs import receding
+
+    rng = np.random.default_rng(5)
+    for case in range(40):
+        n = int(rng.integers(4, 11))
+        graph = _random_instance(rng, n)
+        blocked = rng.random(n) < 0.2
+        node, target, horizon = int(rng.integers(n)), int(rng.integers(n)), int(rng.integers(1, 6))
+        blocked[node] = True
+        count = _listed(graph, node, target, horizon, blocked)
+        for limit in {0, max(count - 1, 0), count, count + 1, 1, 2**20}:
+            assert receding.more_continuations_than(graph, node, target, horizon, blocked, limit) == (count > limit)
+    complete = qg.WeightedDigraph.from_edges([(i, j, 1.0) for i in range(30) for j in range(30) if i != j])
+    visits = []
+    original = qg.WeightedDigraph.out_edges
+    monkeypatch.setattr(qg.WeightedDigraph, "out_edges", lambda self, v: visits.append(v) or original(self, v))
+    blocked = np.zeros(30, bool)
+    blocked[0] = True
+    with pytest.raises(ValueError, match=r"more than 1048576 continuations of 64 edges \(counted before listing"):
+        receding.continuations(complete, 0, 29, 64, blocked)
+    assert len(visits) < 10**4

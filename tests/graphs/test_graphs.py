@@ -176,19 +176,24 @@ def test_compact_encoding_is_a_bijection_onto_the_paths(rng):
 
 
 def test_compact_solve_graph_equals_dynamic_programming_on_6_to_40_nodes(rng):
-    """solve_graph (compact, the default) against DP on 120 random DAGs of 6–40 nodes: at most 1 % of
-    searches miss the optimum (GroverMin's measured failure rate is below 0.5 % at these sizes),
-    and the path reported always costs what it says."""
-    misses, runs = 0, 120
-    for case in range(runs):
-        edges, s, t = _sparse_dag(rng, int(rng.integers(6, 41)))
+    """solve_graph (compact, the default) against DP on random DAGs of 6, 18, 30 and 40 nodes
+    (windows of up to 16 bits), 30 keys each: at most 1 % of the 120 searches miss the optimum
+    (GroverMin's measured failure rate is below 0.5 % at these sizes), and the path reported always
+    costs what it says.  One graph per size: four window shapes to compile, not one per search."""
+    misses, runs, widths = 0, 0, set()
+    for n in (6, 18, 30, 40):
+        edges, s, t = _sparse_dag(rng, n)
         graph = qg.WeightedDAG.from_edges(edges)
         _, truth = qg.dag_shortest_path(graph, s, t)
-        sol = qg.solve_graph(graph, s, t, jax.random.key(case))
         weights = {(u, v): w for u, v, w in edges}
-        assert sol.path[0] == s and sol.path[-1] == t
-        assert sum(weights[a, b] for a, b in zip(sol.path, sol.path[1:])) == sol.cost >= truth
-        misses += sol.cost != truth
+        widths.add(compact_encoding(graph, s, t).n_bits)
+        for case in range(30):
+            sol = qg.solve_graph(graph, s, t, jax.random.key(100 * n + case))
+            assert sol.path[0] == s and sol.path[-1] == t
+            assert sum(weights[a, b] for a, b in zip(sol.path, sol.path[1:])) == sol.cost >= truth
+            misses += sol.cost != truth
+            runs += 1
+    assert max(widths) >= 10 and len(widths) >= 3, widths
     assert misses <= runs // 100, misses
 
 

@@ -75,12 +75,15 @@ def check_normal(name: str, value: Any) -> None:
     would use another number than the one given (a QUBO coefficient ``-1e-320`` would tie with 0)."""
     if not is_concrete(value):
         return
+    dtype = getattr(value, "dtype", None)
+    kind = np.dtype(dtype) if dtype is not None and np.dtype(dtype) in (np.float16, np.float32) else np.dtype(np.float64)
+    tiny = SMALLEST_NORMAL if kind == np.float64 else float(np.finfo(kind).tiny)
     arr = np.asarray(value, dtype=np.float64)
-    small = (arr != 0) & (np.abs(arr) < SMALLEST_NORMAL)
+    small = (arr != 0) & (np.abs(arr) < tiny)
     if small.any():
         where = "" if arr.ndim == 0 else f" at index {tuple(int(i) for i in np.argwhere(small)[0])}"
         raise ValueError(f"{name} has a subnormal entry {float(arr[small].flat[0])!r}{where} (nonzero, magnitude below "
-                         f"float64's smallest normal {SMALLEST_NORMAL:.3g}), which XLA flushes to 0 on CPU: "
+                         f"{kind.name}'s smallest normal {tiny:.3g}), which XLA flushes to 0 on CPU: "
                          "rescale the problem (every entry by one factor) or write 0")
 
 

@@ -39,7 +39,8 @@ import jax.numpy as jnp
 
 import numpy as np
 
-from quantgraph._checks import MEMORY_VARIABLE, check_int, check_number, format_bytes, is_concrete, memory_limit_bytes
+from quantgraph._checks import (MEMORY_VARIABLE, check_int, check_normal, check_number, format_bytes, is_concrete,
+                               memory_limit_bytes)
 
 WHOLE_SORT_BITS = 16   # a table of at most 2**16 costs is sorted whole
 SORTED_CAP_BITS = 14   # above that, at most 2**14 costs below the pivot are sorted
@@ -143,8 +144,10 @@ def check_costs(costs, threshold, power_of_two: bool = False, scan_device: bool 
         raise ValueError(f"costs must be a 1-D array of {want}, got shape {tuple(costs.shape)}")
     if costs.dtype not in (jnp.float32, jnp.float64):
         costs = costs.astype(jnp.float64)
-    if (on_host or scan_device) and is_concrete(costs) and np.any(np.isnan(np.asarray(costs))):
-        raise ValueError("costs must not contain NaN (use +inf for strings never to be marked)")
+    if (on_host or scan_device) and is_concrete(costs):
+        if np.any(np.isnan(np.asarray(costs))):
+            raise ValueError("costs must not contain NaN (use +inf for strings never to be marked)")
+        check_normal("costs", costs)
     return costs, check_threshold(threshold)
 
 
@@ -157,6 +160,7 @@ def check_threshold(threshold) -> jax.Array:
         raise ValueError(f"threshold must be a scalar, got shape {tuple(threshold.shape)}")
     if is_concrete(threshold) and np.isnan(np.asarray(threshold)):
         raise ValueError("threshold must not be NaN (use +inf for a cold start)")
+    check_normal("threshold", threshold)
     return threshold
 
 

@@ -86,6 +86,21 @@ def numpy_point_mass_step(x, F, dt=0.05, m=0.1, M=1.0, l=0.5, g=9.81):
 NUMPY_STEPS = {"paper": numpy_paper_step, "point-mass": numpy_point_mass_step, "rod": numpy_rod_step}
 
 
+# Strings per second of the kernels the time budgets (quantgraph.search.budgets) read, pinned for every
+# test: no test times a kernel (2–7 s a process on a loaded machine), and whether a search is refused
+# never depends on the load.  About the machine (20 statevector bits: 81 s).  test_budgets
+# checks the measurement itself and runs each kernel once.
+KERNEL_RATES = {"statevector iteration": 1e8, "memory pass": 5e8, "stream pass": 3e8}
+
+
+@pytest.fixture(autouse=True)
+def kernel_rates(monkeypatch):
+    from quantgraph.search import budgets
+
+    monkeypatch.setattr(budgets, "_RATES", dict(KERNEL_RATES))
+    return KERNEL_RATES
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(20251215)

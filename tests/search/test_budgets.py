@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import quantgraph as qg
+from conftest import KERNEL_RATES
 from quantgraph.search import budgets
 from quantgraph.search.engines import (Analytic, Counting, Depolarized, LazyTabulated, Statevector, Streaming,
                                        Tabulated, counting, statevector, streaming)
@@ -22,13 +23,13 @@ from quantgraph.window import stream
 
 KEY = jax.random.key(0)
 # amplitude updates (statevector) or strings per second: about the issue's machine (20 bits: 81 s)
-RATES = {"statevector iteration": 1e8, "memory pass": 5e8, "stream pass": 3e8}
+RATES = KERNEL_RATES
 
 
 @pytest.fixture
-def rates(monkeypatch):
-    """Every kernel's rate as if measured at ``RATES`` (nothing is timed)."""
-    monkeypatch.setattr(budgets, "_RATES", dict(RATES))
+def rates(kernel_rates):
+    """Every kernel's rate as if measured at ``RATES`` (nothing is timed: conftest's, for every test)."""
+    assert budgets._RATES == RATES
     return RATES
 
 
@@ -185,12 +186,22 @@ def test_a_rate_is_the_median_of_three_timed_runs_of_the_kernel(monkeypatch):
 
 
 def test_each_engine_measures_its_own_kernel(monkeypatch):
-    seen = {}
-    monkeypatch.setattr(budgets, "measured_rate", lambda name, make, strings: seen.setdefault(name, strings))
+    """Each engine's rate is its kernel over its strings; each kernel runs (once, untimed: the rates
+    of every other test are pinned) and gives its answer on zeros: every amplitude marked, every
+    cost below 0.5, no string below 0."""
+    seen, ran = {}, {}
+
+    def measure(name, make, strings):
+        ran[name] = np.asarray(jax.block_until_ready(make()()))
+        return seen.setdefault(name, strings)
+
+    monkeypatch.setattr(budgets, "measured_rate", measure)
     assert statevector.iteration_rate() == 16 * 2**20
     assert counting.memory_pass_rate() == 2**22
     assert streaming.pass_rate() == 2**24
     assert set(seen) == {"statevector iteration", "memory pass", "stream pass"}
+    assert ran["statevector iteration"].shape == (2**20,) and np.all(np.isfinite(ran["statevector iteration"]))
+    assert int(ran["memory pass"]) == 2**22 and not ran["stream pass"].any()
 
 
 WATCHED = [("statevector", lambda b: GasConfig(engine=Statevector(time_budget=b)), 8),

@@ -2,6 +2,7 @@
 and brute force."""
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -24,9 +25,14 @@ def integer_qubo_costs(rng, n):
     return np.array(qg.all_costs(qg.make_qubo((Q + Q.T) / 2, rng.integers(-3, 4, size=n).astype(float), 0.0)))
 
 
+@functools.cache
+def _batched(config):
+    """One compiled batch of searches per config and table size (costs and ``τ₀`` are arguments)."""
+    return jax.jit(jax.vmap(lambda costs, tau, k: grover_min_traced(costs, k, tau, config), in_axes=(None, None, 0)))
+
+
 def searches(costs, config, threshold=jnp.inf):
-    run = jax.jit(jax.vmap(lambda k: grover_min_traced(jnp.asarray(costs), k, threshold, config)))
-    return jax.tree.map(np.asarray, run(KEYS))
+    return jax.tree.map(np.asarray, _batched(config)(jnp.asarray(costs), jnp.float64(threshold), KEYS))
 
 
 @pytest.mark.parametrize("n", [1, 2, 4, 7, 10])
@@ -54,29 +60,36 @@ CONFIGS = {
 }
 
 
-@pytest.mark.parametrize("name", list(CONFIGS))
-@pytest.mark.parametrize("n", [6, 10])
+# 6 and 10 bits for the default rule, cold and warm (one compiled search each); the others at one size
+# (the budget where 60 queries are short of the search: at 10 bits), sharing the other tests' shapes
+INSTANCES = [("default", 6), ("default", 10), ("warm start", 6), ("warm start", 10),
+             ("paper stop, paper growth", 6), ("depolarizing 0.97", 6), ("fixed budget", 10)]
+
+
+@pytest.mark.parametrize("name, n", INSTANCES, ids=[f"{name}-n{n}" for name, n in INSTANCES])
 def test_counting_search_has_the_analytic_distribution(rng, name, n):
     """Two-sample tests over 2000 keys: success (the true minimum), queries, rounds; and every
-    string found where both succeed is the true minimum.  Ten instances, three tests each:
-    Bonferroni, each at 1 %/30, so that the family wrongly fails one run in a hundred (at 1 %
-    each, about one run in four)."""
+    string found where both succeed is the true minimum.  Seven instances, three tests each:
+    Bonferroni, each at 1 %/21, so that the family wrongly fails one run in a hundred (at 1 %
+    each, about one run in five)."""
     config, start = CONFIGS[name]
     costs = integer_qubo_costs(rng, n)
     threshold = float(np.median(costs)) if start == "median" else jnp.inf
     analytic = searches(costs, config, threshold)
     chunked = searches(costs, dataclasses.replace(config, engine="counting"), threshold)
-    assert_same_search_distribution(analytic, chunked, costs.min(), level=0.01 / (3 * len(CONFIGS) * 2))
+    assert_same_search_distribution(analytic, chunked, costs.min(), level=0.01 / (3 * len(INSTANCES)))
     assert set(np.unique(chunked.status)) <= set(np.unique(analytic.status)) | {0}
 
 
-@pytest.mark.parametrize("fidelity", [1.0, 0.9])
+@pytest.mark.parametrize("fidelity", [1.0, 0.97])
 def test_counting_history_is_a_valid_search(rng, fidelity):
     """Per round: the threshold after it, its rotations and its measured cost.  A round succeeds
     exactly when its string beats the threshold before it; the counts of every threshold visited
-    equal a brute-force count; queries are the rotations' sum and the best is the best measured."""
-    costs = integer_qubo_costs(rng, 8)
+    equal a brute-force count; queries are the rotations' sum and the best is the best measured.
+    (6 bits: the distribution test's compiled searches.)"""
+    costs = integer_qubo_costs(rng, 6)
     result = searches(costs, GasConfig(engine="counting", fidelity=fidelity))
+    marked_count = jax.jit(lambda tau: counting.marked_set(jnp.asarray(costs), tau).count)
     for i in range(200):
         rounds = int(result.rounds[i])
         tau = np.concatenate([[np.inf], result.threshold_history[i, :rounds]])
@@ -87,7 +100,7 @@ def test_counting_history_is_a_valid_search(rng, fidelity):
         assert result.cost[i] == cand.min() and costs[result.index[i]] == result.cost[i]
         assert np.all(np.isnan(result.threshold_history[i, rounds:])) and np.all(result.rotations[i, rounds:] == -1)
         for threshold in np.unique(tau):
-            assert int(counting.marked_set(jnp.asarray(costs), threshold).count) == int(np.sum(costs < threshold))
+            assert int(marked_count(threshold)) == int(np.sum(costs < threshold))
 
 
 def test_counting_search_edge_cases(rng):
@@ -165,9 +178,41 @@ def test_analytic_pivot_table_under_vmap_with_an_empty_set_terminates(rng):
     assert not bool(batched.improved[0]) and bool(batched.improved[1])
 
 
+def _measure_one(costs, threshold, key, pool, pool_size, failed, improved):
+    """``chunked._measure`` for one key on ``costs`` marked below ``threshold``: the step's candidate
+    words point at ``pool[word mod pool_size]`` (``pool = arange(16)``: the words themselves, modulo 16)."""
+    from quantgraph.search import chunked
+
+    stream = CounterWords.of(key)
+    words = stream.words(0, chunked.WORDS)
+    pointing = pool[words[2 * chunked.CHUNK:-1] % pool_size]
+    return chunked._measure(counting.CostTable(costs), counting.marked_set(costs, threshold), stream, pointing,
+                            words[-1], failed, improved)
+
+
+# one compiled call for every test below (16 strings; the class, the pool and the flags are arguments)
+_measure_alone = jax.jit(_measure_one)
+_measure_batch = jax.jit(jax.vmap(_measure_one, in_axes=(None, None, 0, None, None, None, None)))
+MEASURE_KEYS = 6000
+EVERY_STRING = (jnp.arange(16, dtype=jnp.uint64), jnp.uint64(16))
+
+
+def measured(costs, threshold, keys, pool=EVERY_STRING, failed=True, improved=True):
+    """``(unmarked, unmarked_cost, member, member_cost)`` of ``_measure_one`` for each key, as numpy."""
+    from quantgraph.search import chunked
+
+    flags = jnp.full(chunked.CHUNK, failed), jnp.bool_(improved)
+    return jax.tree.map(np.asarray, _measure_batch(costs, jnp.float64(threshold), keys, *pool, *flags))
+
+
+def pool_of(indices):
+    """``indices`` padded to 16 entries, and their number (the candidates' pool)."""
+    return jnp.asarray(np.resize(indices, 16).astype(np.uint64)), jnp.uint64(len(indices))
+
+
 @pytest.mark.parametrize("t", [0, 1, 5, 12, 16])
 def test_measured_strings_are_uniform_in_their_class_and_batched_as_alone(t):
-    """``chunked._measure`` over 4000 keys, batched: every failed round's string is unmarked and
+    """``chunked._measure`` over 6000 keys, batched: every failed round's string is unmarked and
     every success's marked, each uniform in its class (chi-square at the 0.1 % level, pooled over
     rounds); ``t = 12`` of 16 leaves rounds without an unmarked candidate (the descent), ``t = 1``
     most successes without a marked one.  A few keys alone give the batch's strings bit for bit."""
@@ -176,19 +221,11 @@ def test_measured_strings_are_uniform_in_their_class_and_batched_as_alone(t):
     from quantgraph.search import chunked
 
     costs = jnp.asarray(np.random.default_rng(3).permutation(16).astype(float))
-    marked = counting.marked_set(costs, float(t) - 0.5 if t else -1.0)
+    threshold = float(t) - 0.5 if t else -1.0
+    marked = counting.marked_set(costs, threshold)
     assert int(marked.count) == t
-    table = counting.CostTable(costs)
-    everything = jnp.ones(chunked.CHUNK, bool)
-
-    def measure(key):
-        stream = CounterWords.of(key)
-        words = stream.words(0, chunked.WORDS)
-        return chunked._measure(table, marked, stream, words[2 * chunked.CHUNK:-1], words[-1],
-                                everything if t < 16 else ~everything, jnp.bool_(t > 0))
-
-    keys = jax.random.split(jax.random.key(5), 4000)
-    unmarked, unmarked_cost, member, member_cost = jax.tree.map(np.asarray, jax.jit(jax.vmap(measure))(keys))
+    keys = jax.random.split(jax.random.key(5), MEASURE_KEYS)
+    unmarked, unmarked_cost, member, member_cost = measured(costs, threshold, keys, failed=t < 16, improved=t > 0)
     is_marked = np.asarray(costs) < t - 0.5
     np.testing.assert_array_equal(unmarked_cost, np.asarray(costs)[unmarked])
     np.testing.assert_array_equal(member_cost, np.asarray(costs)[member])
@@ -198,8 +235,9 @@ def test_measured_strings_are_uniform_in_their_class_and_batched_as_alone(t):
         assert np.all(is_marked[drawn] == inside)
         observed = np.bincount(drawn, minlength=16)[is_marked == inside]
         assert n_class == 1 or stats.chisquare(observed).pvalue > 1e-3
+    flags = jnp.full(chunked.CHUNK, t < 16), jnp.bool_(t > 0)
     for i in range(5):
-        alone = jax.jit(measure)(keys[i])
+        alone = _measure_alone(costs, jnp.float64(threshold), keys[i], *EVERY_STRING, *flags)
         np.testing.assert_array_equal(np.asarray(alone[0]), unmarked[i])
         assert int(alone[2]) == member[i]
 
@@ -212,23 +250,11 @@ def test_fallback_draws_are_uniform_and_rounds_independent(candidates_in):
     joint table, 0.1 %)."""
     from scipy import stats
 
-    from quantgraph.search import chunked
-
     t = 6
     costs = jnp.asarray(np.random.default_rng(4).permutation(16).astype(float))
-    marked = counting.marked_set(costs, t - 0.5)
     is_marked = np.asarray(costs) < t - 0.5
-    pool = np.flatnonzero(is_marked if candidates_in == "marked" else ~is_marked).astype(np.uint64)
-    table = counting.CostTable(costs)
-
-    def measure(key):
-        stream = CounterWords.of(key)
-        words = stream.words(0, chunked.WORDS)
-        pointing = jnp.asarray(pool)[words[2 * chunked.CHUNK:-1] % pool.size]  # every candidate in one class
-        return chunked._measure(table, marked, stream, pointing, words[-1],
-                                jnp.ones(chunked.CHUNK, bool), jnp.bool_(True))
-
-    unmarked, _, member, _ = jax.tree.map(np.asarray, jax.jit(jax.vmap(measure))(jax.random.split(jax.random.key(9), 6000)))
+    pool = pool_of(np.flatnonzero(is_marked if candidates_in == "marked" else ~is_marked))  # every candidate in one class
+    unmarked, _, member, _ = measured(costs, t - 0.5, jax.random.split(jax.random.key(9), MEASURE_KEYS), pool)
     assert np.all(~is_marked[unmarked]) and np.all(is_marked[member])
     drawn, classes = (unmarked[:, :2], ~is_marked) if candidates_in == "marked" else (member[:, None], is_marked)
     for column in drawn.T:
@@ -245,21 +271,10 @@ def test_candidate_rounds_are_independent_and_differ():
     and the success's string is independent of the first failure's."""
     from scipy import stats
 
-    from quantgraph.search import chunked
-
     t = 4
     costs = jnp.asarray(np.random.default_rng(5).permutation(16).astype(float))
-    marked = counting.marked_set(costs, t - 0.5)
     is_marked = np.asarray(costs) < t - 0.5
-    table = counting.CostTable(costs)
-
-    def measure(key):
-        stream = CounterWords.of(key)
-        words = stream.words(0, chunked.WORDS)
-        return chunked._measure(table, marked, stream, words[2 * chunked.CHUNK:-1], words[-1],
-                                jnp.ones(chunked.CHUNK, bool), jnp.bool_(True))
-
-    unmarked, _, member, _ = jax.tree.map(np.asarray, jax.jit(jax.vmap(measure))(jax.random.split(jax.random.key(8), 6000)))
+    unmarked, _, member, _ = measured(costs, t - 0.5, jax.random.split(jax.random.key(8), MEASURE_KEYS))
     for a, b, rows, cols in ((unmarked[:, 0], unmarked[:, 1], ~is_marked, ~is_marked),
                              (unmarked[:, 0], member, ~is_marked, is_marked)):
         joint = np.zeros((16, 16))

@@ -53,14 +53,19 @@ def test_default_config_finds_the_minimum_with_few_queries(case):
 
 
 def test_same_key_same_result_with_and_without_jit_and_vmap():
-    costs = _random_qubo_costs(10, 0)
-    keys = jax.random.split(jax.random.key(5), 6)
+    """8 bits: the shapes the tests above and below compile (the default config batched over
+    ``KEYS`` keys by ``_search``, alone by ``grover_min``); a batch of keys is its members alone."""
+    costs = _random_qubo_costs(8, 0)
+    keys = jax.random.split(jax.random.key(5), KEYS)
     for config in (GasConfig(), GasConfig(engine="statevector", growth="paper", stop="cap_failures",
                                           patience=3)):
-        plain = [qg.grover_min(costs, k, config=config) for k in keys]
+        plain = [qg.grover_min(costs, k, config=config) for k in keys[:6]]
         with jax.disable_jit():
             nojit = qg.grover_min(costs, keys[0], config=config)
-        batched = jax.vmap(lambda k: grover_min_traced(costs, k, jnp.inf, config))(keys)
+        if config == GasConfig():
+            batched = jax.tree.map(lambda leaf: leaf[:6], _search(costs, keys))
+        else:
+            batched = jax.jit(jax.vmap(lambda k: grover_min_traced(costs, k, jnp.inf, config)))(keys[:6])
         for field in ("index", "cost", "queries", "rounds", "status"):
             assert getattr(nojit, field) == getattr(plain[0], field), field
             np.testing.assert_array_equal(getattr(batched, field), [getattr(p, field) for p in plain])

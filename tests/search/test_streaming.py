@@ -2,6 +2,7 @@
 force, and its boundary checks."""
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -23,15 +24,30 @@ def random_qubo(rng, n, integer=True):
     return qg.make_qubo((Q + Q.T) / 2, draw(n), 0.0)
 
 
+@functools.cache
+def _streamed(config, restrict):
+    """One compiled program per config and shape (``restrict``: the ``restrict_fraction`` it is traced
+    under, so that a patched fraction compiles a program of its own)."""
+    search = lambda qubo, tau, ks: jax.lax.map(lambda k: grover_min_stream_traced(qubo, k, tau, config), ks)
+    return jax.jit(search)
+
+
+@functools.cache
+def _in_memory(config):
+    return jax.jit(jax.vmap(lambda costs, tau, k: grover_min_traced(costs, k, tau, config), in_axes=(None, None, 0)))
+
+
 def streamed(qubo, config, threshold=jnp.inf, keys=KEYS):
     """Searches one key after another (as the solver runs them: each pass only on an improvement)."""
-    run = jax.jit(lambda ks: jax.lax.map(lambda k: grover_min_stream_traced(qubo, k, threshold, config), ks))
-    return jax.tree.map(np.asarray, run(keys))
+    restrict = streaming.restrict_fraction(stream.layout(qubo.n_bits))
+    return jax.tree.map(np.asarray, _streamed(config, restrict)(qubo, jnp.float64(threshold), keys))
 
 
 def in_memory(costs, config, threshold=jnp.inf, keys=KEYS):
-    run = jax.jit(jax.vmap(lambda k: grover_min_traced(jnp.asarray(costs), k, threshold, config)))
-    return jax.tree.map(np.asarray, run(keys))
+    return jax.tree.map(np.asarray, _in_memory(config)(jnp.asarray(costs), jnp.float64(threshold), keys))
+
+
+stream_costs = jax.jit(lambda qubo: stream.stream_costs(stream.stream_tables(qubo)))
 
 
 CONFIGS = {
@@ -54,7 +70,7 @@ def test_streaming_measures_the_counting_engines_strings(rng, monkeypatch, name,
     sizes = ((11, True), (12, False)) if restrict is None and name == "default" else ((11, True),)
     for n, integer in sizes:
         qubo = random_qubo(rng, n, integer)
-        costs = np.asarray(jax.jit(lambda q: stream.stream_costs(stream.stream_tables(q)))(qubo))
+        costs = np.asarray(stream_costs(qubo))
         threshold = float(np.median(costs)) if start == "median" else jnp.inf
         keys = KEYS[:30]
         got = streamed(qubo, config, threshold, keys)
@@ -71,7 +87,7 @@ def test_streaming_has_the_analytic_distribution(rng, n=12):
     and 20 bits the benchmark runs it: ``experiments/benchmark.py``, section streaming.)"""
     keys = KEYS
     qubo = random_qubo(rng, n, integer=n == 12)
-    costs = np.asarray(jax.jit(lambda q: stream.stream_costs(stream.stream_tables(q)))(qubo))
+    costs = np.asarray(stream_costs(qubo))
     got = streamed(qubo, GasConfig(engine="streaming"), keys=keys)
     want = in_memory(costs, GasConfig(), keys=keys)
     assert_same_search_distribution(want, got, costs.min())
@@ -124,7 +140,7 @@ def test_streamed_nan_costs_are_flagged_and_never_marked():
     recorded, as with the costs in memory (NaN read as +inf)."""
     qubo = qg.Qubo(jnp.zeros((5, 5)), jnp.array([1.0, jnp.nan, -1.0, 0.0, 2.0]), jnp.float64(0.0))
     got = streamed(qubo, GasConfig(engine="streaming"), keys=KEYS[:20])
-    costs = np.asarray(jax.jit(lambda q: stream.stream_costs(stream.stream_tables(q)))(qubo))
+    costs = np.asarray(stream_costs(qubo))
     with_nan = np.where(np.isinf(costs), np.nan, costs)
     want = in_memory(with_nan, GasConfig(engine="counting"), keys=KEYS[:20])
     for field in want._fields:
@@ -154,7 +170,7 @@ def test_grover_min_streams_a_qubo_that_does_not_fit(rng, monkeypatch):
     monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", "2600000")  # 16 bits: the analytic table 3.1 MB, the stream 2.2
     auto = qg.grover_min(qubo, key)
     assert bool(auto.streamed)
-    costs = jax.jit(lambda q: stream.stream_costs(stream.stream_tables(q)))(qubo)
+    costs = stream_costs(qubo)
     monkeypatch.delenv("QUANTGRAPH_MAX_BYTES")
     counted = qg.grover_min(costs, key, config=GasConfig(engine="counting"))
     on_vector = qg.grover_min(costs, key, config=GasConfig(engine="streaming"))

@@ -1,5 +1,6 @@
 """Gate level (Qiskit + Aer) against the JAX engines and the closed form."""
 
+import functools
 import math
 
 import jax
@@ -29,17 +30,26 @@ def _thresholds(costs):
     return [int(s[0]) - 1, int(s[min(1, len(s) - 1)]), int(s[len(s) // 2]), int(s[-1]) + 1]
 
 
+@functools.partial(jax.jit, static_argnames="engine")
+def _distributions(costs, thresholds, rotations, engine):
+    """``outcome_probabilities`` at every threshold × rotation count, ``(τ, r, N)``: one compiled
+    call per table size (eagerly, each ``r`` compiles a loop of its own)."""
+    at = lambda tau: jax.vmap(lambda r: grover.outcome_probabilities(costs, tau, r, engine))(rotations)
+    return jax.vmap(at)(thresholds)
+
+
 def _check_agreement(window, costs, thresholds):
     N = costs.size
     r_max = int(math.pi / 4 * math.sqrt(N))
-    for tau in thresholds:
+    rotations = np.arange(r_max + 1)
+    jax_engines = {engine: np.asarray(_distributions(costs, np.asarray(thresholds, float), rotations, engine))
+                   for engine in ("statevector", "analytic")}
+    for k, tau in enumerate(thresholds):
         aer = C.simulate_rotations(window, tau, r_max)
         t = int(np.sum(costs < tau))
         for r in range(r_max + 1):
-            sv = np.asarray(grover.outcome_probabilities(costs, tau, r, "statevector"))
-            an = np.asarray(grover.outcome_probabilities(costs, tau, r, "analytic"))
-            assert np.max(np.abs(aer[r] - sv)) <= 1e-9, (tau, r)
-            assert np.max(np.abs(aer[r] - an)) <= 1e-9, (tau, r)
+            for engine, probs in jax_engines.items():
+                assert np.max(np.abs(aer[r] - probs[k, r])) <= 1e-9, (engine, tau, r)
             closed = math.sin((2 * r + 1) * math.asin(math.sqrt(t / N))) ** 2
             assert abs(aer[r][costs < tau].sum() - closed) <= 1e-9
 
@@ -219,7 +229,7 @@ def test_aer_drives_the_closed_loop_through_a_table_source():
 def test_argmin_preserved_means_the_same_minimisers_exactly():
     """Rounding that moves the argmin (true minimum string 3, cost -0.1; rounded, string 0) or that
     makes a tie is not preserved (hostile review of issue 27); a tie in the window itself is kept."""
-    from quantgraph.circuits.grover_circuits import to_integer
+    from quantgraph.circuits.integer import to_integer
     from quantgraph.window.qubo import make_qubo
 
     moved = to_integer(make_qubo([[0.0, -1.3], [0.0, 0.0]], [0.6, 0.6], 0.0), scale=1.0)

@@ -18,15 +18,16 @@
 
 Bad input (including an --out that is empty, a file or cannot be written, an output file
 that is a folder, a value outside an option's range, a count of seeds or cells that does not fit
-in memory, a --scheduler address where no Dask scheduler answers, all checked before any work)
-and a results file another sweep is writing (or another study wrote) exit with code 2 and one
-line on stderr; a failed write (a full disk) exits with code 1 and one line.  JSON output is
-strict (NaN is null).
+in memory, a --scheduler address where no Dask scheduler answers or whose scheduler has no
+workers, all checked before any work) and a results file another sweep is writing (or another
+study wrote) exit with code 2 and one line on stderr; a failed write (a full disk) exits with
+code 1 and one line.  JSON output is strict (NaN is null).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import tempfile
@@ -47,60 +48,27 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
+def number_in(low, high=math.inf, what: str | None = None, kind=int, above: bool = False):
+    """An argparse type: a finite ``kind`` (``int`` or ``float``) ``x`` with ``low ≤ x ≤ high``
+    (``above``: ``low < x``); ``what`` names it in the message (default: an integer, a number)."""
+    show = (lambda x: f"{x:g}") if kind is float else str
+    bounds = (f"in {show(low)} … {show(high)}" if high < math.inf
+              else f"{'>' if above else '≥'} {show(low)}" + (" and finite" if kind is float else ""))
+    wanted = f"expected {what or ('an integer' if kind is int else 'a number')} {bounds}"
 
-
-def seed_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer seed, got {text!r}") from None
-    if not 0 <= value < 2**32:
-        raise argparse.ArgumentTypeError(f"expected a seed in 0 … 2^32 − 1, got {value}")
-    return value
-
-
-def positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not (value > 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text}")
-    return value
-
-
-def int_in(low: int, high: int, what: str = "an integer"):
-    """An argparse type: an integer in ``low … high``."""
-    def parse(text: str) -> int:
+    def parse(text: str):
         try:
-            value = int(text)
+            value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {what} in {low} … {high}, got {text!r}") from None
-        if not low <= value <= high:
-            raise argparse.ArgumentTypeError(f"expected {what} in {low} … {high}, got {value}")
+            raise argparse.ArgumentTypeError(f"{wanted}, got {text!r}") from None
+        if not ((low < value) if above else (low <= value)) or not value <= high or value == math.inf:
+            raise argparse.ArgumentTypeError(f"{wanted}, got {text}")   # NaN fails too
         return value
     return parse
 
 
-def number_in(low: float, high: float, what: str = "a number"):
-    """An argparse type: a finite number in ``low … high``."""
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {what} in {low:g} … {high:g}, got {text!r}") from None
-        if not low <= value <= high:   # NaN fails too
-            raise argparse.ArgumentTypeError(f"expected {what} in {low:g} … {high:g}, got {text}")
-        return value
-    return parse
+positive_int = number_in(1)
+seed_int = number_in(0, 2**32 - 1, "an integer seed")
 
 
 def output_folder(text: str) -> Path:
@@ -299,7 +267,7 @@ def _cmd_study(args) -> int:
         from quantgraph.studies import cluster
 
         cluster.parse_scheduler(args.scheduler)   # a bad address is refused before a cluster starts
-        # an address must answer as a Dask scheduler within CONNECT_TIMEOUT (10 s), handshake included
+        # an address must answer as a Dask scheduler, and have a worker, within CONNECT_TIMEOUT (10 s)
         with cluster.dask_executor(args.scheduler, timeout=cluster.CONNECT_TIMEOUT) as executor:
             summary = run_study(args.name, args.out, quick=args.quick, progress=progress, seeds=args.seeds,
                                 executor=executor)
@@ -369,15 +337,15 @@ def build_parser() -> argparse.ArgumentParser:
                      help="threshold policy of the global stage: 'paper' carries tau across windows "
                           "(Alg. 1), 'shifted' (default) starts each window from the previous plan "
                           "shifted by one step, 'cold' starts every window at +inf; ignored for the graph")
-    run.add_argument("--prediction-horizon", type=int_in(2, MAX_HORIZON, "a prediction horizon"), default=None,
+    run.add_argument("--prediction-horizon", type=number_in(2, MAX_HORIZON, "a prediction horizon"), default=None,
                      metavar="N_P",
                      help="the paper's N_p, 2 (N_c) … T: each window predicts N_P steps (to min(t+N_P, T)); "
                           "default: to T, as eq. MPC_objective (the double-integrator script's window is N_P=2)")
-    run.add_argument("--dt", type=number_in(*DT_RANGE, "a time step in seconds"), default=None,
+    run.add_argument("--dt", type=number_in(*DT_RANGE, "a time step in seconds", float), default=None,
                      help=f"time step in seconds, {DT_RANGE[0]:g} … {DT_RANGE[1]:g} (default: 0.1 for the double "
                           "integrator; for the cart pole both 0.05, the script file's, and 0.1, which Fig. 4's "
                           "time axis implies, one run each, reported under 'runs')")
-    run.add_argument("--horizon", type=int_in(2, MAX_HORIZON, "a number of steps"), default=None, metavar="T",
+    run.add_argument("--horizon", type=number_in(2, MAX_HORIZON, "a number of steps"), default=None, metavar="T",
                      help=f"number of steps T, 2 (N_c) … {MAX_HORIZON} (default: 12 for the double integrator, 60 "
                           "for the cart pole)")
     run.add_argument("--model", choices=MODELS, default=None,
@@ -389,12 +357,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-window-terminal", dest="window_terminal", action="store_false",
                      help="windows charge running costs only (the scripts), not the terminal cost at their "
                           "end (the text, default)")
-    run.add_argument("--bits", type=int_in(1, 31, "a number of bits"), default=None, metavar="M",
+    run.add_argument("--bits", type=number_in(1, 31, "a number of bits"), default=None, metavar="M",
                      help="the double integrator's global-stage bits per input, 1 … 31 (default 6, the paper's): "
                           "windows of 2·M bits; those whose costs do not fit in memory stream (M = 16: 32 bits)")
     run.add_argument("--engine", choices=("analytic", "counting", "streaming", "statevector"), default=None,
                      help="GroverMin's engine (default analytic; windows that do not fit stream by themselves)")
-    run.add_argument("--max-queries", type=positive_float, default=None, metavar="Q",
+    run.add_argument("--max-queries", type=number_in(0, what="a query budget", kind=float, above=True), default=None, metavar="Q",
                      help="GroverMin's query budget per search (default: Dürr–Høyer's 22.5·√N + 1.4·lg²N); windows "
                           "whose search ran out of it are counted under 'window_status' and 'failed_windows'")
     _finish(run, _cmd_run, out=(None, "folder to write <problem>.json and, for trajectories, <problem>.png"),
@@ -434,7 +402,8 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--scheduler", default=None, metavar="S",
                        help="run the cells on a Dask cluster: local:N (N worker processes here, as many as fit "
                             "in memory) or tcp://HOST:PORT (a running Dask scheduler, which must answer within 10 s: "
-                            "connect, greeting and identity); this process alone writes the results file")
+                            "connect, greeting and identity, and have a worker by then); this process alone writes "
+                            "the results file")
     _finish(study, _cmd_study, out=(Path("results"), "output folder (default ./results)"),
             json="print the summary as one JSON object")
     return parser

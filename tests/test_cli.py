@@ -127,11 +127,19 @@ def test_help_explains_every_option():
     ("run", "double-integrator", "--bits", "0"),
     ("run", "double-integrator", "--engine", "quantum"),
 ])
-def test_bad_input_exits_2_with_one_line(args):
-    proc = _cli(*args)
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "error" in lines[0] and "Traceback" not in proc.stderr
+def test_bad_input_exits_2_with_one_line(capsys, args):
+    """In this process (``cli.main``: a start-up per case would cost more than the case); the
+    command's own start is tested above, a traceback here would fail the test all the same."""
+    from quantgraph import cli
+
+    try:
+        code = cli.main(list(args))
+    except SystemExit as exit_:   # argparse's refusals
+        code = exit_.code
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert code == 2, err
+    assert len(lines) == 1 and "error" in lines[0] and "Traceback" not in err
 
 
 def test_verify_json_passes_on_small_instances():

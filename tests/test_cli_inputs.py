@@ -119,6 +119,20 @@ def test_a_scheduler_address_that_is_no_dask_scheduler_is_refused_within_the_tim
     assert not (tmp_path / "static-graph-quick.jsonl").exists()   # refused before the sweep
 
 
+def test_a_scheduler_without_workers_is_refused_not_waited_on_forever(capsys, tmp_path, monkeypatch):
+    """A real Dask scheduler (in this process, over TCP) with no worker: no batch would ever run."""
+    distributed = pytest.importorskip("distributed")
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT", 1.5)
+    with distributed.LocalCluster(n_workers=0, processes=False, protocol="tcp", host="127.0.0.1",
+                                  scheduler_port=0, dashboard_address=None) as local:
+        address = local.scheduler_address
+        line = _refused(capsys, "study", "static-graph", "--quick", "--seeds", "1", "--scheduler", address,
+                        "--out", str(tmp_path), within=4.0)
+    assert f"scheduler {address}: it has no workers (none connected within 1.5 s)" in line, line
+    assert f"dask worker {address}" in line and "--scheduler local:N" in line, line
+    assert not (tmp_path / "static-graph-quick.jsonl").exists()   # refused before the sweep
+
+
 def test_the_probe_itself_is_bounded_and_refuses_tls_without_settings():
     pytest.importorskip("distributed")
     with _raw_server(None) as address:
@@ -153,6 +167,21 @@ def test_a_count_of_seeds_that_does_not_fit_memory_is_refused_at_once(capsys, tm
     seeds = int(argv[argv.index("--seeds") + 1])
     assert f"seeds={seeds} needs about" in line and "at most" in line and "seeds fit" in line, line
     assert not any((tmp_path / "out").iterdir())                       # nothing written
+
+
+def test_an_empty_batch_of_keys_is_refused_saying_it_is_empty():
+    """``split(K, 0)`` (typed or legacy) or no seeds: the message says the batch is empty, before any compile."""
+    import jax
+
+    from quantgraph.solver.batch import solve_batch
+    from quantgraph.studies.common import seed_keys
+
+    problem, config = paper.double_integrator_setup()
+    for keys in (jax.random.split(jax.random.key(0), 0), jax.random.split(jax.random.PRNGKey(0), 0)):
+        with pytest.raises(ValueError, match=r"keys is an empty batch \(shape \(0,.*pass at least one key"):
+            solve_batch(problem, keys, config)
+    with pytest.raises(ValueError, match="the list of seeds is empty"):
+        seed_keys([])
 
 
 def test_the_seed_estimate_is_the_arithmetic_and_its_maximum_fits(monkeypatch):
@@ -210,6 +239,24 @@ def test_numeric_options_are_refused_outside_their_range_naming_the_option(capsy
     assert option in line, line
     if "--dt" in argv:
         assert "1e-06 … 10" in line
+
+
+@pytest.mark.parametrize("argv, message", [
+    (("run", "double-integrator", "--max-queries", "0"), "--max-queries: expected a query budget > 0 and finite, got 0"),
+    (("run", "double-integrator", "--max-queries", "inf"), "> 0 and finite, got inf"),
+    (("run", "double-integrator", "--max-queries", "nan"), "> 0 and finite, got nan"),
+    (("run", "double-integrator", "--max-queries", "lots"), "> 0 and finite, got 'lots'"),
+    (("run", "double-integrator", "--dt", "nan"), "--dt: expected a time step in seconds in 1e-06 … 10, got nan"),
+    (("run", "double-integrator", "--horizon", "2.5"), "--horizon: expected a number of steps in 2 … 10000, got '2.5'"),
+    (("run", "double-integrator", "--bits", "0"), "--bits: expected a number of bits in 1 … 31, got 0"),
+    (("run", "double-integrator", "--seeds", "0"), "--seeds: expected an integer ≥ 1, got 0"),
+    (("verify", "--max-qubits", "x"), "--max-qubits: expected an integer ≥ 1, got 'x'"),
+    (("solve-qubo", "f.lp", "--seed", "4294967296"), "--seed: expected an integer seed in 0 … 4294967295, got 4294967296"),
+])
+def test_every_numeric_option_says_its_kind_range_and_the_value(capsys, argv, message):
+    """One argparse type (``cli.number_in``) for every numeric option: the message names the kind, the
+    range (bounds open or closed as allowed) and the text given."""
+    assert message in _refused(capsys, *argv)
 
 
 def test_the_library_names_dt_and_the_horizons_too():

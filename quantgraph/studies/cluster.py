@@ -5,7 +5,8 @@
 thread each) on this machine (refused before it starts when ``N`` workers of ``WORKER_BYTES``
 each do not fit the memory limit); ``tcp://HOST:PORT`` (or ``tls://``) must be a running Dask
 scheduler, which ``check_scheduler`` establishes within ``timeout`` seconds *in all*, TCP
-connect, Dask's greeting and an ``identity`` exchange included, before the client connects.
+connect, Dask's greeting and an ``identity`` exchange included, before the client connects, and
+it must have a worker by the end of that time (one without is refused: no cell would run).
 Anything else at that address (a closed port, an HTTP server such as Dask's dashboard, a Dask
 worker, a server that accepts and never answers) is refused with one ``ValueError`` line naming
 the address, what answered and what to run instead.  The cluster's workers evaluate the batches;
@@ -198,7 +199,7 @@ def _read_exactly(sock: socket.socket, n: int, left) -> bytes:
 def dask_executor(scheduler: str, timeout: float = CONNECT_TIMEOUT):
     """A Dask client's executor for ``scheduler`` (see the module docstring), closed on exit.
     An address is checked first (``check_scheduler``, within ``timeout`` s); the client then
-    connects within what is left of it."""
+    connects, and the scheduler must have a worker, within what is left of it."""
     kind, where = parse_scheduler(scheduler)
     timeout = _check_timeout(timeout)
     distributed = require("distributed", "cluster", "a sweep on a Dask cluster (--scheduler)")
@@ -216,6 +217,13 @@ def dask_executor(scheduler: str, timeout: float = CONNECT_TIMEOUT):
         except Exception as err:   # a scheduler that answered the check and then failed the client
             raise ValueError(f"scheduler {where}: the client could not connect within {timeout:g} s "
                              f"({type(err).__name__}: {err}); {ADVICE}") from None
+        try:   # without a worker, every batch would wait for one forever
+            client.wait_for_workers(1, timeout=max(timeout - (time.monotonic() - start), 0.1))
+        except Exception:
+            client.close()
+            raise ValueError(f"scheduler {where}: it has no workers (none connected within {timeout:g} s), so "
+                             f"no cell would ever run; start some with `dask worker {where}`, or use "
+                             "--scheduler local:N") from None
     try:
         yield client.get_executor()
     finally:

@@ -42,6 +42,10 @@ class Study:
 
 
 def seed_keys(seeds) -> jax.Array:
+    """The keys ``jax.random.key(s)`` of a non-empty list of ``seeds``, as one batch."""
+    seeds = list(seeds)
+    if not seeds:
+        raise ValueError("seed_keys: the list of seeds is empty, so the batch of keys would be; pass at least one")
     return jnp.stack([jax.random.key(int(s)) for s in seeds])
 
 

@@ -48,8 +48,12 @@ def load(path):
             frames.append(frame.assign(study=file.stem))
         table = pd.concat(frames, ignore_index=True)
         return table[["study"] + [c for c in table.columns if c != "study"]]
+    if not path.exists():
+        raise ValueError(f"path {str(path)!r} does not exist: load takes a results file (NAME.jsonl) or a "
+                         "folder of them")
     if not path.is_file():
-        raise ValueError(f"{str(path)!r} is neither a results file (NAME.jsonl) nor a folder of them")
+        raise ValueError(f"path {str(path)!r} is not a regular file or folder (a FIFO, socket or device): load "
+                         "takes a results file (NAME.jsonl) or a folder of them")
     return _frame(pd, path)
 
 

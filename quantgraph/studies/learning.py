@@ -72,7 +72,7 @@ TERMINAL_FACTOR = 10.0                   # P = 10·Q (the paper's P = 1e8·I hid
 PAPER_TERMINAL = "paper"
 INPUT_WEIGHT = 0.01                      # the loss's weight on the inputs
 RATIO_CONFIG = QuantGraphConfig()        # M = 6, N_c = 2: 12-bit windows
-RATIO_STEPS, RATIO_QUICK_STEPS = 200, 60
+RATIO_STEPS, RATIO_QUICK_STEPS = 200, 30
 RATIO_TEMPERATURES = (100.0, 10.0)
 RATIO_LEARNING_RATE = 0.2
 RATIO_SCAN = tuple(sorted({*(float(r) for r in np.round(np.geomspace(1.0, 400.0, 27), 3)), RATIO_TRUTH}))
@@ -147,7 +147,7 @@ def fit_weight_ratio(steps: int = RATIO_STEPS, start: float = RATIO_START, truth
 # ---------------------------------------------------------------------------------------------
 
 MASS_TRUTH, MASS_START = 0.1, 0.3
-MASS_STEPS, MASS_QUICK_STEPS = 150, 60
+MASS_STEPS, MASS_QUICK_STEPS = 150, 30
 MASS_TEMPERATURES = (100.0, 1.0)
 MASS_LEARNING_RATE = 0.1
 MASS_SCAN = tuple(sorted({*(float(m) for m in np.round(np.geomspace(0.03, 1.0, 31), 4)), MASS_TRUTH}))

@@ -24,10 +24,12 @@ QUERY_BITS = 6
 
 def _queries_grid(quick: bool) -> list[dict]:
     seeds = range(2) if quick else range(10)
-    horizons = (10, 20, 30) if quick else (10, 20, 50, 100, 150, 200)
-    mono = {2: range(1, 7), 6: range(1, 3)} if quick else {2: range(1, 17), 6: range(1, 6)}  # to 32 and 30 bits
-    dp = {2: (1, 2, 4, 6), 6: (1, 2)} if quick else {2: (1, 2, 3, 4, 6, 8, 10, 12, 16, 20, 30, 40),
-                                                      6: (1, 2, 3, 4, 5, 6)}
+    # quick: each (M, T) is a program of its own to compile; T = 12 is the warm-start study's,
+    # and the monolithic searches of 6 and 12 bits are the fewest an exponent and DP's check need
+    horizons = (6, 12, 18) if quick else (10, 20, 50, 100, 150, 200)
+    mono = {2: (3, 6), 6: (2,)} if quick else {2: range(1, 17), 6: range(1, 6)}  # to 32 and 30 bits
+    dp = {2: (2, 3, 6), 6: (2,)} if quick else {2: (1, 2, 3, 4, 6, 8, 10, 12, 16, 20, 30, 40),
+                                                6: (1, 2, 3, 4, 5, 6)}
     cells = [{"series": "receding", "M": QUERY_BITS, "T": T, "seed": s} for T in horizons for s in seeds]
     cells += [{"series": "monolithic", "M": M, "T": T, "seed": s} for M, Ts in mono.items() for T in Ts
               for s in (seeds if M * T <= 24 else STREAMED_SEEDS)]  # past 24 bits the window streams

@@ -19,12 +19,15 @@ from quantgraph.studies.common import (CLOSED_LOOP_FIELDS, Study, closed_loop_re
                                        mean_std, seed_keys, window_bytes)
 
 WARM_POLICIES = POLICIES
+# quick: a warm and the cold policy (each policy and stage a program to compile); shifted with the
+# local stage is the paper configuration, without it the queries study's T = 12
+QUICK_POLICIES = ("shifted", "cold")
 
 
 def _warm_grid(quick: bool) -> list[dict]:
     seeds = range(2) if quick else range(10)
     cells = [{"problem": "double-integrator", "policy": p, "local": loc, "seed": s}
-             for p in WARM_POLICIES for loc in (True, False) for s in seeds]
+             for p in (QUICK_POLICIES if quick else WARM_POLICIES) for loc in (True, False) for s in seeds]
     cells += [{"problem": "static-graph", "policy": "paper", "local": loc, "seed": s}
               for loc in (True, False) for s in seeds]
     return cells

@@ -1,18 +1,22 @@
-"""Run one study in quick mode through the command line, and check the files it must write."""
+"""Run one study in quick mode through the command (``cli.main``, in this process: a study's
+compiled programs serve the next study of the file that solves the same shapes), and check the
+files it must write."""
 
+import contextlib
+import io
 import json
-import subprocess
-import sys
+
+from quantgraph import cli
 
 
 def run_quick_study(name, out, *extra):
-    proc = subprocess.run([sys.executable, "-m", "quantgraph.cli", "study", name, "--quick", "--out", str(out),
-                           "--json", *extra], capture_output=True, text=True, timeout=900)
-    assert proc.returncode == 0, proc.stderr
-    summary = json.loads(proc.stdout)
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        code = cli.main(["study", name, "--quick", "--out", str(out), "--json", *extra])
+    assert code == 0, stderr.getvalue()
+    summary = json.loads(stdout.getvalue())
     stem = out / f"{name}-quick"
     for suffix in (".jsonl", ".json", ".md", ".png"):
         assert (stem.parent / (stem.name + suffix)).stat().st_size > 0
     assert summary["conclusion"] in (stem.parent / (stem.name + ".md")).read_text()
     return summary
-

@@ -3,6 +3,7 @@ JSON lines, checked like a resumed sweep."""
 
 import json
 import math
+import os
 
 import pytest
 
@@ -58,8 +59,14 @@ def test_load_checks_a_known_studys_fields_and_refuses_bad_paths(tmp_path):
     (tmp_path / "x.jsonl").write_text("not json\n")
     with pytest.raises(ValueError, match="x.jsonl, line 1: it is not JSON"):
         load(tmp_path / "x.jsonl")
-    with pytest.raises(ValueError, match="neither a results file"):
+    with pytest.raises(ValueError, match="missing.jsonl' does not exist: load takes a results file"):
         load(tmp_path / "missing.jsonl")
+    os.mkfifo(tmp_path / "fifo.jsonl")                                 # would block a reader
+    with pytest.raises(ValueError, match=r"fifo.jsonl' is not a regular file or folder \(a FIFO"):
+        load(tmp_path / "fifo.jsonl")
+    os.unlink(tmp_path / "fifo.jsonl")
+    with pytest.raises(ValueError, match=f"path '{os.devnull}' is not a regular file or folder"):
+        load(os.devnull)                                               # a device
     (tmp_path / "folder.jsonl").mkdir()
     (tmp_path / "latin.jsonl").write_bytes(b"\xff\xfe\n")
     with pytest.raises(ValueError, match="latin.jsonl is not UTF-8"):

@@ -5,13 +5,13 @@
   quantgraph run PROBLEM [options]     static-graph | double-integrator | cart-pole; the
                                        paper's readings: --model, --dt, --horizon,
                                        --local-lookahead, --no-window-terminal,
-                                       --prediction-horizon
+                                       --prediction-horizon; --time-budget SECONDS
   quantgraph verify [--max-qubits N]   Aer circuits against the JAX engines
   quantgraph solve-qubo FILE.lp        GroverMin on an LP file's QUBO (--json, --seed, --engine)
   quantgraph study NAME [--quick]      fidelity | precision | precision-cart-pole | queries |
                                        warm-start | noise | cart-pole | gas-schedules |
                                        resources | static-graph | double-integrator |
-                                       learning | graphs: a resumable sweep into --out (NAME.jsonl, .json, .md,
+                                       learning | graphs | hardware: a resumable sweep into --out (NAME.jsonl, .json, .md,
                                        .png); --seeds N for cart-pole, gas-schedules,
                                        static-graph and double-integrator; --scheduler
                                        local:N | tcp://HOST:PORT runs the cells on Dask
@@ -69,6 +69,12 @@ def number_in(low, high=math.inf, what: str | None = None, kind=int, above: bool
 
 positive_int = number_in(1)
 seed_int = number_in(0, 2**32 - 1, "an integer seed")
+_seconds = number_in(0, what="a time budget in seconds", kind=float, above=True)
+
+
+def time_budget(text: str) -> float:
+    """An argparse type for ``--time-budget``: seconds ``> 0``, or ``inf``/``none`` for no limit (``math.inf``)."""
+    return math.inf if text.strip().lower() in ("inf", "none") else _seconds(text)
 
 
 def output_folder(text: str) -> Path:
@@ -209,6 +215,11 @@ def _cmd_run(args) -> int:
         options["gas"] = GasConfig(engine=args.engine or "analytic", max_queries=args.max_queries)
     if args.problem != "static-graph":
         options["window_terminal"] = args.window_terminal
+        if args.time_budget is not None:
+            options["time_budget"] = None if args.time_budget == math.inf else args.time_budget
+    elif args.time_budget is not None:
+        raise ValueError("--time-budget applies to the closed loops (double-integrator, cart-pole); the static "
+                         "graph's searches have their engines' own budgets")
     progress = sys.stderr.isatty() and not args.json
     if args.problem == "cart-pole" and args.dt is None:
         # the script file's step and the figure's: the paper leaves it open, so report both
@@ -365,6 +376,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--max-queries", type=number_in(0, what="a query budget", kind=float, above=True), default=None, metavar="Q",
                      help="GroverMin's query budget per search (default: Dürr–Høyer's 22.5·√N + 1.4·lg²N); windows "
                           "whose search ran out of it are counted under 'window_status' and 'failed_windows'")
+    run.add_argument("--time-budget", type=time_budget, default=None, metavar="SECONDS",
+                     help="refuse, before any work, a run whose closed loops (every seed, window and local stage) "
+                          "are expected to take longer (default 3600; 'inf' or 'none': no limit)")
     _finish(run, _cmd_run, out=(None, "folder to write <problem>.json and, for trajectories, <problem>.png"),
             json="print one JSON object instead of a table")
 

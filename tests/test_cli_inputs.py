@@ -252,6 +252,8 @@ def test_numeric_options_are_refused_outside_their_range_naming_the_option(capsy
     (("run", "double-integrator", "--seeds", "0"), "--seeds: expected an integer ≥ 1, got 0"),
     (("verify", "--max-qubits", "x"), "--max-qubits: expected an integer ≥ 1, got 'x'"),
     (("solve-qubo", "f.lp", "--seed", "4294967296"), "--seed: expected an integer seed in 0 … 4294967295, got 4294967296"),
+    (("run", "double-integrator", "--time-budget", "0"), "--time-budget: expected a time budget in seconds > 0"),
+    (("run", "double-integrator", "--time-budget", "soon"), "got 'soon'"),
 ])
 def test_every_numeric_option_says_its_kind_range_and_the_value(capsys, argv, message):
     """One argparse type (``cli.number_in``) for every numeric option: the message names the kind, the
@@ -411,3 +413,16 @@ def test_results_lines_are_strict_json_and_end_at_newlines_only(tmp_path):
     path.write_text(path.read_text(encoding="utf-8").replace("1.5", "NaN", 1), encoding="utf-8")
     with pytest.raises(ValueError, match=r"line 1: it is not JSON \(NaN is not JSON"):
         read_results(path)
+
+
+def test_a_run_expected_past_its_time_budget_is_refused_before_any_work(capsys, tmp_path):
+    """``--time-budget`` reaches ``QuantGraphConfig.time_budget`` (the closed loops' estimate, checked
+    before anything is compiled); ``inf`` lifts it; the static graph has no closed loop to budget."""
+    line = _refused(capsys, "run", "double-integrator", "--horizon", "400", "--seeds", "2", "--time-budget", "0.01",
+                    "--out", str(tmp_path))
+    assert "T=400" in line and "time_budget=0.01 s" in line
+    assert not list(tmp_path.iterdir())
+    assert "applies to the closed loops" in _refused(capsys, "run", "static-graph", "--time-budget", "5")
+    assert cli.time_budget("inf") == cli.time_budget(" None ") == float("inf")
+    problem, config = paper.double_integrator_setup(time_budget=None)
+    assert config.time_budget is None

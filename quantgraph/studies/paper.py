@@ -42,7 +42,7 @@ from quantgraph.search.gas import GasConfig
 from quantgraph.graphs.dag import paper_static_graph, solve_graph
 from quantgraph.search.results import RESULTS
 from quantgraph.solver.batch import solve_batch
-from quantgraph.solver.config import QuantGraphConfig
+from quantgraph.solver.config import LOOP_BUDGET, QuantGraphConfig
 from quantgraph.solver.results import failed_windows
 
 PROBLEMS = ("static-graph", "double-integrator", "cart-pole")
@@ -190,26 +190,27 @@ def _closed_loop_summary(name, sol, seeds, config, extra=None, cart_pole=False) 
 def double_integrator_setup(dt: float = 0.1, horizon: int = 12, policy: str = "shifted", gas=GasConfig(),
                             prediction_horizon=None, local_lookahead: str = "terminal",
                             window_terminal: bool = True, last_stage_terminal_weight: bool = False,
-                            global_bits: int = 6):
+                            global_bits: int = 6, time_budget=LOOP_BUDGET):
     """The paper's double-integrator problem and solver config (DESIGN.md §3), with the readings
-    (``global_bits``: the global stage's ``M``, the paper's 6; windows of ``2·M`` bits)."""
+    (``global_bits``: the global stage's ``M``, the paper's 6; windows of ``2·M`` bits;
+    ``time_budget``: ``QuantGraphConfig.time_budget``, seconds the closed loops may be expected to take)."""
     dt, horizon = check_dt(dt), check_horizons(horizon, 2, prediction_horizon)
     problem = double_integrator_problem(dt=dt, horizon=horizon,
                                         last_stage_terminal_weight=last_stage_terminal_weight)
     config = QuantGraphConfig(local_bits=10, global_bits=global_bits, control_horizon=2, policy=policy, gas=gas,
                               prediction_horizon=prediction_horizon, local_lookahead=local_lookahead,
-                              window_terminal=window_terminal)
+                              window_terminal=window_terminal, time_budget=time_budget)
     return problem, config
 
 
 def run_double_integrator(seeds: int = 10, policy: str = "shifted", progress=None, gas=GasConfig(),
                           prediction_horizon=None, local_lookahead: str = "terminal", window_terminal: bool = True,
                           dt: float = 0.1, horizon: int = 12, last_stage_terminal_weight: bool = False,
-                          global_bits: int = 6):
+                          global_bits: int = 6, time_budget=LOOP_BUDGET):
     """Paper config (DESIGN.md §3) over ``seeds`` keys: summary and LS/GS trajectories."""
     check_int("seeds", seeds, 1)
     problem, config = double_integrator_setup(dt, horizon, policy, gas, prediction_horizon, local_lookahead,
-                                              window_terminal, last_stage_terminal_weight, global_bits)
+                                              window_terminal, last_stage_terminal_weight, global_bits, time_budget)
     sol = solve_seeds(problem, config, seeds, progress)
     summary = double_integrator_summary(sol, config, dt=dt, horizon=horizon, local_lookahead=local_lookahead,
                                         last_stage_terminal_weight=last_stage_terminal_weight)
@@ -244,7 +245,8 @@ CART_POLE_FIGURE_DT = 0.1
 def cart_pole_setup(horizon=CART_POLE_PAPER["horizon"], dt=CART_POLE_PAPER["dt"],
                     control_horizon=CART_POLE_PAPER["control_horizon"], coarse=CART_POLE_PAPER["coarse"],
                     fine=CART_POLE_PAPER["fine"], policy: str = "shifted", gas=GasConfig(), prediction_horizon=None,
-                    window_terminal: bool = True, model: str = "paper", local_lookahead: str = "terminal"):
+                    window_terminal: bool = True, model: str = "paper", local_lookahead: str = "terminal",
+                    time_budget=LOOP_BUDGET):
     """The paper's cart-pole problem and solver config (DESIGN.md §3; no local stage)."""
     control_horizon = check_int("control_horizon", control_horizon, 1)
     dt, horizon = check_dt(dt), check_horizons(horizon, control_horizon, prediction_horizon)
@@ -252,7 +254,7 @@ def cart_pole_setup(horizon=CART_POLE_PAPER["horizon"], dt=CART_POLE_PAPER["dt"]
     config = QuantGraphConfig(global_bits=cart_pole_bits(horizon, control_horizon, coarse, fine),
                               control_horizon=control_horizon, policy=policy, gas=gas,
                               prediction_horizon=prediction_horizon, window_terminal=window_terminal,
-                              local_lookahead=local_lookahead)
+                              local_lookahead=local_lookahead, time_budget=time_budget)
     return problem, config
 
 
@@ -260,12 +262,12 @@ def run_cart_pole(seeds: int = 10, policy: str = "shifted", progress=None, gas=G
                   horizon=CART_POLE_PAPER["horizon"], dt=CART_POLE_PAPER["dt"],
                   control_horizon=CART_POLE_PAPER["control_horizon"], coarse=CART_POLE_PAPER["coarse"],
                   fine=CART_POLE_PAPER["fine"], prediction_horizon=None, window_terminal: bool = True,
-                  model: str = "paper", local_lookahead: str = "terminal"):
+                  model: str = "paper", local_lookahead: str = "terminal", time_budget=LOOP_BUDGET):
     """Cart-pole swing-up over ``seeds`` keys (no local stage); ``prediction_horizon``
     ``None`` is the paper's window to ``T``."""
     check_int("seeds", seeds, 1)
     problem, config = cart_pole_setup(horizon, dt, control_horizon, coarse, fine, policy, gas, prediction_horizon,
-                                      window_terminal, model, local_lookahead)
+                                      window_terminal, model, local_lookahead, time_budget)
     sol = solve_seeds(problem, config, seeds, progress)
     summary = cart_pole_summary(sol, config, model=model, horizon=horizon, dt=dt, control_horizon=control_horizon,
                                 coarse=coarse, fine=fine)

@@ -38,8 +38,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph._checks import (MEMORY_VARIABLE, _scalar, _shown, check_key, check_window_size, format_bytes,
-                                memory_limit_bytes, set_field)
+from quantgraph._checks import (MEMORY_VARIABLE, SMALLEST_NORMAL, _scalar, _shown, check_key, check_normal,
+                                check_window_size, format_bytes, memory_limit_bytes, set_field)
 from quantgraph._extras import require
 from quantgraph.graphs.compact import (check_path_costs, check_walk_time, compact_costs, compact_encoding,
                                       decode_compact, decode_compact_many, longest_path_edges, walk_estimate)
@@ -361,27 +361,46 @@ def real_number(value, subject: str) -> float:
     (Python and numpy ints and floats, ``fractions.Fraction``; a 0-d array is unwrapped) that is not a
     bool, stored as ``float(value)``: the nearest float64 (an int or a ``Fraction`` that a float64 cannot
     hold exactly is rounded, as ``float`` rounds it; one past the largest float is a ``ValueError``).
-    Complex numbers, strings, ``Decimal`` and other non-numbers are a ``TypeError`` naming ``subject``."""
+    Complex numbers, strings, ``Decimal`` and other non-numbers are a ``TypeError`` naming ``subject``;
+    a positive value below float64's smallest normal is a ``ValueError`` (``_check_small``; a negative one
+    is left to the callers, which all refuse it as ``< 0``)."""
     value = _scalar(value)
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         why = ": it has no imaginary part" if isinstance(value, (complex, np.complexfloating)) else ""
         raise TypeError(f"{subject} must be real (an int, a float or a Fraction; not a bool), got "
                         f"{_shown(value)}{why}")
     try:
-        return float(value)
+        out = float(value)
     except OverflowError:
         raise ValueError(f"{subject} is {_shown(value)}, too large for a float64 (above about 1.8e308)") from None
+    if value > 0 and out < SMALLEST_NORMAL:
+        _check_small(subject, value, out)
+    return out
+
+
+def _check_small(subject: str, given, out: float) -> None:
+    """Refuse a positive ``given`` whose float64 ``out`` is below ``SMALLEST_NORMAL``: a
+    subnormal (``check_normal``), which XLA flushes to 0 on CPU wherever path costs are computed, so a
+    path through it would tie with a 0-weight one; or a number that rounded to 0 on the way in."""
+    check_normal(subject, out)
+    if out == 0:
+        raise ValueError(f"{subject} is {_shown(given)}: positive, but below float64's smallest subnormal, so it "
+                         f"rounds to 0 (no weight or estimate may be positive below the smallest normal "
+                         f"{SMALLEST_NORMAL:.3g}, which XLA flushes to 0 on CPU): rescale the problem (every entry by "
+                         "one factor) or write 0")
 
 
 def real_array(name: str, values, subject=None) -> np.ndarray:
     """``values`` as a float64 numpy array, entry ``k`` by ``real_number`` (named ``subject(k)``,
     default ``name[k]``): a list, a tuple or an object array entry by entry; a numeric array at once
     (the same rounding: ``astype(float64)``).  Arrays of complex numbers, booleans or strings are
-    refused as a whole, naming ``name``."""
+    refused as a whole, naming ``name``; so is, naming ``subject(k)``, a positive entry below float64's
+    smallest normal (``_check_small``, vectorised)."""
     subject = subject or (lambda k: f"{name}[{k}]")
     if isinstance(values, (list, tuple)):
-        return np.array([real_number(v, subject(k)) if not _plain(v) else v for k, v in enumerate(values)],
-                        dtype=np.float64).reshape(len(values))
+        out = np.array([real_number(v, subject(k)) if not _plain(v) else v for k, v in enumerate(values)],
+                       dtype=np.float64).reshape(len(values))
+        return _normal_entries(out, out, subject)
     raw = np.asarray(values)
     if np.iscomplexobj(raw):
         raise TypeError(f"{name} must be real, got a complex array (dtype {raw.dtype}): an edge weight or a "
@@ -390,7 +409,8 @@ def real_array(name: str, values, subject=None) -> np.ndarray:
         raise TypeError(f"{name} must be real numbers, got booleans (dtype bool)")
     if raw.dtype == object:
         flat = raw.reshape(-1)
-        return np.array([real_number(v, subject(k)) for k, v in enumerate(flat)], np.float64).reshape(raw.shape)
+        out = np.array([real_number(v, subject(k)) for k, v in enumerate(flat)], np.float64).reshape(raw.shape)
+        return _normal_entries(out, out, subject)
     if not (np.issubdtype(raw.dtype, np.integer) or np.issubdtype(raw.dtype, np.floating)):
         raise TypeError(f"{name} must be an array of real numbers, got dtype {raw.dtype}")
     with np.errstate(over="ignore"):
@@ -399,6 +419,17 @@ def real_array(name: str, values, subject=None) -> np.ndarray:
     if lost.size:
         k = int(lost[0])
         raise ValueError(f"{subject(k)} is {raw.reshape(-1)[k]!r}, too large for a float64 (above about 1.8e308)")
+    return _normal_entries(raw, out, subject)
+
+
+def _normal_entries(given: np.ndarray, out: np.ndarray, subject) -> np.ndarray:
+    """``out`` (the float64 of ``given``), refusing its first entry ``k`` positive as given and below
+    ``SMALLEST_NORMAL`` in float64 (``_check_small``, naming ``subject(k)``)."""
+    with np.errstate(invalid="ignore"):
+        small = np.flatnonzero(((given > 0) & (out < SMALLEST_NORMAL)).reshape(-1))
+    if small.size:
+        k = int(small[0])
+        _check_small(subject(k), given.reshape(-1)[k], float(out.reshape(-1)[k]))
     return out
 
 
@@ -412,8 +443,9 @@ def edge_weights(values, edge) -> np.ndarray:
     real number (``real_number``: Python and numpy ints and floats and ``fractions.Fraction``, stored as
     the nearest float64, e.g. ``Fraction(1, 3)`` as ``float(Fraction(1, 3))``; bools, complex numbers,
     strings and ``Decimal`` refused), finite and ``>= 0`` as given (``-0.0`` is 0; a negative
-    ``Fraction`` that rounds to ``-0.0`` is refused).  ``edge(k)`` names entry ``k``'s edge in errors:
-    ``"the weight of edge 'a'->'b'"``."""
+    ``Fraction`` that rounds to ``-0.0`` is refused), and 0 or at least float64's smallest normal
+    ``2.2e-308`` (``_check_small``: XLA flushes a subnormal to 0 where it adds path costs).  ``edge(k)``
+    names entry ``k``'s edge in errors: ``"the weight of edge 'a'->'b'"``."""
     out = real_array("weights", values, edge)
     bad = ~np.isfinite(out) | (out < 0)
     for k in np.flatnonzero((out == 0) & np.signbit(out)):   # -0.0 given, or a negative number rounded to it

@@ -126,7 +126,7 @@ def euclidean_heuristic(instance: GraphInstance) -> np.ndarray:
     """``h(v) = min_weight·|x_v − x_target|`` in node order: a lower bound on the cost to the target
     (each edge weighs at least ``min_weight`` times the distance it spans), consistent in exact
     arithmetic and made so in floats, where the norms can miss the triangle inequality by rounding, by
-    ``receding.consistent_closure`` (which changes only the nodes where it misses)."""
+    ``consistent_closure`` (which changes only the nodes where it misses)."""
     if instance.positions is None:
         raise ValueError(f"a {instance.family} instance has no node positions for a Euclidean estimate")
     t = instance.graph.index(instance.target)

@@ -55,7 +55,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph._checks import check_int, check_key
+from quantgraph._checks import SMALLEST_NORMAL, check_int, check_key
 from quantgraph._extras import require
 from quantgraph.graphs.dag import WeightedDigraph, real_array, real_number
 from quantgraph.search.gas import GasConfig, grover_min, grover_min_traced
@@ -157,7 +157,7 @@ def check_potential(graph, h: np.ndarray, what: str = "potential", reverse: bool
             f"the edge's weight {float(w[k])!r} plus {what}[{v!r}] = {float(h[heads[k]])!r}; A* and the walk need "
             f"h(u) <= w + h(v) on every edge, exactly in floats (an estimate above the true cost, or +inf at a "
             f"node that reaches the target, gives wrong distances; "
-            f"quantgraph.graphs.receding.consistent_closure(graph, h) lowers a lower bound that misses by rounding "
+            f"quantgraph.consistent_closure(graph, h) lowers a lower bound that misses by rounding "
             f"until it holds)")
 
 
@@ -309,11 +309,13 @@ def consistent_closure(graph, bound) -> np.ndarray:
     finite ``v``, on the reversed edges (scipy adds ``fl(d + w)``, the sum ``check_potential`` tests).
     A consistent ``bound`` comes back unchanged, and a lower bound on the cost to the target stays one;
     a formula that misses consistency by rounding (a Euclidean distance, ALT's differences) is lowered
-    only where it misses."""
+    only where it misses.  A subnormal ``bound`` entry reads as 0 (the rule of every estimate,
+    ``dag.real_number``: XLA flushes it to 0 in a window's scores), so the result is 0 or normal."""
     csgraph = require("scipy.sparse.csgraph", "graphs", "consistent_closure")
     sparse = require("scipy.sparse", "graphs", "consistent_closure")
     n = len(graph.nodes)
     bound = np.asarray(bound, float)
+    bound = np.where(np.abs(bound) < SMALLEST_NORMAL, 0.0, bound)
     finite = np.flatnonzero(np.isfinite(bound))
     rows = np.concatenate([graph.heads, np.full(finite.size, n)])
     cols = np.concatenate([graph.tails, finite])
@@ -352,8 +354,9 @@ def _is_zero(value) -> bool:
 
 def _checked_values(graph, given, what: str, target: int | None = None) -> np.ndarray:
     """One value per node (an array in node order, or a function of a node's name), each a real
-    number by the weights' rule (``dag.real_number``) ``>= 0`` and not NaN; ``+inf`` (a node that
-    cannot reach the target) is allowed; ``target`` is not checked."""
+    number by the weights' rule (``dag.real_number``: none subnormal, which XLA would flush to 0 in a
+    window's scores) ``>= 0`` and not NaN; ``+inf`` (a node that cannot reach the target) is allowed;
+    ``target`` is not checked."""
     n = len(graph.nodes)
     if callable(given):
         values = np.empty(n)

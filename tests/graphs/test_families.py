@@ -165,21 +165,33 @@ def test_landmark_bound_is_admissible_and_consistent():
         assert h[g.index(inst.target)] == 0
 
 
+# (family, control horizon, local stage): 150-node walks whose windows all hold 2, 4 or 8 strings, so that
+# each of the two searches compiles 3 times (N_c = 1 and 3 on every family made 13 sizes, 26 compiles,
+# 88 s of 123); the geometric graph's local stage would search 16 out-edge slots, so it runs without one
+FAST_WINDOW_CASES = [("random-dag", 1, True), ("grid", 1, True), ("directed-grid", 2, True),
+                     ("directed-grid", 3, True), ("geometric", 1, False)]
+
+
 def test_fast_window_search_gives_the_public_searchs_walk(monkeypatch):
     """Every window after the first goes through one jitted search: the walks equal those of
-    ``grover_min`` called for every window (paths, costs, queries, status)."""
-    walks = {}
+    ``grover_min`` called for every window (paths, costs, queries, status), on every family, on
+    horizons of 1 to 3 edges (the incumbent a plan's tail) and with and without the local stage."""
+    walks, sizes = {}, set()
+    fast = receding._window_search
     for mode in ("fast", "public"):
-        if mode == "public":
+        if mode == "fast":
+            monkeypatch.setattr(receding, "_window_search", lambda scores, *args: sizes.add(len(scores)) or fast(
+                scores, *args))
+        else:
             monkeypatch.setattr(receding, "_window_search", lambda scores, key, w, threshold, gas: qg.grover_min(
                 scores, jax.random.fold_in(key, w), threshold=threshold, config=gas))
         out = []
-        for case, family in enumerate(("random-dag", "grid", "geometric")):
+        for case, (family, n_c, local) in enumerate(FAST_WINDOW_CASES):
             inst = families.build(family, 150, case)
             h = qg.landmark_heuristic(inst.graph, inst.target)
-            for n_c in (1, 3):
-                w = qg.solve_graph(inst.graph, inst.source, inst.target, jax.random.key(case), mode="receding",
-                                   control_horizon=n_c, heuristic=h)
-                out.append((w.path, w.cost, w.queries, w.local_queries, w.windows, w.status))
+            w = qg.solve_graph(inst.graph, inst.source, inst.target, jax.random.key(case), mode="receding",
+                               control_horizon=n_c, heuristic=h, local=local)
+            out.append((w.path, w.cost, w.queries, w.local_queries, w.windows, w.status))
         walks[mode] = out
     assert walks["fast"] == walks["public"]
+    assert sum(windows for *_, windows, _ in walks["fast"]) > 50 and sizes == {2, 4, 8}

@@ -725,3 +725,79 @@ def test_continuations_are_counted_before_they_are_listed(monkeypatch):
     with pytest.raises(ValueError, match=r"more than 1048576 continuations of 64 edges \(counted before listing"):
         receding.continuations(complete, 0, 29, 64, blocked)
     assert len(visits) < 10**4
+
+
+# --- subnormal weights and estimates: XLA flushes them to 0, so they are refused ---------------------
+
+TINY = np.finfo(float).tiny   # the smallest normal float64, 2.2e-308
+SUBNORMAL = {"float": 1e-320, "numpy": np.float64(5e-324), "fraction": "Fraction(1, 10**320)",
+             "fraction-to-zero": "Fraction(1, 10**400)"}   # the last rounds to 0.0 on the way in
+EDGE = r"the weight of edge ('b'->'c'|1->2)( \((weights|edges)\[1\]\))?"
+
+
+def _subnormal(which):
+    from fractions import Fraction
+
+    value = SUBNORMAL[which]
+    return eval(value, {"Fraction": Fraction}) if isinstance(value, str) else value
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("how", ENTRIES + ["direct"])
+@pytest.mark.parametrize("which", list(SUBNORMAL))
+def test_subnormal_weights_are_refused_at_every_entry_point(kind, how, which):
+    """A weight of 1e-320 read as 0 by XLA:CPU tied a 1e-320 path with a 0 one in the compact and per-step
+    windows (the wrong path reported, optimal False); every constructor now refuses a positive weight
+    below the smallest normal, naming the edge, and takes 0 and the smallest normal itself."""
+    if which.startswith("fraction") and how == "scipy-sparse":
+        pytest.skip("scipy.sparse itself refuses object dtype")
+    build = (lambda w: kind(("a", "b", "c"), ((0, 1, 1.0), (1, 2, w)))) if how == "direct" else \
+        (lambda w: _entry(kind, how, w))
+    match = EDGE + (" is Fraction.*positive, but .* rounds to 0" if which == "fraction-to-zero" else
+                    " has a subnormal entry")
+    with pytest.raises(ValueError, match=match):
+        build(_subnormal(which))
+    assert sorted(w for *_, w in build(TINY).edges) == [TINY, 1.0]
+    if how != "scipy-dense":   # a dense matrix's zero is no edge
+        assert sorted(w for *_, w in build(0.0).edges) == [0.0, 1.0]
+
+
+@pytest.mark.parametrize("entry", ["dijkstra", "receding-array", "receding-function"])
+@pytest.mark.parametrize("which", list(SUBNORMAL))
+def test_subnormal_heuristics_and_potentials_are_refused(entry, which):
+    """A heuristic enters the window's scores (Σw + h) in JAX: a subnormal value is refused by the
+    weights' rule at every entry, naming the node; consistent_closure reads a subnormal bound as 0."""
+    graph = qg.WeightedDigraph.from_edges([("s", "a", 0.0), ("a", "t", 1.0), ("s", "t", 6.0)])
+    h = [0.0, _subnormal(which), 0.0]
+    call = {"dijkstra": lambda: qg.dijkstra(graph, "s", target="t", potential=np.array(h, dtype=object)),
+            "receding-array": lambda: qg.solve_graph(graph, "s", "t", KEY, mode="receding", heuristic=h),
+            "receding-function": lambda: qg.solve_graph(graph, "s", "t", KEY, mode="receding",
+                                                        heuristic=lambda name: h[graph.index(name)])}[entry]
+    with pytest.raises(ValueError, match=r"(potential|heuristic)(\[1\]| at 'a') (is|has a subnormal)"):
+        call()
+    np.testing.assert_array_equal(qg.consistent_closure(graph, np.array([0.0, 1e-320, 0.0])), [0.0, 0.0, 0.0])
+
+
+def test_the_smallest_normal_weight_orders_paths_in_the_window():
+    """What the rule keeps is exact in JAX: on the complete DAG of 5 nodes (the shapes of
+    test_optimal_equals_brute_force_on_float_weights, compiled once) the compact and per-step windows
+    cost 0→1→4 at TINY and 0→4 at 2·TINY, as the DP does."""
+    from quantgraph.graphs.compact import compact_costs
+    from quantgraph.graphs.dag import path_costs
+
+    weight = {e: 1.0 for e in itertools.combinations(range(5), 2)} | {(0, 1): TINY, (1, 4): 0.0, (0, 4): 2 * TINY}
+    graph = qg.WeightedDAG.from_edges([(a, b, w) for (a, b), w in weight.items()])
+    assert qg.dag_shortest_path(graph, 0, 4) == ([0, 1, 4], TINY)
+    for costs in (compact_costs(compact_encoding(graph, 0, 4), None), path_costs(path_encoding(graph, 0, 4), None)):
+        costs = np.sort(np.asarray(costs))
+        assert costs[0] == TINY and costs[1] == 2 * TINY and costs[2] >= 1.0
+
+
+def test_the_consistency_message_names_the_exported_closure():
+    graph = qg.WeightedDigraph.from_edges([("a", "b", 1.0), ("b", "c", 1.0)])
+    off = np.array([np.nextafter(2.0, 3.0), 1.0, 0.0])
+    with pytest.raises(ValueError, match=r"quantgraph\.consistent_closure\(graph, h\)") as err:
+        qg.dijkstra(graph, "a", target="c", potential=off)
+    assert "graphs.receding" not in str(err.value)
+    lowered = qg.consistent_closure(graph, off)
+    assert "consistent_closure" in qg.__all__ and qg.dijkstra(graph, "a", target="c", potential=lowered)[0][2] == 2.0

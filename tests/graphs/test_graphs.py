@@ -44,10 +44,10 @@ def test_paper_static_graph_reproduces_table_one(encoding):
     assert sol.path == ["a", "d", "e", "f", "g", "h"] and sol.cost == 18 and sol.optimal
 
 
-def _random_dag(rng, n):
+def _random_dag(rng, n, max_degree=None):
     names = list(rng.permutation([f"n{i}" for i in range(n // 2)] + list(range(n - n // 2))))
     names = [str(x) if isinstance(x, str) else int(x) for x in names]
-    max_degree = int(rng.integers(1, 4))
+    max_degree = int(rng.integers(1, 4)) if max_degree is None else max_degree
     edges = []
     for i in range(n - 1):
         heads = rng.choice(np.arange(i + 1, n), size=min(int(rng.integers(1, max_degree + 1)), n - 1 - i),
@@ -56,34 +56,51 @@ def _random_dag(rng, n):
     return edges, names[0], names[-1]
 
 
+PAD_STEPS, PAD_NODES = 8, 24   # every padded graph: 8 steps of 2 bits, 24 nodes
+
+
+def _padded(edges, source, target):
+    """The same paths on shared shapes: a chain of zero-weight edges into ``source`` brings the longest
+    path to ``PAD_STEPS`` edges (``0 + w`` is ``w``, so every path keeps its cost bit for bit), and an
+    unreachable star of out-degree 3 (2 bits per step, 4 slots) and isolated nodes make ``PAD_NODES``
+    nodes, so that each encoding's walk compiles once per window size, not once per graph.
+    Returns ``(edges, source, nodes)``."""
+    longest = max(len(p) - 1 for p, _ in _all_paths(edges, source, target))
+    chain = [("pad", k) for k in range(PAD_STEPS - longest)] + [source]
+    star = [(("x", 0), ("x", k), 1.0) for k in (1, 2, 3)]
+    edges = [(a, b, 0.0) for a, b in zip(chain, chain[1:])] + edges + star
+    named = {u for u, _, _ in edges} | {v for _, v, _ in edges}
+    return edges, chain[0], [("iso", k) for k in range(PAD_NODES - len(named))]
+
+
 def test_random_dags_agree_with_dynamic_programming(rng):
-    agree, checked = 0, 0
-    for case in range(100):
-        n = int(rng.integers(3, 13))
-        edges, s, t = _random_dag(rng, n)
-        try:
-            truth = min(c for _, c in _all_paths(edges, s, t))
-        except ValueError:  # no path: the solver must say so
-            with pytest.raises(ValueError, match="no path"):
-                qg.solve_graph(qg.WeightedDAG.from_edges(edges), s, t, jax.random.key(case))
-            continue
-        graph = qg.WeightedDAG.from_edges(edges)
+    """Random DAGs of 3 to 9 nodes (out-degrees 1 to 2 or 3, random weights), padded to shared
+    shapes (``_padded``): the DP, the per-step encoding's strings (one per path) and QuantGraph's
+    answer agree with an independent enumeration of the paths; the reversed pair has no path."""
+    agree, cases = 0, 60
+    for case in range(cases):
+        core, s0, t = _random_dag(rng, int(rng.integers(3, 10)), max_degree=int(rng.integers(2, 4)))
+        edges, s, isolated = _padded(core, s0, t)
+        graph = qg.WeightedDAG.from_edges(edges, nodes=isolated)
+        assert len(graph.nodes) == PAD_NODES
+        truth, paths = min(c for _, c in _all_paths(core, s0, t)), _all_paths(edges, s, t)
+        assert min(c for _, c in paths) == truth
         path, cost = qg.dag_shortest_path(graph, s, t)
         assert cost == truth
         enc = path_encoding(graph, s, t)
-        if enc.n_bits > 20:
-            continue
+        assert (enc.steps, enc.bits_per_step) == (PAD_STEPS, 2)
         costs = np.asarray(path_costs(enc))
         valid = np.isfinite(costs)
-        assert valid.sum() == len(_all_paths(edges, s, t))   # one string per path
+        assert valid.sum() == len(paths)   # one string per path
         assert costs[valid].min() == truth
         sol = qg.solve_graph(graph, s, t, jax.random.key(case))
         assert sol.cost >= truth and sol.local_cost >= truth
         assert sum(w for (u, v, w) in edges for a, b in zip(sol.path, sol.path[1:]) if (u, v) == (a, b)) == sol.cost
         agree += sol.cost == truth
-        checked += 1
-    assert checked >= 80
-    assert agree >= checked - 1, (agree, checked)
+        if case % 10 == 0:   # refused before any search
+            with pytest.raises(ValueError, match="no path"):
+                qg.solve_graph(graph, t, s, jax.random.key(case))
+    assert agree >= cases - 1, agree
 
 
 def test_decode_path_inverts_the_walk():

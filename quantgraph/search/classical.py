@@ -1,0 +1,339 @@
+"""Classical window searches, run on the host: simulated annealing and an exact MIQP (issue 29).
+
+Both minimise one window's QUBO ``L(b) = bᵀQb + qᵀb + c`` (``window.qubo``) and return a
+``ClassicalResult``; its ``cost`` is recomputed from ``(Q, q, c)`` in float64 with numpy, so it
+agrees with ``all_costs`` to rounding (``|Δ| ≤ (n + 3)·2⁻⁵³·(|c| + Σ|q| + Σ|Q|)``, first order).
+
+* ``anneal``: ``dwave.samplers.SimulatedAnnealingSampler`` on the BQM of ``(Q, q, c)``:
+  linear ``q_i + Q_ii`` (``b_i² = b_i``), quadratic ``Q_ij + Q_ji`` for ``i < j``, offset ``c``.
+  Work: ``sweeps·n·reads`` single-flip cost updates.  A cost table alone is refused: annealing
+  needs the QUBO's couplings, and a table already holds the exact minimum (its ``argmin``).
+* ``miqp``: SCIP (``pyscipopt``) on the binary program, linearised exactly for binaries
+  (``y_ij = b_i b_j`` through ``y ≤ b_i``, ``y ≤ b_j``, ``y ≥ b_i + b_j − 1``, ``0 ≤ y ≤ 1``;
+  only the side the coefficient's sign needs), so SCIP solves a MILP.  Scaling: the paper's
+  windows have terms ~1e9 that cancel to a minimum ~1e7 (terminal weight 1e8), and SCIP's
+  tolerances are relative (``ε = 1e-9``), so costs are never rescaled; instead the bits are
+  flipped about an incumbent ``b⁰`` (a 1-flip descent): ``b = b⁰ ⊕ z`` and SCIP minimises
+  ``L(b⁰ ⊕ z) − L(b⁰)``, a QUBO in ``z`` whose value is 0 at ``z = 0`` and whose optimum is the
+  (small) improvement, so that relative tolerances act on small numbers.  Work: SCIP's nodes.
+* ``*_work_to_target``: the work to find the window optimum with probability ``≥ p``.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from quantgraph._checks import check_int, check_key, check_number
+from quantgraph._extras import require
+from quantgraph.window.qubo import Qubo, make_qubo
+
+BETA_SCHEDULES = ("geometric", "linear")
+
+
+class ClassicalResult(NamedTuple):
+    """One classical window search.
+
+    ``index``/``bits``/``cost``: the best string (``bits[j] = (index >> j) & 1``), its cost
+    recomputed exactly in float64; ``work``/``work_unit``: the effort (``"spin updates"``:
+    ``sweeps·n·reads``; ``"nodes"``: SCIP's branch-and-bound nodes); ``seconds``: wall time;
+    ``status``: ``"best-of-reads"`` (annealing proves nothing), or SCIP's ``"optimal"`` (proved
+    within its tolerances), ``"gap-limit"``, ``"time-limit"``, ...; extras, ``None`` where they do
+    not apply: ``gap`` (SCIP's relative gap), ``nodes``, ``dual_bound`` (a lower bound on ``L``),
+    ``reads``, ``sweeps``, ``beta_range``, ``read_costs`` (every read's cost, float64).
+    """
+
+    index: int
+    bits: np.ndarray
+    cost: float
+    work: float
+    work_unit: str
+    seconds: float
+    status: str
+    gap: float | None = None
+    nodes: int | None = None
+    dual_bound: float | None = None
+    reads: int | None = None
+    sweeps: int | None = None
+    beta_range: tuple[float, float] | None = None
+    read_costs: np.ndarray | None = None
+
+
+class WorkToTarget(NamedTuple):
+    """Work to find the optimum with probability ``≥ p``: ``work`` in ``work_unit`` (``inf``: no
+    run succeeded); ``success_rate``/``success_lower``: per-run success, observed and its lower
+    confidence bound (1 for a deterministic search); ``runs``: the runs it was measured over."""
+
+    work: float
+    work_unit: str
+    success_rate: float
+    success_lower: float
+    runs: int
+
+
+def cost_of(qubo: Qubo, bits) -> np.ndarray:
+    """``L(b)`` in float64 (numpy) for bits ``(..., n)``."""
+    Q, q, c = _parts(qubo)
+    b = np.asarray(bits, dtype=np.float64)
+    return np.einsum("...i,ij,...j->...", b, Q, b) + b @ q + c
+
+
+def anneal(qubo, key, reads: int = 100, sweeps: int = 1000, beta_range=None,
+           beta_schedule_type: str = "geometric") -> ClassicalResult:
+    """Simulated annealing (``dwave.samplers``) on a window's QUBO; the best of ``reads`` reads.
+
+    Args:
+      qubo: a ``Qubo`` (a cost table is refused: see the module docstring).
+      key: a JAX PRNG key; the sampler's seed is ``jax.random.bits(key) >> 1`` (uint32; it takes
+        seeds below 2³¹).
+      reads, sweeps: positive integers.
+      beta_range: ``(β_hot, β_cold)``, ``0 < β_hot ≤ β_cold``; ``None``: the sampler's default from
+        the couplings (reported in ``ClassicalResult.beta_range``).
+      beta_schedule_type: ``"geometric"`` or ``"linear"``.
+    """
+    qubo = _check_qubo(qubo, "anneal", "annealing needs its couplings (Q, q, c); a table of costs already "
+                       "gives the exact minimum as its argmin")
+    key = check_key(key)
+    reads, sweeps = check_int("reads", reads, 1), check_int("sweeps", sweeps, 1)
+    if beta_schedule_type not in BETA_SCHEDULES:
+        raise ValueError(f"beta_schedule_type must be one of {BETA_SCHEDULES}, got {beta_schedule_type!r}")
+    if beta_range is not None:
+        beta_range = _check_beta_range(beta_range)
+    samplers = require("dwave.samplers", "classical", "anneal")
+    dimod = require("dimod", "classical", "anneal")
+    Q, q, c = _parts(qubo)
+    n = q.shape[0]
+    upper = np.triu(Q + Q.T, 1)
+    quadratic = {(i, j): upper[i, j] for i, j in zip(*np.nonzero(upper))}
+    bqm = dimod.BinaryQuadraticModel({i: q[i] + Q[i, i] for i in range(n)}, quadratic, float(c), "BINARY")
+    seed = int(jax.random.bits(key, (), jnp.uint32)) >> 1    # the sampler takes seeds below 2³¹
+    start = time.perf_counter()
+    samples = samplers.SimulatedAnnealingSampler().sample(
+        bqm, num_reads=reads, num_sweeps=sweeps, beta_range=beta_range,
+        beta_schedule_type=beta_schedule_type, seed=seed)
+    seconds = time.perf_counter() - start
+    table = samples.record.sample[:, [samples.variables.index(i) for i in range(n)]].astype(np.int64)
+    read_costs = cost_of(qubo, table)
+    best = int(np.argmin(read_costs))
+    used = samples.info.get("beta_range", beta_range)
+    return ClassicalResult(_index(table[best]), table[best].astype(np.int8), float(read_costs[best]),
+                           float(sweeps) * n * reads, "spin updates", seconds, "best-of-reads",
+                           reads=reads, sweeps=sweeps, beta_range=tuple(float(b) for b in used),
+                           read_costs=read_costs)
+
+
+def miqp(qubo, time_limit: float = 60.0, gap: float = 0.0) -> ClassicalResult:
+    """The window's minimum by SCIP (``pyscipopt``), linearised exactly and solved about an
+    incumbent (module docstring).
+
+    Args:
+      qubo: a ``Qubo`` (a cost table is refused: the window then has no QUBO).
+      time_limit: seconds, ``> 0``.
+      gap: SCIP's relative gap limit ``limits/gap``, ``≥ 0`` (0: prove the optimum).
+    Returns:
+      ``ClassicalResult``; ``status == "optimal"`` only when SCIP proves it; ``dual_bound`` is
+      SCIP's lower bound on ``L``; ``gap`` is ``(cost − dual_bound)/max(|cost|, 1)``, measured
+      on ``L`` itself, so SCIP's gap about the incumbent is not what it shows.
+    """
+    qubo = _check_qubo(qubo, "miqp", "the window has no QUBO (nonlinear dynamics or a state box: "
+                       "window_costs) and the MIQP needs one")
+    time_limit = check_number("time_limit", time_limit, 0, low_open=True)
+    gap = check_number("gap", gap, 0)
+    scip = require("pyscipopt", "classical", "miqp")
+    start = time.perf_counter()
+    b0 = _descend(qubo)
+    shift = _flipped(qubo, b0)          # L(b0 ⊕ z) − L(b0) as (W, w): zᵀ W z (upper) + wᵀ z
+    model = scip.Model("window")
+    model.hideOutput()
+    model.setParam("limits/time", time_limit)
+    model.setParam("limits/gap", gap)
+    model.setParam("limits/absgap", 0.0)
+    W, w = shift
+    n = w.shape[0]
+    z = [model.addVar(f"z{i}", vtype="B") for i in range(n)]
+    objective = [(w[i], z[i]) for i in range(n) if w[i] != 0]
+    for i, j in zip(*np.nonzero(W)):
+        y = model.addVar(f"y{i}_{j}", vtype="C", lb=0.0, ub=1.0)
+        if W[i, j] < 0:   # minimising pushes y up: only the upper bounds bind
+            model.addCons(y <= z[i])
+            model.addCons(y <= z[j])
+        else:             # pushes y down: only the lower bound binds
+            model.addCons(y >= z[i] + z[j] - 1)
+        objective.append((W[i, j], y))
+    model.setObjective(scip.quicksum(coef * var for coef, var in objective), "minimize")
+    start_solution = model.createSol()
+    for var in z:
+        model.setSolVal(start_solution, var, 0.0)
+    model.addSol(start_solution)
+    model.optimize()
+    seconds = time.perf_counter() - start
+    flips = np.array([round(model.getVal(var)) for var in z], dtype=np.int64)
+    bits = (b0 ^ flips).astype(np.int8)
+    cost = float(cost_of(qubo, bits))
+    base = float(cost_of(qubo, b0))
+    dual = min(base + float(model.getDualbound()), cost)
+    nodes = int(model.getNTotalNodes())
+    return ClassicalResult(_index(bits), bits, cost, float(nodes), "nodes", seconds,
+                           _status(model.getStatus()), gap=(cost - dual) / max(abs(cost), 1.0),
+                           nodes=nodes, dual_bound=dual)
+
+
+def anneal_work_to_target(qubo, result: ClassicalResult, optimum: float | None = None, p: float = 0.99,
+                          confidence: float = 0.95) -> WorkToTarget:
+    """Spin updates to reach the window optimum with probability ``≥ p``, from an ``anneal`` result.
+
+    ``optimum``: the minimum cost (e.g. ``all_costs(qubo).min()``); ``None``: by brute force in
+    numpy (``n ≤ 20``).  A read succeeds when its cost is within ``rounding_bound(qubo)`` of it;
+    ``k`` of ``R`` reads succeed; ``s`` is the one-sided Wilson score lower bound on the per-read
+    rate at ``confidence``; reads needed ``⌈log(1−p)/log(1−s)⌉``; work = reads·sweeps·n (``inf``
+    when ``s = 0``).
+    """
+    qubo = _check_qubo(qubo, "anneal_work_to_target", "the reads are scored against its QUBO")
+    if result.read_costs is None:
+        raise ValueError("result must come from anneal (it carries read_costs)")
+    p = _check_probability("p", p)
+    confidence = _check_probability("confidence", confidence)
+    n = qubo.n_bits
+    if optimum is None:
+        check_int("the window's bits (brute force; pass optimum= for more)", n, 1, 20)
+        optimum = float(cost_of(qubo, _all_bits(n)).min())
+    optimum = check_number("optimum", optimum)
+    runs = result.read_costs.shape[0]
+    hits = int(np.sum(result.read_costs <= optimum + rounding_bound(qubo)))
+    rate = hits / runs
+    lower = _wilson_lower(hits, runs, confidence)
+    if lower <= 0:
+        return WorkToTarget(math.inf, "spin updates", rate, lower, runs)
+    needed = math.ceil(math.log1p(-p) / math.log1p(-lower))
+    return WorkToTarget(float(needed) * result.sweeps * n, "spin updates", rate, lower, runs)
+
+
+def rounding_bound(qubo: Qubo) -> float:
+    """``(n + 3)·2⁻⁵³·(|c| + Σ|q| + Σ|Q|)``: a bound on the float64 rounding of one cost (first order)."""
+    Q, q, c = _parts(qubo)
+    return (q.shape[0] + 3) * 2.0**-53 * float(abs(c) + np.abs(q).sum() + np.abs(Q).sum())
+
+
+def grover_work_to_target(costs, key, p: float = 0.99, seeds: int = 200, config=None) -> WorkToTarget:
+    """Grover iterations (oracle queries) to find ``min(costs)`` with probability ``≥ p``: the
+    ``p``-quantile over ``seeds`` GroverMin runs (cold start) of their queries, a run that misses
+    the minimum counting as ``+inf``; ``config``: a ``GasConfig`` (default: the analytic engine).
+
+    Caveat: one oracle query acts on a superposition of all ``2ⁿ`` strings; it is not one
+    classical cost evaluation, so queries and spin updates or nodes are different units.
+    """
+    from quantgraph.search.gas import GasConfig, grover_min
+    from quantgraph.search.grover import check_costs
+
+    config = GasConfig() if config is None else config
+    if not isinstance(config, GasConfig):
+        raise TypeError(f"config must be a GasConfig, got {type(config).__name__}")
+    p = _check_probability("p", p)
+    seeds = check_int("seeds", seeds, 1)
+    key = check_key(key)
+    if isinstance(costs, Qubo):
+        from quantgraph.window.qubo import all_costs
+        costs = all_costs(costs)
+    costs, _ = check_costs(costs, jnp.inf, power_of_two=True, scan_device=False)
+    runs = [grover_min(costs, k, config=config) for k in jax.random.split(key, seeds)]   # one compiled search
+    runs = jax.tree.map(lambda *leaves: np.stack(leaves), *runs)
+    best = float(jnp.min(costs))
+    found = np.asarray(runs.cost) == best
+    queries = np.where(found, np.asarray(runs.queries, dtype=np.float64), np.inf)
+    rank = math.ceil(round(p * seeds, 9))      # the smallest k with k/seeds ≥ p (0.7·10 is 7.000…1)
+    work = float(np.sort(queries)[rank - 1])
+    rate = float(found.mean())
+    return WorkToTarget(work, "oracle queries", rate, rate, seeds)
+
+
+def miqp_work_to_target(result: ClassicalResult) -> WorkToTarget:
+    """SCIP is deterministic: its nodes, if it proved the optimum (else ``inf``)."""
+    if result.nodes is None:
+        raise ValueError("result must come from miqp (it carries nodes)")
+    proved = result.status == "optimal"
+    return WorkToTarget(float(result.nodes) if proved else math.inf, "nodes", float(proved), float(proved), 1)
+
+
+def _parts(qubo: Qubo) -> tuple[np.ndarray, np.ndarray, float]:
+    Q, q, c = (np.asarray(part, dtype=np.float64) for part in qubo)
+    return Q, q, float(c)
+
+
+def _check_qubo(qubo, what: str, why: str) -> Qubo:
+    """A ``Qubo`` (or a ``(Q, q, c)`` tuple), checked by ``make_qubo``; a table of costs is refused."""
+    if not (isinstance(qubo, Qubo) or (isinstance(qubo, tuple) and len(qubo) == 3)):
+        raise ValueError(f"{what} needs a Qubo (make_qubo / window_qubo), got {type(qubo).__name__}: {why}")
+    return make_qubo(*qubo)
+
+
+def _check_beta_range(beta_range) -> tuple[float, float]:
+    if not isinstance(beta_range, (tuple, list)) or len(beta_range) != 2:
+        raise ValueError(f"beta_range must be a pair (beta_hot, beta_cold), got {beta_range!r}")
+    hot = check_number("beta_range[0]", beta_range[0], 0, low_open=True)
+    cold = check_number("beta_range[1]", beta_range[1], hot)
+    return hot, cold
+
+
+def _check_probability(name: str, value) -> float:
+    value = check_number(name, value, 0, 1, low_open=True)
+    if value >= 1:
+        raise ValueError(f"{name} must lie in (0, 1), got {value!r}")
+    return value
+
+
+def _index(bits) -> int:
+    return int(sum(int(b) << j for j, b in enumerate(bits)))
+
+
+def _all_bits(n: int) -> np.ndarray:
+    """``(2**n, n)``: every string's bits, row ``s`` holding ``(s >> j) & 1``."""
+    return (np.arange(2**n)[:, None] >> np.arange(n)) & 1
+
+
+def _wilson_lower(hits: int, runs: int, confidence: float) -> float:
+    """One-sided Wilson score lower bound on a binomial rate."""
+    z = statistics.NormalDist().inv_cdf(confidence)
+    rate = hits / runs
+    centre = rate + z * z / (2 * runs)
+    spread = z * math.sqrt(rate * (1 - rate) / runs + z * z / (4 * runs * runs))
+    return max(0.0, (centre - spread) / (1 + z * z / runs))
+
+
+def _descend(qubo: Qubo) -> np.ndarray:
+    """A 1-flip local minimum of ``L`` by steepest descent from all zeros (the incumbent ``b⁰``)."""
+    Q, q, _ = _parts(qubo)
+    S = Q + Q.T
+    d = q + np.diag(Q)
+    b = np.zeros(q.shape[0], dtype=np.int64)
+    for _ in range(10 * q.shape[0] + 10):
+        # gain of flipping bit i: (1 − 2b_i)(d_i + Σ_{j≠i} S_ij b_j)
+        delta = (1 - 2 * b) * (d + S @ b - np.diag(S) * b)
+        i = int(np.argmin(delta))
+        if delta[i] >= 0:
+            break
+        b[i] ^= 1
+    return b
+
+
+def _flipped(qubo: Qubo, b0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``L(b⁰ ⊕ z) − L(b⁰) = zᵀ W z + wᵀ z`` with ``W`` strictly upper triangular.
+
+    With ``σ_i = 1 − 2b⁰_i``, ``b_i = b⁰_i + σ_i z_i``; the pair ``(i, j)`` carries
+    ``S_ij σ_i σ_j`` (``S = Q + Qᵀ``), and ``z_i`` carries ``σ_i (d_i + Σ_{j≠i} S_ij b⁰_j)``."""
+    Q, q, _ = _parts(qubo)
+    S = Q + Q.T
+    np.fill_diagonal(S, 0.0)
+    sigma = 1 - 2 * b0.astype(np.float64)
+    w = sigma * (q + np.diag(Q) + S @ b0)
+    return np.triu(S * np.outer(sigma, sigma), 1), w
+
+
+def _status(status: str) -> str:
+    return {"optimal": "optimal", "timelimit": "time-limit", "gaplimit": "gap-limit",
+            "nodelimit": "node-limit", "userinterrupt": "interrupted", "infeasible": "infeasible"}.get(status, status)

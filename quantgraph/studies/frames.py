@@ -54,7 +54,14 @@ def load(path):
     if not path.is_file():
         raise ValueError(f"path {str(path)!r} is not a regular file or folder (a FIFO, socket or device): load "
                          "takes a results file (NAME.jsonl) or a folder of them")
-    return _frame(pd, path)
+    try:
+        return _frame(pd, path)
+    except ValueError as err:
+        if path.suffix != ".json":
+            raise
+        raise ValueError(f"{str(path)!r} is not a results file (one JSON record per line), and a .json file is "
+                         f"usually a study's summary: load reads the cells from {path.stem}.jsonl (a summary is "
+                         f"plain JSON: json.loads it). The reader said: {err}") from None
 
 
 def _study_of(stem: str):

@@ -61,6 +61,9 @@ def test_load_checks_a_known_studys_fields_and_refuses_bad_paths(tmp_path):
         load(tmp_path / "x.jsonl")
     with pytest.raises(ValueError, match="missing.jsonl' does not exist: load takes a results file"):
         load(tmp_path / "missing.jsonl")
+    (tmp_path / "summary.json").write_text('{\n  "cells": 3\n}\n')     # a study's summary, not its cells
+    with pytest.raises(ValueError, match=r"summary.json' is not a results file .* load reads the cells from summary.jsonl"):
+        load(tmp_path / "summary.json")
     os.mkfifo(tmp_path / "fifo.jsonl")                                 # would block a reader
     with pytest.raises(ValueError, match=r"fifo.jsonl' is not a regular file or folder \(a FIFO"):
         load(tmp_path / "fifo.jsonl")

@@ -87,6 +87,31 @@ def check_normal(name: str, value: Any) -> None:
                          "rescale the problem (every entry by one factor) or write 0")
 
 
+QUBO_SMALLEST = 2.0**-970   # ≈ 1.0e-292: a QUBO coefficient's smallest allowed nonzero magnitude
+QUBO_TINY_REASON = ("sums of QUBO coefficients this small can fall below float64's normal range (2.2e-308), "
+                    "which XLA flushes to 0 on CPU; rescale the problem (every coefficient by one factor) or write 0")
+
+
+def check_qubo_coefficients(name: str, value: Any) -> None:
+    """Refuse a concrete ``value`` with a nonzero entry of magnitude below ``2**-970`` (``QUBO_SMALLEST``).
+
+    Why this bound: a float64 of magnitude ``≥ 2**-970`` has an ulp ``≥ 2**-970·2**-52 = 2**-1022``, so
+    it is an integer multiple of ``2**-1022`` (the smallest normal).  A sum or difference of such
+    multiples is one too, and so is its rounding (below ``2**-970`` it is exact; above, a float of that
+    range).  A QUBO cost ``Σ b_i b_j Q_ij + Σ b_i q_i + c`` with ``b`` binary sums such coefficients
+    (products with 0/1 are exact), so it is 0 or of magnitude ``≥ 2**-1022``: never subnormal, which
+    XLA on CPU would flush to 0 (``check_normal`` alone does not suffice: ``-3e-308 + 2.99e-308``)."""
+    if not is_concrete(value):
+        return
+    arr = np.asarray(value, dtype=np.float64)
+    small = (arr != 0) & (np.abs(arr) < QUBO_SMALLEST)
+    if small.any():
+        where = "" if arr.ndim == 0 else f" at index {tuple(int(i) for i in np.argwhere(small)[0])}"
+        v = float(arr[small].flat[0])
+        raise ValueError(f"{name} has a {'subnormal' if abs(v) < SMALLEST_NORMAL else 'tiny'} entry {v!r}{where} "
+                         f"(nonzero, magnitude below 2**-970 ≈ {QUBO_SMALLEST:.3g}): {QUBO_TINY_REASON}")
+
+
 def check_pytree(name: str, obj: Any, advice: str) -> list:
     """``obj``'s leaves; refuse an ``obj`` that is no JAX pytree (JAX takes it for one leaf), which the
     solver cannot compile over (``name``: what it is, ``advice``: how to make it one)."""

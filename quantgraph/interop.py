@@ -46,8 +46,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from quantgraph._checks import (MEMORY_VARIABLE, SMALLEST_NORMAL, check_int, check_number, format_bytes,
-                                memory_limit_bytes)
+from quantgraph._checks import (MEMORY_VARIABLE, QUBO_SMALLEST, QUBO_TINY_REASON, SMALLEST_NORMAL, check_int,
+                                check_number, format_bytes, memory_limit_bytes)
 from quantgraph._extras import require
 from quantgraph.window.qubo import Qubo, make_qubo
 
@@ -399,16 +399,17 @@ MAX_MAGNITUDE = 1e300   # Σ|coefficients| below this: no string's cost overflow
 
 
 def _check_magnitude(Q, q, c, source: str, names: list) -> None:
-    """Refuse NaN, a sum of magnitudes that could overflow a cost, and a subnormal coefficient
-    (nonzero, below ``SMALLEST_NORMAL``: XLA flushes it to 0 on CPU), named by its variables."""
+    """Refuse NaN, a sum of magnitudes that could overflow a cost, and a nonzero coefficient below
+    ``QUBO_SMALLEST`` (``2**-970``: ``check_qubo_coefficients``, whose costs could be subnormal, which XLA
+    flushes to 0 on CPU), named by its variables."""
     for label, part in (("the coefficient of", q), ("the coefficient of", Q), ("the constant", np.asarray(c))):
-        small = (part != 0) & (np.abs(part) < SMALLEST_NORMAL)
+        small = (part != 0) & (np.abs(part) < QUBO_SMALLEST)
         if small.any():
             at = tuple(int(i) for i in np.argwhere(small)[0])
             what = label if not at else f"{label} {' * '.join(names[i] for i in at)}"
-            raise LpError(f"{source}: {what} is {float(part[at])!r}, subnormal (nonzero, magnitude below float64's "
-                          f"smallest normal {SMALLEST_NORMAL:.3g}), which XLA flushes to 0 on CPU: rescale the "
-                          "objective or write 0")
+            v = float(part[at])
+            raise LpError(f"{source}: {what} is {v!r}, {'subnormal' if abs(v) < SMALLEST_NORMAL else 'tiny'} "
+                          f"(nonzero, magnitude below 2**-970 ≈ {QUBO_SMALLEST:.3g}): {QUBO_TINY_REASON}")
     with np.errstate(over="ignore", invalid="ignore"):
         total = float(np.abs(Q).sum() + np.abs(q).sum() + abs(c))
     if math.isnan(total):
@@ -522,6 +523,9 @@ def _objective(lines, index: dict, source: str):
         coef = 1.0
         if tokens[at].kind == "num":
             coef, at = float(tokens[at].text), at + 1
+            if coef == 0 and any(d in "123456789" for d in tokens[at - 1].text.lower().split("e")[0]):
+                fail(f"the coefficient {tokens[at - 1].text!r} is nonzero but rounds to 0 in float64 (a nonzero "
+                     f"coefficient below 2**-970 ≈ {QUBO_SMALLEST:.3g} is refused): {QUBO_TINY_REASON}", at - 1)
             if text(at) == "*":
                 at += 1
                 if at >= len(tokens) or tokens[at].kind != "name":

@@ -29,8 +29,8 @@ import jax.numpy as jnp
 import jax.scipy.linalg
 import numpy as np
 
-from quantgraph._checks import (as_float_array, check_int, check_normal, check_pytree, check_shape, is_concrete,
-                                pytree_dataclass, set_field)
+from quantgraph._checks import (SMALLEST_NORMAL, as_float_array, check_int, check_normal, check_pytree, check_shape,
+                                is_concrete, pytree_dataclass, set_field)
 from quantgraph.model.ops import JAX_OPS, MathOps, check_indexing, trace_user
 
 
@@ -361,6 +361,12 @@ class LinearSystem:
         check_shape("Ac", Ac, ((n, n),))
         check_shape("Bc", Bc, ((n, m),))
         dt = _positive("dt", dt)
+        if is_concrete(dt) and is_concrete(Ac) and is_concrete(Bc):
+            given = np.concatenate([np.asarray(Ac), np.asarray(Bc)], axis=1)
+            if ((given != 0) & (np.abs(given) * float(dt) < SMALLEST_NORMAL)).any():
+                raise ValueError(f"dt = {float(dt)!r} makes a nonzero entry of [Ac, Bc]·dt fall below float64's "
+                                 f"smallest normal {SMALLEST_NORMAL:.3g}, which XLA flushes to 0 on CPU: use a "
+                                 "larger dt or rescale time")
         block = jnp.zeros((n + m, n + m)).at[:n, :n].set(Ac).at[:n, n:].set(Bc)
         phi = jax.scipy.linalg.expm(block * dt)
         return cls(phi[:n, :n], phi[:n, n:])
@@ -369,6 +375,7 @@ class LinearSystem:
 def double_integrator(dt: float = 0.1) -> LinearSystem:
     """Position/velocity under a force: the paper's double integrator (exact ZOH)."""
     dt = _positive("dt", dt)
+    _check_step_normal(dt, 2, "B[0, 0] = dt²/2", 0.5)
     return LinearSystem(jnp.array([[1.0, dt], [0.0, 1.0]]), jnp.array([[dt**2 / 2], [dt]]))
 
 
@@ -431,6 +438,7 @@ class CartPole:
             raise ValueError(f"model must be one of {CART_POLE_MODELS}, got {self.model!r}")
         for name in ("dt", "pole_mass", "cart_mass", "length", "gravity"):
             set_field(self, name, _positive(name, getattr(self, name)))
+        _check_step_normal(self.dt, 2, "the step's dt² terms", 1.0)
 
     is_linear = False
     n_states = 4
@@ -493,6 +501,18 @@ def _rollout(system, x0, us):
 def _largest(gap: np.ndarray) -> float:
     """The largest entry of ``gap``, NaN counting as the largest."""
     return float("nan") if np.isnan(gap).any() else float(gap.max())
+
+
+def _check_step_normal(dt, power: int, what: str, factor: float) -> None:
+    """Refuse a concrete ``dt`` whose ``factor·dt**power`` (``what``) underflows or is subnormal:
+    computed in JAX, XLA on CPU flushes it to 0, so the model would drop the term silently."""
+    if not is_concrete(dt):
+        return
+    value = factor * float(dt) ** power
+    if value < SMALLEST_NORMAL:
+        raise ValueError(f"dt = {float(dt)!r} makes {what} = {value!r}, below float64's smallest normal "
+                         f"{SMALLEST_NORMAL:.3g}, which XLA flushes to 0 on CPU: use a larger dt "
+                         f"(at least {(SMALLEST_NORMAL / factor) ** (1 / power):.2g}) or rescale time")
 
 
 def _positive(name: str, value) -> jax.Array:

@@ -52,7 +52,9 @@ def check_budget(value) -> float | None:
         return None
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) \
             or not math.isfinite(value) or value <= 0:
-        raise ValueError(f"time_budget must be a positive number of seconds or None, got {value!r}")
+        why = ": the number must be finite (None is no limit)" if isinstance(value, numbers.Real) \
+            and value == math.inf else ""   # a bool is never inf
+        raise ValueError(f"time_budget must be a positive number of seconds or None, got {value!r}{why}")
     return float(value)
 
 

@@ -138,6 +138,9 @@ def check_costs(costs, threshold, power_of_two: bool = False, scan_device: bool 
                              f"{format_bytes(need)} ({bytes_per_string} bytes each), more than the memory limit of "
                              f"{format_bytes(limit)} (half the RAM, or {MEMORY_VARIABLE}); use a smaller table")
     costs = jnp.asarray(costs)
+    if costs.dtype == jnp.bool_:
+        raise TypeError("costs must be real numbers, got a bool array (True/False are no costs): pass "
+                        "floats, e.g. costs.astype(float) if 0/1 costs are meant")
     n_total = costs.shape[0] if costs.ndim == 1 else 0
     if costs.ndim != 1 or n_total < (2 if power_of_two else 1) or (power_of_two and n_total & (n_total - 1)):
         want = "2**n entries (n >= 1)" if power_of_two else "at least one entry"

@@ -151,14 +151,21 @@ def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas",
     plans = out["plan"]
     us = jnp.concatenate([plans[:-1, 0], plans[-1]])
     xs = rollout(problem.system, problem.x0, us)
+    cost = trajectory_cost(problem, xs, us)
     return Solution(
-        xs=xs, us=us, cost=trajectory_cost(problem, xs, us),
-        feasible=trajectory_feasible(problem, xs),
+        xs=xs, us=us, cost=cost,
+        feasible=closed_loop_feasible(problem, xs, cost),
         queries=out["queries"], rounds=out["rounds"], thresholds=out["threshold"],
         window_cost=out["cost"], window_min=out["min"],
         window_optimal=jnp.isfinite(out["cost"]) & (out["cost"] == out["min"]),  # one kernel: exact
         improved=out["improved"], fallback=out["fallback"], plans=plans, local=local, status=out["status"],
         streamed=out["streamed"])
+
+
+def closed_loop_feasible(problem, xs: jax.Array, cost: jax.Array) -> jax.Array:
+    """Whether the closed loop is usable: every state finite and in the state box, and its cost finite
+    (a NaN or overflowing trajectory is never feasible, box or not)."""
+    return trajectory_feasible(problem, xs) & jnp.all(jnp.isfinite(xs)) & jnp.isfinite(cost)
 
 
 def _segments(bits: tuple[int, ...]):

@@ -24,7 +24,7 @@ class Solution(NamedTuple):
     """Closed loop of the global stage (``W = T − N_c + 1`` windows).
 
     ``xs`` ``(T+1, n_x)``, ``us`` ``(T, n_u)``, ``cost`` the true closed-loop
-    cost by rollout, ``feasible`` whether ``xs`` stays in the state box;
+    cost by rollout, ``feasible`` whether ``xs`` is finite and stays in the state box and ``cost`` is finite;
     per window ``(W,)``: ``queries``, ``rounds``, ``thresholds`` (start
     threshold), ``window_cost`` (chosen string's window cost),
     ``window_min`` (the window's exact optimum), ``window_optimal`` (a finite

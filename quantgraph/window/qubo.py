@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph._checks import as_float_array, check_normal, check_shape, check_window_size, is_concrete, real_numpy
+from quantgraph._checks import as_float_array, check_qubo_coefficients, check_shape, check_window_size, is_concrete, real_numpy
 from quantgraph.model.costs import symmetric_part
 from quantgraph.model.encoding import bits_from_index
 from quantgraph.window.spec import Window, as_window, check_state
@@ -50,13 +50,13 @@ class Qubo(NamedTuple):
 
 
 def make_qubo(Q, q, c=0.0) -> Qubo:
-    """A checked ``Qubo``: finite entries, none subnormal (``check_normal``: XLA would flush it to 0),
-    ``Q`` ``(n, n)`` and ``q`` ``(n,)``, ``n ≥ 1``."""
+    """A checked ``Qubo``: finite entries, none nonzero below ``2**-970`` (``check_qubo_coefficients``:
+    then no string's cost is subnormal, which XLA would flush to 0), ``Q`` ``(n, n)`` and ``q`` ``(n,)``, ``n ≥ 1``."""
     Q = as_float_array("Q", Q, ndim=2)
     q = as_float_array("q", q, ndim=1)
     c = as_float_array("c", c, ndim=0)
     for name, part in (("Q", Q), ("q", q), ("c", c)):
-        check_normal(name, part)
+        check_qubo_coefficients(name, part)
     if q.shape[0] == 0:
         raise ValueError("q must have at least one entry (a QUBO of at least one bit)")
     check_shape("Q", Q, ((q.shape[0], q.shape[0]),))

@@ -375,5 +375,5 @@ def test_subnormal_coefficients_are_refused_naming_the_argument(build, match):
     b = 0 as optimal (the flushed tie), and an LP's 1e-320 coefficient vanished from its QUBO."""
     with pytest.raises(ValueError, match=match):
         build()
-    qubo = qg.make_qubo(np.zeros((1, 1)), [-2.3e-308])  # the smallest normals stay, and order the strings
+    qubo = qg.make_qubo(np.zeros((1, 1)), [-2.0**-970])  # the smallest allowed coefficient stays, and orders them
     assert int(np.argmin(np.asarray(qg.all_costs(qubo)))) == 1

@@ -28,6 +28,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import functools
+import itertools
 import math
 import numbers
 import sys
@@ -86,23 +87,27 @@ class WeightedDigraph:
         if all(np.size(a) == 0 for a in (tails, heads, weights)):
             raise ValueError("tails, heads and weights are empty: the graph has no edges, and a graph needs at "
                              "least one (every query asks for a path between two different nodes)")
+        return cls._from_arrays(tails, heads, weights, nodes, f"{cls.__name__}.from_arrays")
+
+    @classmethod
+    def _from_arrays(cls, tails, heads, weights, nodes, what: str, twice: str = ""):
+        """``from_arrays``, errors prefixed ``what``; ``twice`` ends the message of an edge given twice."""
         shapes = [np.shape(a) for a in (tails, heads, weights)]
         if len(shapes[0]) != 1 or not shapes[0] == shapes[1] == shapes[2]:
             raise ValueError(f"tails, heads and weights must be 1-d arrays of one length, got shapes "
                              f"{shapes[0]}, {shapes[1]} and {shapes[2]}")
+        if nodes is not None and not hasattr(nodes, "__len__"):
+            raise TypeError(f"nodes must be a sequence of node names, got {type(nodes).__name__}")
+        size = shapes[0][0]   # sized from the shapes, before any array is converted or copied
+        check_graph_size(f"{what}:" if nodes is not None else f"{what}: from the shapes alone (no node index read yet),",
+                         0 if nodes is None else len(nodes), size)
         tails, heads = (_index_array(name, a) for name, a in (("tails", tails), ("heads", heads)))
         if nodes is None:
             largest = int(max(tails.max(), heads.max()))
-            check_graph_size(f"{cls.__name__}.from_arrays: the largest node index is {largest}, so", largest + 1,
-                             tails.size)
-            n = largest + 1
-        else:
-            if not hasattr(nodes, "__len__"):
-                raise TypeError(f"nodes must be a sequence of node names, got {type(nodes).__name__}")
-            n = len(nodes)
-            check_graph_size(f"{cls.__name__}.from_arrays: nodes names {n} nodes, so", n, tails.size)
+            check_graph_size(f"{what}: the largest node index is {largest}, so", largest + 1, size)
+        n = largest + 1 if nodes is None else len(nodes)
         names = list(range(n)) if nodes is None else list(nodes)
-        _check_edge_arrays(cls.__name__, names, tails, heads)
+        _check_edge_arrays(cls.__name__, names, tails, heads, twice)
         weights = edge_weights(weights, lambda k: f"the weight of edge {names[tails[k]]!r}->{names[heads[k]]!r} "
                                                   f"(weights[{k}])")
         return cls._build(names, tails, heads, weights)
@@ -118,6 +123,7 @@ class WeightedDigraph:
                             "from_edges, from_arrays, from_networkx and from_scipy build one from names")
         if not self.edges:
             raise ValueError(f"edges is empty: the graph has no edges, and a {kind} needs at least one")
+        check_graph_size(f"{kind}(nodes, edges):", len(self.nodes), len(self.edges))
         bad = next((e for e in self.edges if not isinstance(e, tuple) or len(e) != 3), None)
         if bad is not None:
             raise ValueError(f"each edge of a {kind} must be a (tail index, head index, weight) triple, got {bad!r}")
@@ -176,8 +182,9 @@ class WeightedDigraph:
         edges stay nodes, so ``to_scipy`` gives the same matrix back (edges in row-major order).  The
         matrix must hold real numbers (complex and boolean matrices are refused; a dense object matrix,
         of ``Fraction`` say, entry by entry) and at least one edge, its weights by the rule of every
-        constructor (``edge_weights``); its size is checked against the memory limit before it is
-        converted."""
+        constructor (``edge_weights``); its size (rows, then stored entries or nonzeros) is checked against the
+        memory limit before it is converted, and a dense one of more than ``DENSE_ENTRIES`` entries is refused
+        unscanned.  A sparse matrix that stores an entry twice is refused (scipy would sum the two)."""
         sparse = require("scipy.sparse", "graphs", f"{cls.__name__}.from_scipy")
         if sparse.issparse(matrix):
             shape, dtype = tuple(matrix.shape), matrix.dtype
@@ -198,21 +205,30 @@ class WeightedDigraph:
             raise TypeError(f"nodes must be a sequence of node names, got {type(nodes).__name__}")
         if nodes is not None and len(nodes) != shape[0]:
             raise ValueError(f"nodes must name the {shape[0]} rows, got {len(nodes)} names")
+        what = f"{cls.__name__}.from_scipy: a {shape[0]} × {shape[0]} matrix"
+        check_graph_size(f"{what}:", shape[0], 0)   # its rows, before any entry is read
         if sparse.issparse(matrix):
-            check_graph_size(f"{cls.__name__}.from_scipy: a {shape[0]} × {shape[0]} matrix of {matrix.nnz} entries:",
-                             shape[0], matrix.nnz)
+            check_graph_size(f"{what} of {matrix.nnz} stored entries:", shape[0], matrix.nnz)
             coo = sparse.coo_array(matrix)
             rows, cols, data = coo.row, coo.col, coo.data
         else:
+            if dense.size > DENSE_ENTRIES:
+                raise ValueError(f"{what} is dense, {dense.size} entries to scan for its edges, past the "
+                                 f"{DENSE_ENTRIES} (2**{DENSE_ENTRIES.bit_length() - 1}) a dense matrix may have: pass "
+                                 "a scipy.sparse matrix (e.g. scipy.sparse.csr_array), which stores only the edges")
+            count = int(np.count_nonzero(dense))
+            check_graph_size(f"{what} of {count} nonzeros:", shape[0], count)
             rows, cols = np.nonzero(dense)
-            check_graph_size(f"{cls.__name__}.from_scipy: a {shape[0]} × {shape[0]} matrix of {rows.size} nonzeros:",
-                             shape[0], rows.size)
             data = dense[rows, cols]
         if rows.size == 0:
             raise ValueError("matrix has no edges (no stored entry of a sparse matrix, no nonzero of a dense one): a "
                              "graph needs at least one")
         names = list(range(shape[0])) if nodes is None else list(nodes)
-        return cls.from_arrays(rows, cols, data, nodes=names)
+        return cls._from_arrays(rows, cols, data, names, f"{cls.__name__}.from_scipy",
+                                twice=": the matrix stores that entry more than once, and scipy would sum the "
+                                      "copies (tocsr, toarray, sum_duplicates); a graph has one weight per edge, "
+                                      "so it is refused rather than summed (call matrix.sum_duplicates() first if "
+                                      "the sum is meant)")
 
     def to_scipy(self):
         """``(matrix, nodes)``: a ``scipy.sparse.csr_array`` of the weights (zeros stored) in
@@ -300,14 +316,14 @@ def _parse_edges(edges, kind: str, nodes=None):
     (``edge_weights``), checked."""
     if isinstance(edges, (str, bytes)) or not hasattr(edges, "__iter__"):
         raise TypeError(f"edges must be an iterable of (tail, head, weight), got {type(edges).__name__}")
-    edges = list(edges)
+    if nodes is not None and not hasattr(nodes, "__iter__"):
+        raise TypeError(f"nodes must be an iterable of node names, got {type(nodes).__name__}")
+    what = f"{kind}.from_edges:"   # the edges' 2 names each counted as new nodes
+    nodes = [] if nodes is None else _listed(nodes, f"{what} nodes", lambda k: (k, 0), 1)
+    edges = _listed(edges, f"{what} edges", lambda k: (len(nodes) + 2 * k, k), 3, len(nodes))
     if not edges:
         raise ValueError("edges must not be empty: the graph has no edges, and a graph needs at least one (every "
                          "query asks for a path between two different nodes)")
-    if nodes is not None and not hasattr(nodes, "__iter__"):
-        raise TypeError(f"nodes must be an iterable of node names, got {type(nodes).__name__}")
-    nodes = [] if nodes is None else list(nodes)
-    check_graph_size(f"{kind}.from_edges:", len(nodes) + 2 * len(edges), len(edges))
     names: list = []
     seen: dict = {}
     for name in nodes:
@@ -341,19 +357,34 @@ def _parse_edges(edges, kind: str, nodes=None):
     return names, tails, heads, weights
 
 
+def _listed(items, what: str, size, per: int, base: int = 0) -> list:
+    """``items`` as a list, refused by ``check_graph_size`` (of ``size(count)``: nodes and edges) before it
+    is read whole: by ``len`` of a sized one, else on the first items of a stream up to one past the most
+    that fit (``per`` items each, after ``base``), so a stream past the limit, endless or not, is refused
+    without reading it on."""
+    if hasattr(items, "__len__"):
+        check_graph_size(what, *size(len(items)))
+        return list(items)
+    most = max((max(memory_limit_bytes(), GRAPH_FLOOR_BYTES) // GRAPH_BYTES_PER_ITEM - base) // per, 0)
+    out = list(itertools.islice(items, most + 1))
+    check_graph_size(what if len(out) <= most else f"{what} read until past the limit,", *size(len(out)))
+    return out
+
+
 GRAPH_BYTES_PER_ITEM = 400   # a graph's Python objects and tables, per node and per edge (measured: about 270)
 GRAPH_FLOOR_BYTES = 2**20    # a graph this small is never refused (the limit guards against runaway sizes)
+DENSE_ENTRIES = 2**28        # a dense from_scipy matrix is scanned up to this many entries (0.1 s of floats)
 
 
 def check_graph_size(what: str, n_nodes: int, n_edges: int) -> None:
     """Refuse, before anything is allocated, a graph of ``n_nodes`` nodes and ``n_edges`` edges that does
     not fit in the memory limit (``GRAPH_BYTES_PER_ITEM`` bytes each; half the RAM or
     ``QUANTGRAPH_MAX_BYTES``; never below ``GRAPH_FLOOR_BYTES``)."""
-    need, limit = GRAPH_BYTES_PER_ITEM * (int(n_nodes) + int(n_edges)), memory_limit_bytes()
-    if need > max(limit, GRAPH_FLOOR_BYTES):
+    need, limit = GRAPH_BYTES_PER_ITEM * (int(n_nodes) + int(n_edges)), max(memory_limit_bytes(), GRAPH_FLOOR_BYTES)
+    if need > limit:
         raise ValueError(f"{what} the graph has {n_nodes} nodes and {n_edges} edges and needs about "
                          f"{format_bytes(need)} ({GRAPH_BYTES_PER_ITEM} bytes per node and per edge); the limit is "
-                         f"{format_bytes(limit)} (half the RAM, or {MEMORY_VARIABLE})")
+                         f"{format_bytes(limit)} (half the RAM, or {MEMORY_VARIABLE}; never below {format_bytes(GRAPH_FLOOR_BYTES)})")
 
 
 def real_number(value, subject: str) -> float:
@@ -471,9 +502,9 @@ def _check_dag(graph, what: str) -> None:
                         "on a WeightedDigraph)")
 
 
-def _check_edge_arrays(kind: str, names: list, tails: np.ndarray, heads: np.ndarray) -> None:
-    """Node names hashable and distinct; edge ends node indices; no self-loop, no edge twice (the
-    weights: ``edge_weights``)."""
+def _check_edge_arrays(kind: str, names: list, tails: np.ndarray, heads: np.ndarray, twice: str = "") -> None:
+    """Node names hashable and distinct; edge ends node indices; no self-loop, no edge twice (``twice``
+    ends that message; the weights: ``edge_weights``)."""
     for name in names:
         _check_name(name)
     if len(set(names)) != len(names):
@@ -493,7 +524,7 @@ def _check_edge_arrays(kind: str, names: list, tails: np.ndarray, heads: np.ndar
     repeated = np.flatnonzero(pair[order][1:] == pair[order][:-1])
     if repeated.size:
         k = int(order[repeated[0] + 1])
-        raise ValueError(f"edge {names[tails[k]]!r}->{names[heads[k]]!r} is given twice")
+        raise ValueError(f"edge {names[tails[k]]!r}->{names[heads[k]]!r} is given twice{twice}")
 
 
 def _check_name(name) -> None:

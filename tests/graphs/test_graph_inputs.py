@@ -4,6 +4,7 @@ independent truth (enumeration, scipy's Dijkstra, hand-computed values)."""
 
 import itertools
 import math
+import time
 
 import jax
 import numpy as np
@@ -459,6 +460,60 @@ def test_graph_sizes_follow_the_memory_limit(monkeypatch, build):
         build()
     monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", "1e9")
     assert len(build().graph.nodes if hasattr(build(), "graph") else build().nodes) > 0
+
+
+def _view(value, shape):
+    """A read-only array of ``shape`` holding one value and no memory."""
+    return np.lib.stride_tricks.as_strided(np.full(1, value), shape, (0,) * len(shape))
+
+
+HUGE_VIEWS = [   # sized from their shapes: a copy of any would take GiB, a scan minutes
+    ("arrays", lambda kind: kind.from_arrays(*(np.broadcast_to(v, (10**10,)) for v in (np.int64(0), np.int64(1), 1.0))),
+     "from the shapes alone"),
+    ("arrays-nodes", lambda kind: kind.from_arrays(*(np.broadcast_to(v, (10**10,)) for v in (0, 1, 1.0)), nodes="ab"),
+     "2 nodes and 10000000000 edges"),
+    ("edge-rows", lambda kind: kind.from_edges(_view(1, (10**10, 3))), "10000000000 edges"),
+    ("nodes-range", lambda kind: kind.from_edges([(0, 1, 1.0)], nodes=range(10**13)), "10000000000000 nodes"),
+    ("dense-rows", lambda kind: kind.from_scipy(_view(1.0, (10**9, 10**9))), "1000000000 nodes and 0 edges"),
+    ("dense-scan", lambda kind: kind.from_scipy(_view(1.0, (10**6, 10**6))), r"dense, 1000000000000 entries.*scipy\.sparse"),
+]
+
+
+@pytest.mark.parametrize("kind", [qg.WeightedDigraph, qg.WeightedDAG])
+@pytest.mark.parametrize("name,build,match", HUGE_VIEWS, ids=[v[0] for v in HUGE_VIEWS])
+def test_huge_inputs_are_sized_before_they_are_copied_or_scanned(kind, name, build, match):
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=match):
+        build(kind)
+    assert time.perf_counter() - start < 0.5
+
+
+@pytest.mark.parametrize("kind", [qg.WeightedDigraph, qg.WeightedDAG])
+def test_a_stream_past_the_limit_is_refused_without_reading_it_on(monkeypatch, kind):
+    monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", "1")   # the 1 MiB floor: 2621 items, 873 edges of new names
+    counter = itertools.count()
+    with pytest.raises(ValueError, match="edges read until past the limit, the graph has 1748 nodes and 874 edges"):
+        kind.from_edges((i, i + 1, 1.0) for i in counter)
+    assert next(counter) == 874
+    assert len(kind.from_edges((i, i + 1, 1.0) for i in range(873)).edges) == 873
+    with pytest.raises(ValueError, match="nodes read until past the limit"):
+        kind.from_edges([(0, 1, 1.0)], nodes=itertools.count())
+    with pytest.raises(ValueError, match=r"WeightedD\w+\(nodes, edges\): the graph has 2 nodes and 3000 edges"):
+        kind(("a", "b"), ((0, 1, 1.0),) * 3000)
+    with pytest.raises(ValueError, match="of 3600 nonzeros"):   # counted before they are listed
+        kind.from_scipy(np.ones((60, 60)))
+
+
+@pytest.mark.parametrize("kind", [qg.WeightedDigraph, qg.WeightedDAG])
+@pytest.mark.parametrize("fmt", ["coo", "csr"])
+def test_a_sparse_entry_stored_twice_says_scipy_would_sum_it(kind, fmt):
+    sparse = pytest.importorskip("scipy.sparse")
+    data = [1.0, 2.0, 1.0]
+    matrix = (sparse.coo_array((data, ([0, 0, 1], [1, 1, 2])), shape=(3, 3)) if fmt == "coo"
+              else sparse.csr_array((data, [1, 1, 2], [0, 2, 3, 3]), shape=(3, 3)))   # indptr: both in row 0
+    assert matrix.nnz == 3
+    with pytest.raises(ValueError, match="0->1 is given twice: .* scipy would sum the copies .* sum_duplicates"):
+        kind.from_scipy(matrix)
 
 
 @pytest.mark.parametrize("call,error,match", [

@@ -38,11 +38,13 @@ def _lti_problem(Q, R, P, x_ref=None, u_ref=None, bounds=None, horizon=T, bits=M
 
 
 # ------------------------------------------------------------------ silently wrong
-matrix = st.lists(st.floats(-3, 3, allow_nan=False), min_size=4, max_size=4).map(lambda v: np.reshape(v, (2, 2)))
+# no subnormals: quantgraph refuses weights XLA:CPU would flush to 0 (tests/test_hostile_round4.py)
+matrix = st.lists(st.floats(-3, 3, allow_nan=False, allow_subnormal=False), min_size=4, max_size=4).map(lambda v: np.reshape(v, (2, 2)))
 
 
 @settings(max_examples=25, deadline=None)
-@given(Q=matrix, P=matrix, r=st.floats(0.01, 3), u_ref=st.floats(-1, 1), x_ref=st.floats(-1, 1))
+@given(Q=matrix, P=matrix, r=st.floats(0.01, 3), u_ref=st.floats(-1, 1, allow_subnormal=False),
+       x_ref=st.floats(-1, 1, allow_subnormal=False))
 def test_asymmetric_weights_give_the_same_costs_by_qubo_rollout_and_numpy(Q, P, r, u_ref, x_ref):
     """``xᵀWx`` sees only the symmetric part of ``W``: QUBO, rollout and numpy (raw ``W``) agree."""
     problem = _lti_problem(Q, r, P, np.full(2, x_ref), np.array([u_ref]))
@@ -484,7 +486,7 @@ def test_a_control_grid_whose_step_overflows_or_underflows_is_refused():
 
 
 def test_strings_are_not_numbers():
-    with pytest.raises(TypeError, match="the weight of edge 0->1 must be a number"):
+    with pytest.raises(TypeError, match="the weight of edge 0->1 must be real"):
         qg.WeightedDAG.from_edges([(0, 1, "3.5"), (1, 2, 1.0)])
 
 

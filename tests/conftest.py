@@ -1,9 +1,14 @@
 """Shared helpers: independent numpy references (never the library's own code)."""
 
 import math
+import os
 
 import numpy as np
 import pytest
+
+# qdk (the [hardware] extra's resource estimator) starts a telemetry thread that posts usage over the
+# network; the tests make no network calls, so it is off here (a user's own setting is kept)
+os.environ.setdefault("QDK_PYTHON_TELEMETRY", "none")
 
 import quantgraph  # noqa: F401  (enables float64)
 

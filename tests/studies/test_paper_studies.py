@@ -17,7 +17,7 @@ from quick_study import run_quick_study as _study
 def test_fidelity_study(tmp_path):
     """The readings of DESIGN.md §3a: each double-integrator row against what its lookahead and
     window must give (numpy-checked in test_readings), the cart pole at both time steps."""
-    s = _study("fidelity", tmp_path)
+    s = _study("fidelity", tmp_path, fresh_process=True)
     assert (tmp_path / "fidelity-quick-cart-pole.png").stat().st_size > 10_000
     for row in s["double_integrator"]:
         assert row["reproduces_ls"] == (row["lookahead"] == "next-stage")   # q_T ≈ 0.87 only with Q_{k+1}

@@ -6,8 +6,10 @@ agrees with ``all_costs`` to rounding (``|Δ| ≤ (n + 3)·2⁻⁵³·(|c| + Σ|
 
 * ``anneal``: ``dwave.samplers.SimulatedAnnealingSampler`` on the BQM of ``(Q, q, c)``:
   linear ``q_i + Q_ii`` (``b_i² = b_i``), quadratic ``Q_ij + Q_ji`` for ``i < j``, offset ``c``.
-  Work: ``sweeps·n·reads`` single-flip cost updates.  A cost table alone is refused: annealing
-  needs the QUBO's couplings, and a table already holds the exact minimum (its ``argmin``).
+  Work: ``sweeps·n·reads`` single-flip cost updates.
+* ``anneal_table``: the same Metropolis schedule on a table of costs (a window with no QUBO:
+  nonlinear dynamics or a state box), each flip one table lookup; ``+inf`` strings are never
+  entered from a finite one.  Work: ``sweeps·n·reads`` lookups.
 * ``miqp``: SCIP (``pyscipopt``) on the binary program, linearised exactly for binaries
   (``y_ij = b_i b_j`` through ``y ≤ b_i``, ``y ≤ b_j``, ``y ≥ b_i + b_j − 1``, ``0 ≤ y ≤ 1``;
   only the side the coefficient's sign needs), so SCIP solves a MILP.  Scaling: the paper's
@@ -21,9 +23,11 @@ agrees with ``all_costs`` to rounding (``|Δ| ≤ (n + 3)·2⁻⁵³·(|c| + Σ|
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import statistics
 import time
+from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -63,6 +67,41 @@ class ClassicalResult(NamedTuple):
     sweeps: int | None = None
     beta_range: tuple[float, float] | None = None
     read_costs: np.ndarray | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class AnnealConfig:
+    """Simulated annealing of every window (``search="anneal"``): ``reads`` independent runs of
+    ``sweeps`` sweeps (a sweep tries one flip of every bit), ``β`` from ``beta_range[0]`` (hot) to
+    ``beta_range[1]`` (cold) on a ``beta_schedule`` (``"geometric"`` or ``"linear"``); ``None``:
+    the default from the window's couplings (``anneal``) or cost differences (``anneal_table``)."""
+
+    reads: int = 100
+    sweeps: int = 1000
+    beta_range: tuple[float, float] | None = None
+    beta_schedule: str = "geometric"
+
+    def __post_init__(self):
+        object.__setattr__(self, "reads", check_int("AnnealConfig.reads", self.reads, 1))
+        object.__setattr__(self, "sweeps", check_int("AnnealConfig.sweeps", self.sweeps, 1))
+        if self.beta_range is not None:
+            object.__setattr__(self, "beta_range", _check_beta_range(self.beta_range))
+        if self.beta_schedule not in BETA_SCHEDULES:
+            raise ValueError(f"AnnealConfig.beta_schedule must be one of {BETA_SCHEDULES}, got {self.beta_schedule!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class MiqpConfig:
+    """The exact MIQP of every window (``search="miqp"``): SCIP's ``time_limit`` in seconds
+    (``> 0``) and relative ``gap`` limit (``≥ 0``; 0 proves the optimum) per window."""
+
+    time_limit: float = 60.0
+    gap: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "time_limit", check_number("MiqpConfig.time_limit", self.time_limit, 0,
+                                                            low_open=True))
+        object.__setattr__(self, "gap", check_number("MiqpConfig.gap", self.gap, 0))
 
 
 class WorkToTarget(NamedTuple):
@@ -128,7 +167,85 @@ def anneal(qubo, key, reads: int = 100, sweeps: int = 1000, beta_range=None,
                            read_costs=read_costs)
 
 
-def miqp(qubo, time_limit: float = 60.0, gap: float = 0.0) -> ClassicalResult:
+def anneal_table(costs, key, reads: int = 100, sweeps: int = 1000, beta_range=None,
+                 beta_schedule_type: str = "geometric") -> ClassicalResult:
+    """Simulated annealing on a table of ``2ⁿ`` costs (``costs[s]`` the cost of string ``s``,
+    ``+inf`` where infeasible): ``anneal``'s Metropolis schedule with each flip one lookup.
+
+    Each of ``reads`` runs starts from a uniform random string; a sweep tries bits
+    ``j = 0 … n − 1`` in turn, ``s → s ⊕ 2ʲ`` accepted with probability ``min(1, e^{−β Δ})``
+    (from ``+inf`` any string is accepted, into ``+inf`` none from a finite one); ``β`` runs from
+    ``β_hot`` to ``β_cold`` over the sweeps (``numpy.geomspace``/``linspace``, as the sampler);
+    the default is the sampler's rule on the table: ``β_hot = ln 2 / max|Δ|``,
+    ``β_cold = ln 100 / min|Δ|`` over all single flips with finite ``Δ ≠ 0``.  The answer is the
+    best final string of the reads; the key alone fixes the run.
+    """
+    from quantgraph.search.grover import check_costs
+
+    costs, _ = check_costs(costs, jnp.inf, power_of_two=True)
+    key = check_key(key)
+    reads, sweeps = check_int("reads", reads, 1), check_int("sweeps", sweeps, 1)
+    if beta_schedule_type not in BETA_SCHEDULES:
+        raise ValueError(f"beta_schedule_type must be one of {BETA_SCHEDULES}, got {beta_schedule_type!r}")
+    costs = costs.astype(jnp.float64)
+    n = costs.shape[0].bit_length() - 1
+    if beta_range is None:
+        largest, smallest = (float(v) for v in _flip_gaps(costs, n))
+        if not math.isfinite(smallest):   # every finite flip is flat: any β does the same
+            largest = smallest = 1.0
+        beta_range = (math.log(2) / largest, math.log(100) / smallest)
+    hot, cold = _check_beta_range(beta_range)
+    betas = (np.geomspace if beta_schedule_type == "geometric" else np.linspace)(hot, cold, num=sweeps)
+    start = time.perf_counter()
+    final = np.asarray(_anneal_table(costs, key, jnp.asarray(betas), reads, n))
+    seconds = time.perf_counter() - start
+    read_costs = np.asarray(costs)[final]
+    best = int(final[np.argmin(read_costs)])
+    bits = ((best >> np.arange(n)) & 1).astype(np.int8)
+    return ClassicalResult(best, bits, float(np.min(read_costs)), float(sweeps) * n * reads, "cost lookups",
+                           seconds, "best-of-reads", reads=reads, sweeps=sweeps, beta_range=(hot, cold),
+                           read_costs=read_costs)
+
+
+@partial(jax.jit, static_argnums=(1,))
+def _flip_gaps(costs, n):
+    """``(max |Δ|, min |Δ|)`` over single flips with finite ``Δ ≠ 0`` (``(0, inf)`` if none)."""
+    index = jnp.arange(costs.shape[0], dtype=jnp.int64)
+
+    def one(j, gaps):
+        delta = jnp.abs(costs[index ^ (jnp.int64(1) << j)] - costs)
+        real = jnp.isfinite(delta) & (delta > 0)
+        return (jnp.maximum(gaps[0], jnp.max(jnp.where(real, delta, 0.0))),
+                jnp.minimum(gaps[1], jnp.min(jnp.where(real, delta, jnp.inf))))
+
+    return jax.lax.fori_loop(0, n, one, (jnp.float64(0.0), jnp.float64(jnp.inf)))
+
+
+@partial(jax.jit, static_argnums=(3, 4))
+def _anneal_table(costs, key, betas, reads, n):
+    """The final string of each read (``anneal_table``)."""
+    start_key, flip_key = jax.random.split(key)
+    mask = jnp.uint32(2**n - 1)
+    state = (jax.random.bits(start_key, (reads,), jnp.uint32) & mask).astype(jnp.int64)
+
+    def sweep(s, carry):
+        uniforms = jax.random.uniform(jax.random.fold_in(flip_key, s), (n, reads))
+
+        def flip(j, carry):
+            state, cost = carry
+            candidate = state ^ (jnp.int64(1) << j)
+            new = costs[candidate]
+            delta = jnp.where(jnp.isinf(cost), jnp.where(jnp.isinf(new), 0.0, -jnp.inf), new - cost)
+            accept = (delta <= 0) | (uniforms[j] < jnp.exp(-betas[s] * delta))
+            return jnp.where(accept, candidate, state), jnp.where(accept, new, cost)
+
+        return jax.lax.fori_loop(0, n, flip, carry)
+
+    state, _ = jax.lax.fori_loop(0, betas.shape[0], sweep, (state, costs[state]))
+    return state
+
+
+def miqp(qubo, time_limit: float = 60.0, gap: float = 0.0, constraints=None) -> ClassicalResult:
     """The window's minimum by SCIP (``pyscipopt``), linearised exactly and solved about an
     incumbent (module docstring).
 
@@ -136,6 +253,9 @@ def miqp(qubo, time_limit: float = 60.0, gap: float = 0.0) -> ClassicalResult:
       qubo: a ``Qubo`` (a cost table is refused: the window then has no QUBO).
       time_limit: seconds, ``> 0``.
       gap: SCIP's relative gap limit ``limits/gap``, ``≥ 0`` (0: prove the optimum).
+      constraints: ``None`` or ``(C, d)``: only strings with ``C b ≤ d`` (a window's state box,
+        ``window.box.box_constraints``), held to SCIP's feasibility tolerance, set to ``1e-9``;
+        ``status == "infeasible"`` when SCIP proves no string meets them.
     Returns:
       ``ClassicalResult``; ``status == "optimal"`` only when SCIP proves it; ``dual_bound`` is
       SCIP's lower bound on ``L``; ``gap`` is ``(cost − dual_bound)/max(|cost|, 1)``, measured
@@ -145,6 +265,7 @@ def miqp(qubo, time_limit: float = 60.0, gap: float = 0.0) -> ClassicalResult:
                        "window_costs) and the MIQP needs one")
     time_limit = check_number("time_limit", time_limit, 0, low_open=True)
     gap = check_number("gap", gap, 0)
+    C, d = _check_constraints(constraints, qubo.n_bits)
     scip = require("pyscipopt", "classical", "miqp")
     start = time.perf_counter()
     b0 = _descend(qubo)
@@ -154,9 +275,13 @@ def miqp(qubo, time_limit: float = 60.0, gap: float = 0.0) -> ClassicalResult:
     model.setParam("limits/time", time_limit)
     model.setParam("limits/gap", gap)
     model.setParam("limits/absgap", 0.0)
+    model.setParam("numerics/feastol", 1e-9)
     W, w = shift
     n = w.shape[0]
     z = [model.addVar(f"z{i}", vtype="B") for i in range(n)]
+    sigma = 1 - 2 * b0.astype(np.float64)
+    for row, bound in zip(C * sigma, d - C @ b0):    # C (b⁰ + σ∘z) ≤ d
+        model.addCons(scip.quicksum(float(row[i]) * z[i] for i in np.flatnonzero(row)) <= float(bound))
     objective = [(w[i], z[i]) for i in range(n) if w[i] != 0]
     for i, j in zip(*np.nonzero(W)):
         y = model.addVar(f"y{i}_{j}", vtype="C", lb=0.0, ub=1.0)
@@ -167,12 +292,16 @@ def miqp(qubo, time_limit: float = 60.0, gap: float = 0.0) -> ClassicalResult:
             model.addCons(y >= z[i] + z[j] - 1)
         objective.append((W[i, j], y))
     model.setObjective(scip.quicksum(coef * var for coef, var in objective), "minimize")
-    start_solution = model.createSol()
-    for var in z:
-        model.setSolVal(start_solution, var, 0.0)
-    model.addSol(start_solution)
+    if np.all(C @ b0 <= d):   # the incumbent b⁰ (z = 0) is a start solution where it meets the constraints
+        start_solution = model.createSol()
+        for var in z:
+            model.setSolVal(start_solution, var, 0.0)
+        model.addSol(start_solution)
     model.optimize()
     seconds = time.perf_counter() - start
+    if model.getStatus() == "infeasible":
+        return ClassicalResult(_index(b0), b0.astype(np.int8), math.inf, float(model.getNTotalNodes()), "nodes",
+                               seconds, "infeasible", gap=None, nodes=int(model.getNTotalNodes()), dual_bound=math.inf)
     flips = np.array([round(model.getVal(var)) for var in z], dtype=np.int64)
     bits = (b0 ^ flips).astype(np.int8)
     cost = float(cost_of(qubo, bits))
@@ -270,6 +399,22 @@ def _check_qubo(qubo, what: str, why: str) -> Qubo:
     if not (isinstance(qubo, Qubo) or (isinstance(qubo, tuple) and len(qubo) == 3)):
         raise ValueError(f"{what} needs a Qubo (make_qubo / window_qubo), got {type(qubo).__name__}: {why}")
     return make_qubo(*qubo)
+
+
+def _check_constraints(constraints, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(C, d)`` as float64, ``C`` ``(m, n)`` and ``d`` ``(m,)``, finite (no rows: ``None``)."""
+    if constraints is None:
+        return np.zeros((0, n)), np.zeros(0)
+    if not isinstance(constraints, (tuple, list)) or len(constraints) != 2:
+        raise ValueError(f"constraints must be a pair (C, d) meaning C b <= d, got {type(constraints).__name__}")
+    C, d = (np.asarray(part) for part in constraints)
+    if C.dtype.kind not in "iuf" or d.dtype.kind not in "iuf":
+        raise TypeError(f"constraints must be real numbers, got dtypes {C.dtype} and {d.dtype}")
+    if C.ndim != 2 or C.shape[1] != n or d.shape != (C.shape[0],):
+        raise ValueError(f"constraints (C, d) must have shapes (m, {n}) and (m,), got {C.shape} and {d.shape}")
+    if not (np.all(np.isfinite(C)) and np.all(np.isfinite(d))):
+        raise ValueError("constraints (C, d) must be finite (drop a row whose bound is infinite)")
+    return C.astype(np.float64), d.astype(np.float64)
 
 
 def _check_beta_range(beta_range) -> tuple[float, float]:

@@ -20,6 +20,7 @@ class RESULTS(enum.IntEnum):
     too_many_states = 4
     reference_failed = 5
     nan_costs = 6
+    time_limit = 7
 
     @property
     def message(self) -> str:
@@ -37,6 +38,8 @@ _MESSAGES = {
     RESULTS.reference_failed: "the CasADi/IPOPT reference solve did not succeed",
     RESULTS.nan_costs: "the cost table holds NaN: those strings were never marked (give +inf to strings that "
                        "must never be marked)",
+    RESULTS.time_limit: "the MIQP's time limit ran out before SCIP proved the window's optimum (raise "
+                        "MiqpConfig.time_limit, or accept its best string)",
 }
 
 

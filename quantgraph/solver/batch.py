@@ -14,8 +14,9 @@ from quantgraph._checks import as_float_array, check_int, check_key, format_byte
 from quantgraph.model.problem import TrajectoryProblem
 from quantgraph.search import budgets
 from quantgraph.model.systems import check_linear_loop
-from quantgraph.solver.config import (MAX_CHUNK, ROLLOUT_BATCH, QuantGraphConfig, check_config, check_loop_time,
+from quantgraph.solver.config import (CLASSICAL_SEARCHES, MAX_CHUNK, ROLLOUT_BATCH, QuantGraphConfig, check_config, check_loop_time,
                                       check_search, qubo_windows, solve_bytes, streams_window, watched)
+from quantgraph.solver.host import solve_host, stack_solutions
 from quantgraph.solver.receding import solve_traced
 from quantgraph.solver.soft import check_temperature
 from quantgraph.solver.results import Solution, raise_on_failure
@@ -95,6 +96,7 @@ def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = Qua
     n_problems = problem_batch_size(problem)
     element = first_element(problem) if n_problems is not None else problem
     check_config(element, config, search, check)
+    check_search(search, check, throw, config, element)
     for size in (n_problems, _leading(x0, 2), None if _is_single_key(keys) else _leading(keys, 1)):
         if size is not None:  # before x0 or the keys are copied (a broadcast view holds no memory)
             check_batch_size(element, config, size)
@@ -110,6 +112,31 @@ def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = Qua
     keys = _check_keys(keys, n)
     n = keys.shape[0]
     check_loop_time(element, config, search, check, n, "solve_batch")
+    if search in CLASSICAL_SEARCHES:   # host calls: one element after another (solver.host)
+        solution = _solve_batch_host(problem, keys, config, search, check, x0, n_problems is not None)
+    else:
+        solution = _solve_batch_compiled(problem, keys, config, search, check, x0, n_problems, temperature)
+    if qubo_windows(element):  # as in solve: step must have been A x + B u where each loop went
+        check_linear_loop(problem.system, solution.xs, solution.us, solution.plans, batched=n_problems is not None)
+    if throw:
+        raise_on_failure(solution, config.gas.stop)
+    return solution
+
+
+def _solve_batch_host(problem, keys, config, search, check, x0, batched) -> Solution:
+    """A batch of classical-search loops, element by element (``solver.host``)."""
+    limit, solutions = memory_limit_bytes(), []
+    for i in range(keys.shape[0]):
+        element = jax.tree.map(lambda a: a[i], problem) if batched else problem
+        element = element if x0 is None else element.with_initial_state(x0[i])
+        solutions.append(solve_host(element, keys[i], config, search, check, limit))
+    return stack_solutions(solutions)
+
+
+def _solve_batch_compiled(problem, keys, config, search, check, x0, n_problems, temperature) -> Solution:
+    """The batch in compiled chunks (``solve_batch``'s docstring)."""
+    n = keys.shape[0]
+    element = first_element(problem) if n_problems is not None else problem
 
     devices = jax.devices()
     mesh = jax.sharding.Mesh(np.array(devices), (BATCH_AXIS,)) if len(devices) > 1 else None
@@ -128,12 +155,7 @@ def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = Qua
                                                search, check, x0=part_x0, temperature=temperature, mesh=mesh,
                                                memory_limit=limit), is_watched)
         parts.append(sol if filled == size else jax.tree.map(lambda a: a[:filled], sol))
-    solution = parts[0] if len(parts) == 1 else jax.tree.map(lambda *a: jnp.concatenate(a), *parts)
-    if qubo_windows(element):  # as in solve: step must have been A x + B u where each loop went
-        check_linear_loop(problem.system, solution.xs, solution.us, solution.plans, batched=n_problems is not None)
-    if throw:
-        raise_on_failure(solution, config.gas.stop)
-    return solution
+    return parts[0] if len(parts) == 1 else jax.tree.map(lambda *a: jnp.concatenate(a), *parts)
 
 
 def element_bytes(problem: TrajectoryProblem, config: QuantGraphConfig) -> int:

@@ -17,6 +17,7 @@ import numpy as np
 from quantgraph._checks import MEMORY_VARIABLE, check_int, check_window_size, format_bytes, memory_limit_bytes
 from quantgraph.model.problem import TrajectoryProblem
 from quantgraph.search import budgets
+from quantgraph.search.classical import AnnealConfig, MiqpConfig
 from quantgraph.search.engines import Streaming, Tabulated
 from quantgraph.search.engines.counting import memory_pass_rate
 from quantgraph.search.engines.streaming import check_stream
@@ -51,7 +52,9 @@ class QuantGraphConfig:
       control_horizon: ``N_c``.
       policy: ``"paper"``, ``"shifted"``, ``"cold"`` or any policy object
         (``solver.policies``: ``start``, ``keeps_incumbent``).
-      gas: ``GasConfig`` of every search (picks the engine).
+      gas: ``GasConfig`` of every GroverMin search (picks the engine).
+      anneal: ``AnnealConfig`` of the windows of ``search="anneal"`` (reads, sweeps, β schedule).
+      miqp: ``MiqpConfig`` of the windows of ``search="miqp"`` (SCIP's time limit and gap).
       prediction_horizon: the paper's ``N_p``: ``None`` (every window predicts to
         ``T``, eq. MPC_objective) or ``N_p ≥ N_c``: window ``t`` predicts to
         ``min(t + N_p, T)`` and charges the terminal cost there.
@@ -71,6 +74,8 @@ class QuantGraphConfig:
     control_horizon: int = 2
     policy: str | object = "shifted"
     gas: GasConfig = GasConfig()
+    anneal: AnnealConfig = AnnealConfig()
+    miqp: MiqpConfig = MiqpConfig()
     prediction_horizon: int | None = None
     local_lookahead: str = "terminal"
     window_terminal: bool = True
@@ -90,8 +95,9 @@ class QuantGraphConfig:
         if not (is_policy(self.policy) or (isinstance(self.policy, str) and self.policy in POLICIES)):
             raise ValueError(f"policy must be one of {POLICIES} or a policy object (solver.policies), "
                              f"got {self.policy!r}")
-        if not isinstance(self.gas, GasConfig):
-            raise TypeError(f"gas must be a GasConfig, got {type(self.gas).__name__}")
+        for name, kind in (("gas", GasConfig), ("anneal", AnnealConfig), ("miqp", MiqpConfig)):
+            if not isinstance(getattr(self, name), kind):
+                raise TypeError(f"{name} must be a {kind.__name__}, got {type(getattr(self, name)).__name__}")
         window = Window(self.control_horizon, self.prediction_horizon, self.window_terminal)
         object.__setattr__(self, "control_horizon", window.control_horizon)
         object.__setattr__(self, "prediction_horizon", window.prediction_horizon)
@@ -164,7 +170,7 @@ def check_config(problem: TrajectoryProblem, config: QuantGraphConfig, search: s
         else:
             local = what.startswith("local")
             per_string = searcher.bytes_per_string
-            if search in SEARCHES[2:] and not local:  # soft: every string's plan, weight and cost at once
+            if search in ("soft", "straight-through") and not local:  # soft: every string's plan, weight and cost at once
                 per_string = max(per_string, 8 * (n_c * problem.n_inputs + 4))
             check_window_size(n_bits, per_string, what,
                               "Use fewer local bits" if local else "Use fewer bits or a shorter control horizon")
@@ -294,15 +300,19 @@ def streams_window(problem: TrajectoryProblem, config: QuantGraphConfig, n_bits:
     return qubo_windows(problem) and streams(n_bits, config.gas, limit)
 
 
-SEARCHES = ("gas", "exhaustive", "soft", "straight-through")
+SEARCHES = ("gas", "exhaustive", "soft", "straight-through", "anneal", "miqp")
+CLASSICAL_SEARCHES = ("anneal", "miqp")   # host calls, window by window (solver.host)
 
 
-def check_search(search, check, throw=False, config: QuantGraphConfig | None = None) -> None:
+def check_search(search, check, throw=False, config: QuantGraphConfig | None = None,
+                 problem: TrajectoryProblem | None = None) -> None:
     """``search`` one of ``SEARCHES`` and the flags bools; a soft search refuses the settings
-    that belong to GroverMin (``config.local_bits``, ``policy``, ``gas``), which it cannot honour."""
+    that belong to GroverMin (``config.local_bits``, ``policy``, ``gas``), which it cannot honour;
+    ``"miqp"`` refuses a ``problem`` whose windows are not quadratic programs (nonlinear dynamics or
+    costs; a state box is fine: its constraints are linear in the bits)."""
     if search not in SEARCHES:
         raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
-    if config is not None and search in SEARCHES[2:]:
+    if config is not None and search in ("soft", "straight-through"):
         default = QuantGraphConfig()
         for name, why in (("local_bits", "the local stage is a GroverMin search that sets the threshold"),
                           ("policy", "a threshold policy steers GroverMin"),
@@ -311,6 +321,10 @@ def check_search(search, check, throw=False, config: QuantGraphConfig | None = N
                 raise ValueError(f"search={search!r} replaces the window search by a tempered expectation, so "
                                  f"config.{name}={getattr(config, name)!r} cannot be honoured ({why}); leave it "
                                  f"at its default {getattr(default, name)!r}")
+    if search == "miqp" and problem is not None and not problem.is_lti_quadratic:
+        raise ValueError(f"search='miqp' needs windows that are quadratic programs (a LinearSystem and a single "
+                         f"QuadraticCost); {type(problem.system).__name__} with {type(problem.cost).__name__} "
+                         "has nonlinear windows: use search='anneal' (on the rolled-out costs) or 'gas'")
     for name, flag in (("check", check), ("throw", throw)):
         if not isinstance(flag, bool):
             raise TypeError(f"{name} must be True or False, got {flag!r}")

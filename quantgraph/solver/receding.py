@@ -37,7 +37,7 @@ from quantgraph.search.engines.streaming import QuboStream
 from quantgraph.search.gas import grover_min_traced, stream_search, streaming_config
 from quantgraph.search.results import RESULTS
 from quantgraph.search import budgets
-from quantgraph.solver.config import (ROLLOUT_BATCH, QuantGraphConfig, check_config, check_loop_time, check_search,
+from quantgraph.solver.config import (CLASSICAL_SEARCHES, ROLLOUT_BATCH, QuantGraphConfig, check_config, check_loop_time, check_search,
                                       qubo_windows, streams_window, watched)
 from quantgraph.solver.local import local_stage_traced
 from quantgraph.solver.soft import SOFT_SEARCHES, check_temperature, soft_decision
@@ -73,7 +73,10 @@ def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraph
         ``xs``, ``us`` and ``cost`` are differentiable, see ``solver.soft``) or
         ``"straight-through"`` (the exhaustive choice, with the soft derivative).
         The soft searches take no local stage, policy or ``GasConfig`` (they replace
-        GroverMin); ``key`` is then unused.
+        GroverMin); ``key`` is then unused.  ``"anneal"`` (simulated annealing, ``config.anneal``)
+        and ``"miqp"`` (SCIP's exact MIQP, ``config.miqp``; LTI windows with quadratic costs)
+        are host calls, window by window, that cannot be ``jit``-ted or differentiated
+        (``solver.host``; the ``classical`` extra).
       check: compare every window's choice with that window's exhaustive optimum
         (``window_min``, ``window_optimal``: the chosen cost equals it exactly, both from the
         window's one cost kernel, the table in memory or the stream); ``False`` skips it
@@ -93,12 +96,16 @@ def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraph
     (``systems.check_linear_loop``), or the solve is refused.
     """
     check_config(problem, config, search, check)
-    check_search(search, check, throw, config)
+    check_search(search, check, throw, config, problem)
     check_loop_time(problem, config, search, check)
     temperature = check_temperature(search, temperature)
     key, limit = check_key(key), memory_limit_bytes()
-    solution = budgets.run(lambda: _solve(problem, key, config, search, check, temperature, limit),
-                           watched(problem, config, search, limit))
+    if search in CLASSICAL_SEARCHES:
+        from quantgraph.solver.host import solve_host   # host imports this module
+        solution = solve_host(problem, key, config, search, check, limit)
+    else:
+        solution = budgets.run(lambda: _solve(problem, key, config, search, check, temperature, limit),
+                               watched(problem, config, search, limit))
     if qubo_windows(problem):  # solved through A and B: step must have been A x + B u where the loop went
         check_linear_loop(problem.system, solution.xs, solution.us, solution.plans)
     if throw:
@@ -177,33 +184,35 @@ def _segments(bits: tuple[int, ...]):
             start = i
 
 
+def window_source(problem, config: QuantGraphConfig, x, t, steps: int, memory_limit: int | None, search: str):
+    """The window's costs at ``(x, t)`` as a search source: ``(source, costs, streamed)``, a
+    ``CostTable`` of every string (``costs``), or, for a QUBO window that streams
+    (``streams_window``), a ``QuboStream`` recomputing them pass by pass (``costs`` ``None``)."""
+    n_bits = config.window.bits(problem.grid)
+    streamed = streams_window(problem, config, n_bits, memory_limit)
+    if streamed and search in SOFT_SEARCHES:
+        raise ValueError(f"search={search!r} weighs every string of a window at once, and a window of "
+                         f"{n_bits} bits is streamed (it does not fit, or engine='streaming'): "
+                         "use fewer bits or search='gas'")
+    if streamed:  # the window's costs recomputed from its QUBO pass by pass (engines.streaming)
+        return QuboStream.of(window_qubo_traced(problem, x, t, config.window)), None, True
+    costs = global_window_costs(problem, x, t, config.window, steps, differentiable=search in SOFT_SEARCHES)
+    return CostTable(costs), costs, False
+
+
 def _window_step(problem, config, search, check, steps, temperature, memory_limit, carry, inputs):
     x, tau, incumbent, has_incumbent = carry
     t, key = inputs
-    grid = problem.grid
     n_c = config.control_horizon
     soft = search in SOFT_SEARCHES
-    streamed = streams_window(problem, config, config.window.bits(grid), memory_limit)
-    if streamed and soft:
-        raise ValueError(f"search={search!r} weighs every string of a window at once, and a window of "
-                         f"{config.window.bits(grid)} bits is streamed (it does not fit, or engine='streaming'): "
-                         "use fewer bits or search='gas'")
-    if streamed:  # the window's costs recomputed from its QUBO pass by pass (engines.streaming)
-        source = QuboStream.of(window_qubo_traced(problem, x, t, config.window))
-    else:
-        costs = global_window_costs(problem, x, t, config.window, steps, differentiable=soft)
-        source = CostTable(costs)
-    cost_at = source.costs_at
+    source, costs, streamed = window_source(problem, config, x, t, steps, memory_limit, search)
     if check or search == "exhaustive":
         best, least = source.argmin()
     window_min = least if check else jnp.float64(jnp.nan)
     if soft:
         return _soft_window_step(problem, n_c, search, temperature, costs, window_min, carry)
 
-    incumbent_index = grid.index_from_levels(grid.nearest_levels(incumbent))
-    incumbent_cost = jnp.where(has_incumbent, cost_at(incumbent_index), jnp.inf)
-    policy = config.threshold_policy
-    start = policy.start(tau, incumbent_cost)
+    incumbent_index, start = window_opening(problem, config, source, tau, incumbent, has_incumbent)
 
     if search == "exhaustive":
         index, improved = best, least < start
@@ -215,19 +224,36 @@ def _window_step(problem, config, search, check, steps, temperature, memory_limi
     else:
         res = grover_min_traced(costs, key, start, config.gas)
         index, improved, queries, rounds, status = res.index, res.improved, res.queries, res.rounds, res.status
+    carry, out = window_decision(problem, config, source, x, tau, index, improved, status, incumbent_index,
+                                 has_incumbent)
+    out.update(min=window_min, queries=queries, rounds=rounds, threshold=start, streamed=jnp.bool_(streamed))
+    return carry, out
+
+
+def window_opening(problem, config: QuantGraphConfig, source, tau, incumbent, has_incumbent):
+    """The incumbent's index and cost in this window, and the search's start threshold (the policy's)."""
+    grid = problem.grid
+    incumbent_index = grid.index_from_levels(grid.nearest_levels(incumbent))
+    incumbent_cost = jnp.where(has_incumbent, source.costs_at(incumbent_index), jnp.inf)
+    return incumbent_index, config.threshold_policy.start(tau, incumbent_cost)
+
+
+def window_decision(problem, config: QuantGraphConfig, source, x, tau, index, improved, status, incumbent_index,
+                    has_incumbent):
+    """The window's choice after its search found ``index`` (``improved``: it beat the start
+    threshold): the policy keeps the incumbent where nothing beat it; the plan's first input
+    drives the dynamics.  Returns the next carry and the window's record."""
     fallback = ~improved
-    if policy.keeps_incumbent:
+    if config.threshold_policy.keeps_incumbent:
         index = jnp.where(improved | ~has_incumbent, index, incumbent_index)
         fallback = fallback & has_incumbent
-    chosen_cost = cost_at(index)
-    plan = grid.controls_from_index(index, n_c)
+    chosen_cost = source.costs_at(index)
+    plan = problem.grid.controls_from_index(index, config.control_horizon)
     x_next = problem.system.step(x, plan[0])
-    tau_next = jnp.minimum(tau, chosen_cost)
     next_incumbent = jnp.concatenate([plan[1:], plan[-1:]])  # shift one step, hold the last
     status = jnp.where(jnp.isfinite(chosen_cost), status, int(RESULTS.infeasible)).astype(jnp.int32)
-    out = dict(plan=plan, cost=chosen_cost, min=window_min, queries=queries, rounds=rounds,
-               threshold=start, improved=improved, fallback=fallback, status=status, streamed=jnp.bool_(streamed))
-    return (x_next, tau_next, next_incumbent, jnp.bool_(True)), out
+    out = dict(plan=plan, cost=chosen_cost, improved=improved, fallback=fallback, status=status)
+    return (x_next, jnp.minimum(tau, chosen_cost), next_incumbent, jnp.bool_(True)), out
 
 
 

@@ -36,6 +36,9 @@ class Solution(NamedTuple):
     (``paper``) was kept); ``plans`` ``(W, N_c, n_u)``; ``local`` the
     ``LocalResult`` or ``None``; ``streamed`` ``(W,)``: the window's costs were recomputed from its
     QUBO pass by pass (``engines.Streaming``: chosen, or picked because the window did not fit).
+    The classical searches (``search="anneal"``/``"miqp"``, ``solver.host``) also record, per window,
+    ``work`` (annealing: ``sweeps·n·reads`` spin updates or cost lookups; the MIQP: SCIP's nodes) and
+    ``seconds`` (the search's wall time); both are ``None`` for the other searches.
     """
 
     xs: jax.Array
@@ -54,6 +57,8 @@ class Solution(NamedTuple):
     local: LocalResult | None
     status: jax.Array
     streamed: jax.Array
+    work: jax.Array | None = None
+    seconds: jax.Array | None = None
 
 
 

@@ -1,0 +1,142 @@
+"""Classical window searches in the receding-horizon loop: host calls, window by window.
+
+``search="anneal"`` and ``search="miqp"`` run the loop of ``solver.receding`` with each window's
+search replaced by a classical solver (``search.classical``), called on the host: simulated
+annealing (``dwave-samplers``) on the window's QUBO, or on its table of rolled-out costs where it
+has none (``anneal_table``), or SCIP's exact MIQP on the QUBO, with the state box as linear
+constraints on the bits (``window.box``).  So the loop is a Python loop over windows and cannot
+be ``jit``-ted, ``vmap``-ped or differentiated; everything else is the compiled loop's own: the
+windows' costs (``window_source``), the threshold policy and its incumbent (``window_opening``,
+``window_decision``), so a window's record means what it means for GroverMin.  In particular a
+string's window cost is read from the same table (or stream) as the window's minimum, so
+``window_optimal`` is an exact comparison.  Per window the ``Solution`` records ``work``
+(annealing: ``sweeps·n·reads`` spin updates or cost lookups; SCIP: its branch-and-bound nodes)
+and ``seconds`` (the search's wall time); ``queries`` and ``rounds`` are 0.  A window whose MIQP
+stopped at its time limit has status ``RESULTS.time_limit``.  The keys: the same split as
+``solve`` (local stage, then one key per window); annealing's seed comes from the window's key,
+so a key fixes the run, and SCIP is deterministic.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+
+from quantgraph.model.systems import rollout
+from quantgraph.model.problem import trajectory_cost
+from quantgraph.search import classical
+from quantgraph.search.engines.counting import CostTable
+from quantgraph.search.engines.streaming import QuboStream
+from quantgraph.search.results import RESULTS
+from quantgraph.solver.config import QuantGraphConfig, qubo_windows
+from quantgraph.solver.local import local_stage_traced
+from quantgraph.solver.receding import (_segments, closed_loop_feasible, window_decision, window_opening,
+                                        window_source)
+from quantgraph.solver.results import Solution
+from quantgraph.window.box import box_constraints
+from quantgraph.window.qubo import Qubo, window_qubo_traced
+
+MIQP_STATUS = {"optimal": RESULTS.successful, "gap-limit": RESULTS.successful, "infeasible": RESULTS.infeasible}
+
+
+def solve_host(problem, key, config: QuantGraphConfig, search: str, check: bool = True,
+               memory_limit: int | None = None) -> Solution:
+    """The closed loop with ``search`` ``"anneal"`` or ``"miqp"`` (module docstring); ``problem``,
+    ``key`` and ``config`` already checked by ``solve``."""
+    window = config.window
+    horizon = problem.horizon
+    n_windows = len(window.starts(horizon))
+    key_local, key_global = jax.random.split(key)
+    local = _local_stage(problem, key_local, config) if config.local_bits is not None else None
+    n_c, n_u = config.control_horizon, problem.n_inputs
+    if local is not None:
+        carry = (problem.x0, local.cost, local.us[:n_c], jnp.bool_(True))
+    else:
+        carry = (problem.x0, jnp.float64(jnp.inf), jnp.zeros((n_c, n_u)), jnp.bool_(False))
+    keys = jax.random.split(key_global, n_windows)
+    records = []
+    for bits, first, stop in _segments(config.bits_per_window(n_windows)):
+        segment = problem.with_bits(bits)
+        steps = window.longest(horizon, first)
+        for t in range(first, stop):
+            carry, record = _window(segment, config, search, check, steps, memory_limit, carry, t, keys[t])
+            records.append(record)
+    out = {name: jnp.stack([r[name] for r in records]) for name in records[0]}
+    plans = out["plan"]
+    xs, us, cost, feasible = _closed_loop(problem, plans)
+    zeros = jnp.zeros(n_windows, jnp.int64)
+    return Solution(
+        xs=xs, us=us, cost=cost, feasible=feasible,
+        queries=zeros, rounds=zeros, thresholds=out["threshold"], window_cost=out["cost"], window_min=out["min"],
+        window_optimal=jnp.isfinite(out["cost"]) & (out["cost"] == out["min"]),
+        improved=out["improved"], fallback=out["fallback"], plans=plans, local=local, status=out["status"],
+        streamed=out["streamed"], work=out["work"], seconds=out["seconds"])
+
+
+def _window(problem, config, search, check, steps, memory_limit, carry, t, key):
+    """One window: its costs and opening (compiled), the classical search (host), the decision (compiled)."""
+    x, tau, incumbent, has_incumbent = carry
+    costs, qubo, window_min, incumbent_index, start = _open(problem, config, steps, memory_limit, check, x,
+                                                            jnp.int64(t), tau, incumbent, has_incumbent)
+    found = _search(problem, config, search, costs, qubo, x, t, key)
+    improved = jnp.bool_(found.cost < float(start))
+    status = jnp.int32(int(MIQP_STATUS.get(found.status, RESULTS.time_limit) if search == "miqp"
+                           else RESULTS.successful))
+    carry, out = _decide(problem, config, costs, qubo, x, tau, jnp.int64(found.index), improved, status,
+                         incumbent_index, has_incumbent)
+    out.update(min=window_min, threshold=start, streamed=jnp.bool_(costs is None),
+               work=jnp.float64(found.work), seconds=jnp.float64(found.seconds))
+    return carry, out
+
+
+def _search(problem, config, search, costs, qubo, x, t, key) -> classical.ClassicalResult:
+    if search == "miqp":
+        constraints = box_constraints(problem, x, t, config.window) if problem.state_bounds is not None else None
+        return classical.miqp(qubo, config.miqp.time_limit, config.miqp.gap, constraints)
+    settings = config.anneal
+    if qubo_windows(problem):
+        return classical.anneal(qubo, key, settings.reads, settings.sweeps, settings.beta_range,
+                                settings.beta_schedule)
+    return classical.anneal_table(costs, key, settings.reads, settings.sweeps, settings.beta_range,
+                                  settings.beta_schedule)
+
+
+@partial(jax.jit, static_argnums=(1, 2, 3, 4))
+def _open(problem, config, steps, memory_limit, check, x, t, tau, incumbent, has_incumbent):
+    """The window's cost table (``None`` when it streams), its QUBO (``None`` without one),
+    its minimum (NaN unless ``check``), the incumbent's index and the start threshold."""
+    source, costs, _ = window_source(problem, config, x, t, steps, memory_limit, "gas")
+    qubo = window_qubo_traced(problem, x, t, config.window) if problem.is_lti_quadratic else None
+    window_min = source.argmin()[1] if check else jnp.float64(jnp.nan)
+    incumbent_index, start = window_opening(problem, config, source, tau, incumbent, has_incumbent)
+    return costs, qubo, window_min, incumbent_index, start
+
+
+@partial(jax.jit, static_argnums=(1,))
+def _decide(problem, config, costs, qubo: Qubo | None, x, tau, index, improved, status, incumbent_index,
+            has_incumbent):
+    source = QuboStream.of(qubo) if costs is None else CostTable(costs)
+    return window_decision(problem, config, source, x, tau, index, improved, status, incumbent_index,
+                           has_incumbent)
+
+
+@jax.jit
+def _closed_loop(problem, plans):
+    """Every window's first input, the last window's whole plan: the trajectory, its cost, feasibility."""
+    us = jnp.concatenate([plans[:-1, 0], plans[-1]])
+    xs = rollout(problem.system, problem.x0, us)
+    cost = trajectory_cost(problem, xs, us)
+    return xs, us, cost, closed_loop_feasible(problem, xs, cost)
+
+
+@partial(jax.jit, static_argnums=(2,))
+def _local_stage(problem, key, config):
+    return local_stage_traced(problem, key, config)
+
+
+def stack_solutions(solutions: list[Solution]) -> Solution:
+    """A batch ``Solution`` (every field with a leading axis) from one per element."""
+    return jax.tree.map(lambda *leaves: jnp.stack(leaves), *solutions)
+

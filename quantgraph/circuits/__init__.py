@@ -22,8 +22,8 @@ from quantgraph.circuits.device import DEVICE_CACHE, DeviceCache, DeviceSource, 
 from quantgraph.circuits.adder import (AdderCounts, GateCounts, adder_counts, adder_iteration,  # noqa: E402
                                       adder_oracle, ladder_diffusion)
 from quantgraph.circuits.fault_tolerant import (PHYSICAL_MODELS, FaultTolerantEstimate,  # noqa: E402
-                                               PhysicalEstimate, expected_queries, fault_tolerant_estimate,
-                                               iteration_counts)
+                                               PhysicalEstimate, estimate_logical_counts, expected_queries,
+                                               fault_tolerant_estimate, iteration_counts)
 from quantgraph.circuits.integer import IntegerQubo, to_integer, value_register_width  # noqa: E402
 from quantgraph.circuits.noisy import (DEFAULT_CACHE, MAX_DENSITY_MATRIX_QUBITS, DistributionCache,  # noqa: E402
                                        LazySource, depolarizing_noise, lazy_source, table_source, tabulate)
@@ -37,7 +37,7 @@ __all__ = ["DEFAULT_CACHE", "DEVICE_CACHE", "MAX_DENSITY_MATRIX_QUBITS", "MAX_SI
            "PHYSICAL_MODELS", "AdderCounts", "DeviceCache", "DeviceSource", "DistributionCache",
            "FaultTolerantEstimate", "GateCounts", "IntegerQubo", "LazySource", "PhysicalEstimate", "Simulation",
            "adder_counts", "adder_iteration", "adder_oracle", "arithmetic_oracle", "depolarizing_noise",
-           "device_source", "diffusion", "expected_queries", "fault_tolerant_estimate", "grover_circuit",
+           "device_source", "diffusion", "estimate_logical_counts", "expected_queries", "fault_tolerant_estimate", "grover_circuit",
            "grover_iteration", "iteration_counts", "ladder_diffusion", "lazy_source", "lookup_oracle", "resources",
            "simulate", "simulate_rotations", "table_source", "tabulate", "to_integer", "value_register_width",
            "verify_instances"]

@@ -151,8 +151,8 @@ def fault_tolerant_estimate(window, threshold, oracle: str = "adder", queries: f
         params["qecScheme"] = {"name": qec_scheme}
     if max_t_factories is not None:
         params["constraints"] = {"maxTFactories": max_t_factories}
-    iteration, job = _estimate(counts, params)
-    search, _ = _estimate(search_counts, params)
+    iteration, job = estimate_logical_counts(counts, params)
+    search, _ = estimate_logical_counts(search_counts, params)
     assumptions = {"physical": physical, "error_budget": error_budget,
                    "qec_scheme": job["qecScheme"]["name"], "max_t_factories": max_t_factories,
                    "max_distillation_rounds": job.get("constraints", {}).get("maxDistillationRounds"),
@@ -166,8 +166,13 @@ def fault_tolerant_estimate(window, threshold, oracle: str = "adder", queries: f
     return FaultTolerantEstimate(oracle, float(queries), counts, search_counts, iteration, search, assumptions)
 
 
-def _estimate(counts: dict, params: dict) -> tuple[PhysicalEstimate, dict]:
-    """qdk's physical estimate of logical ``counts`` and the job parameters it used."""
+def estimate_logical_counts(counts: dict, params: dict) -> tuple[PhysicalEstimate, dict]:
+    """qdk's physical estimate of a program's logical ``counts`` (qdk's ``LogicalCounts`` keys:
+    ``numQubits``, ``tCount``, ``rotationCount``, ``rotationDepth``, ``cczCount``, ``ccixCount``,
+    ``measurementCount``) under job ``params`` (e.g. ``{"qubitParams": {"name": "qubit_gate_ns_e3"},
+    "errorBudget": 1e-3}``), and the job parameters qdk used (its defaults filled in)."""
+    if not isinstance(counts, dict) or not isinstance(params, dict):
+        raise TypeError(f"counts and params must be dicts, got {type(counts).__name__} and {type(params).__name__}")
     estimator = require("qdk.estimator", "hardware", "fault_tolerant_estimate (qdk's resource estimator)")
     result = estimator.LogicalCounts(counts).estimate(params)
     physical, breakdown = result["physicalCounts"], result["physicalCounts"]["breakdown"]

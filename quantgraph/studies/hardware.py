@@ -372,10 +372,10 @@ def _gas(config: dict, seeds: list) -> list[dict]:
 def physical_estimate(counts: dict, repeats: int = 1):
     """qdk's ``PhysicalEstimate`` of ``repeats`` iterations in series (``circuits.fault_tolerant``'s
     search model: every logical count × ``repeats``, ``numQubits`` unchanged) on ``FT_PHYSICAL``."""
-    from quantgraph.circuits.fault_tolerant import _estimate
+    from quantgraph.circuits.fault_tolerant import estimate_logical_counts
 
     program = {k: (v if k == "numQubits" else v * repeats) for k, v in counts.items()}
-    return _estimate(program, {"qubitParams": {"name": FT_PHYSICAL}, "errorBudget": FT_ERROR_BUDGET})[0]
+    return estimate_logical_counts(program, {"qubitParams": {"name": FT_PHYSICAL}, "errorBudget": FT_ERROR_BUDGET})[0]
 
 
 COUNT_FIELDS = ("numQubits", "cczCount", "tCount", "rotationCount", "rotationDepth", "measurementCount")

@@ -101,3 +101,15 @@ def test_the_adder_needs_an_integer_window_and_a_clifford_window_has_nothing_to_
     clifford = C.IntegerQubo(np.zeros((1, 1), np.int64), np.array([1], np.int64), 0, 1.0, math.nan, None)
     with pytest.raises(ValueError, match="Clifford only"):
         C.fault_tolerant_estimate(clifford, 1, "adder", queries=10)
+
+
+def test_estimate_logical_counts_is_public_and_grows_with_the_program():
+    from quantgraph.circuits import estimate_logical_counts
+
+    params = {"qubitParams": {"name": "qubit_gate_ns_e3"}, "errorBudget": 1e-3}
+    small, used = estimate_logical_counts({"numQubits": 10, "cczCount": 100, "measurementCount": 10}, params)
+    large, _ = estimate_logical_counts({"numQubits": 10, "cczCount": 10_000, "measurementCount": 10}, params)
+    assert used["qubitParams"]["name"] == "qubit_gate_ns_e3"
+    assert 0 < small.runtime_s < large.runtime_s and small.physical_qubits > 0
+    with pytest.raises(TypeError, match="counts and params must be dicts"):
+        estimate_logical_counts([("numQubits", 10)], params)

@@ -26,11 +26,13 @@ def _boxed(x0=(0.0, 0.0), horizon=6):
 
 
 @pytest.mark.parametrize("search", ["anneal", "miqp"])
-@pytest.mark.parametrize("reading", [dict(), dict(last_stage_terminal_weight=True)])
-def test_classical_loops_match_the_exhaustive_loop_on_the_paper_double_integrator(search, reading):
+@pytest.mark.parametrize("reading, terminal", [(dict(), True), (dict(last_stage_terminal_weight=True), False)])
+def test_classical_loops_match_the_exhaustive_loop_on_the_paper_double_integrator(search, reading, terminal):
+    """The text's windows and the scripts' (the 12th stage carries P; windows charge running costs only)."""
     problem = double_integrator_problem(bits=3, horizon=8, **reading)
-    exact = qg.solve(problem, jax.random.key(0), CONFIG, search="exhaustive")
-    got = qg.solve(problem, jax.random.key(0), CONFIG, search=search)
+    config = dataclasses.replace(CONFIG, window_terminal=terminal)
+    exact = qg.solve(problem, jax.random.key(0), config, search="exhaustive")
+    got = qg.solve(problem, jax.random.key(0), config, search=search)
     assert bool(np.all(got.window_optimal)), got.window_cost - got.window_min
     np.testing.assert_array_equal(got.us, exact.us)
     assert float(got.cost) == float(exact.cost)

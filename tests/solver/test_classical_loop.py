@@ -34,8 +34,12 @@ def test_classical_loops_match_the_exhaustive_loop_on_the_paper_double_integrato
     exact = qg.solve(problem, jax.random.key(0), config, search="exhaustive")
     got = qg.solve(problem, jax.random.key(0), config, search=search)
     assert bool(np.all(got.window_optimal)), got.window_cost - got.window_min
-    np.testing.assert_array_equal(got.us, exact.us)
-    assert float(got.cost) == float(exact.cost)
+    if terminal:   # without φ the last window's last input is charged only R u²: ±u tie, either is optimal
+        np.testing.assert_array_equal(got.us, exact.us)
+        assert float(got.cost) == float(exact.cost)
+    else:
+        np.testing.assert_array_equal(got.us[:-1], exact.us[:-1])
+        np.testing.assert_allclose(np.abs(got.us[-1]), np.abs(exact.us[-1]), rtol=1e-15)   # grid levels ±ulp
     assert np.all(np.asarray(got.status) == RESULTS.successful)
     assert np.all(np.asarray(got.queries) == 0) and got.work.shape == (7,) and np.all(got.seconds > 0)
     if search == "anneal":   # sweeps·n·reads spin updates per window, n = 3 bits · 2 steps

@@ -22,6 +22,7 @@ elif not _jax.config.jax_enable_x64:
                    "Unset JAX_ENABLE_X64 (quantgraph then enables float64) or set it to 1.", stacklevel=2)
 
 from quantgraph.model.encoding import ControlGrid, bits_from_index, index_from_bits  # noqa: E402
+from quantgraph.model.ops import JAX_OPS, MathOps  # noqa: E402
 from quantgraph.model.systems import CartPole, LinearSystem, cart_pole, double_integrator, rollout, system  # noqa: E402
 from quantgraph.model.costs import AngleCost, FunctionCost, QuadraticCost, SumCost  # noqa: E402
 from quantgraph.model.problem import TrajectoryProblem, trajectory_cost  # noqa: E402
@@ -46,6 +47,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "ControlGrid", "bits_from_index", "index_from_bits",
+    "JAX_OPS", "MathOps",
     "LinearSystem", "CartPole", "cart_pole", "double_integrator", "rollout", "system",
     "QuadraticCost", "AngleCost", "FunctionCost", "SumCost",
     "TrajectoryProblem",

@@ -20,16 +20,27 @@ import numpy as np
 
 
 class MathOps(NamedTuple):
-    """The elementary operations an equation may use besides ``+ − * / **`` and indexing."""
+    """The elementary operations an equation may use besides ``+ − * / **`` and indexing:
+    elementwise ``sin``, ``cos``, ``exp``, ``tanh``, ``sqrt``, ``abs``, ``atan2(y, x)`` and
+    ``clip(x, low, high)``; ``stack`` (a list of scalars to a vector), ``matvec(M, v) = M v``
+    and ``quad(d, W) = dᵀ W d``.  ``JAX_OPS`` (``quantgraph.JAX_OPS``) holds JAX's; the CasADi
+    reference passes CasADi's, so an equation written on ``ops`` serves both."""
 
     sin: Callable
     cos: Callable
     stack: Callable   # a list of scalars -> a vector (a CasADi column)
     matvec: Callable  # (M, v) -> M v
     quad: Callable    # (d, W) -> dᵀ W d
+    exp: Callable
+    tanh: Callable
+    sqrt: Callable
+    abs: Callable
+    atan2: Callable   # (y, x) -> the angle of (x, y)
+    clip: Callable    # (x, low, high) -> min(max(x, low), high)
 
 
-JAX_OPS = MathOps(jnp.sin, jnp.cos, jnp.stack, jnp.matmul, lambda d, W: d @ W @ d)
+JAX_OPS = MathOps(jnp.sin, jnp.cos, jnp.stack, jnp.matmul, lambda d, W: d @ W @ d,
+                  jnp.exp, jnp.tanh, jnp.sqrt, jnp.abs, jnp.arctan2, jnp.clip)
 
 
 def numeric_twin(tree):

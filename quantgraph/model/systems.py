@@ -39,7 +39,8 @@ def system(cls=None, *, static: tuple[str, ...] = ()):
     ``solve`` and ``solve_batch`` can compile over it and ``jax.grad`` reaches its fields (the
     parameters); names in ``static`` are compile-time constants (strings, flags: hashable).  The
     class defines ``n_states``, ``n_inputs`` (class attributes) and ``step(self, x, u, ops=JAX_OPS)``,
-    written on ``ops`` (``model.ops.MathOps``: ``sin``, ``cos``, ``stack``, ``matmul``, ``quad``)
+    written on ``ops`` (``quantgraph.MathOps``: ``sin``, ``cos``, ``exp``, ``tanh``, ``sqrt``, ``abs``,
+    ``atan2``, ``clip``, ``stack``, ``matvec``, ``quad``)
     so that the CasADi references trace the same equations.  ``is_linear`` defaults to ``False``;
     ``is_linear = True`` needs fields (or attributes) ``A`` and ``B``, the discrete-time matrices of
     ``step`` (``x⁺ = A x + B u``), which the windows use instead of ``step``."""

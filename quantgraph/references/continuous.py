@@ -50,7 +50,8 @@ def _casadi_ops() -> MathOps:
     import casadi as ca
 
     return MathOps(ca.sin, ca.cos, lambda parts: ca.vertcat(*parts), ca.mtimes,
-                   lambda d, W: ca.mtimes([d.T, W, d]))
+                   lambda d, W: ca.mtimes([d.T, W, d]), ca.exp, ca.tanh, ca.sqrt, ca.fabs, ca.atan2,
+                   lambda x, low, high: ca.fmin(ca.fmax(x, low), high))
 
 
 class _Twin(NamedTuple):
@@ -95,7 +96,7 @@ def _check_traceable(problem) -> None:
     except Exception as err:   # whatever the user's step raises on symbols
         raise TypeError(f"the reference optima trace {type(system).__name__}.step(x, u, ops) with CasADi symbols, "
                         f"and it failed ({type(err).__name__}: {err}); write step on ops (ops.sin, ops.cos, "
-                        "ops.stack, ops.matmul: model.ops.MathOps), not on jax.numpy") from None
+                        "ops.exp, ops.stack, ops.matvec, ...: quantgraph.MathOps), not on jax.numpy") from None
     if tuple(shape) != (problem.n_states, 1):
         raise TypeError(f"{type(system).__name__}.step returned shape {tuple(shape)} on CasADi symbols, expected "
                         f"({problem.n_states},)")

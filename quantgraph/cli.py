@@ -68,7 +68,9 @@ def number_in(low, high=math.inf, what: str | None = None, kind=int, above: bool
 
 
 positive_int = number_in(1)
+positive_int.__doc__ = "An argparse type: an integer ≥ 1."
 seed_int = number_in(0, 2**32 - 1, "an integer seed")
+seed_int.__doc__ = "An argparse type: an integer seed in 0 … 2³² − 1."
 _seconds = number_in(0, what="a time budget in seconds", kind=float, above=True)
 
 
@@ -330,6 +332,7 @@ def _cmd_solve_qubo(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``quantgraph`` argument parser: its commands and options (``quantgraph --help``)."""
     from quantgraph.studies.paper import DT_RANGE, MAX_HORIZON
 
     parser = _Parser(prog="quantgraph", description=__doc__.split("\n\n")[0],
@@ -447,6 +450,7 @@ def study_script(name: str, script: str, aliases: dict[str, str] | None = None, 
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``quantgraph`` with ``argv`` (default ``sys.argv[1:]``); returns the exit code (0: success)."""
     from quantgraph._extras import MissingExtra
     from quantgraph.studies.sweeps import SweepBusy
 

@@ -28,11 +28,12 @@ from quantgraph._checks import check_int, is_concrete, pytree_dataclass, real_nu
 class ControlGrid:
     """Uniform ``2**bits``-level grid on the box ``[u_min, u_max]``.
 
-    Args:
-      u_min, u_max: scalars (every input) or one entry per input; stored as
-        float64 arrays of shape ``(n_u,)`` (a scalar as ``(1,)``: broadcast to any
-        ``n_u``).  Pytree leaves: they may be traced (``jit``/``grad``/``vmap``),
-        and then only their shapes are checked.
+    Attributes:
+      u_min: the lower bound, a scalar (every input) or one entry per input; stored as
+        a float64 array of shape ``(n_u,)`` (a scalar as ``(1,)``: broadcast to any
+        ``n_u``).  A pytree leaf: it may be traced (``jit``/``grad``/``vmap``),
+        and then only its shape is checked.
+      u_max: the upper bound, as ``u_min``.
       bits: ``M``, bits per control component, 1..31 (static).
     """
 

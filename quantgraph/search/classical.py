@@ -131,7 +131,8 @@ def anneal(qubo, key, reads: int = 100, sweeps: int = 1000, beta_range=None,
       qubo: a ``Qubo`` (a cost table is refused: see the module docstring).
       key: a JAX PRNG key; the sampler's seed is ``jax.random.bits(key) >> 1`` (uint32; it takes
         seeds below 2³¹).
-      reads, sweeps: positive integers.
+      reads: independent runs, a positive integer.
+      sweeps: sweeps per run (each tries one flip of every bit), a positive integer.
       beta_range: ``(β_hot, β_cold)``, ``0 < β_hot ≤ β_cold``; ``None``: the sampler's default from
         the couplings (reported in ``ClassicalResult.beta_range``).
       beta_schedule_type: ``"geometric"`` or ``"linear"``.

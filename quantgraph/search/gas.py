@@ -212,6 +212,7 @@ class GasResult(NamedTuple):
 
 
 def gas_init(key, threshold, data, n_total: int, config: GasConfig) -> GasState:
+    """GroverMin's state before its first round: threshold ``τ``, ``m = 1``, no best string, no queries."""
     rounds = config.round_limit(n_total)
     threshold = jnp.asarray(threshold, jnp.float64)
     return GasState(

@@ -13,6 +13,7 @@ import enum
 
 
 class RESULTS(enum.IntEnum):
+    """Why a search, a window or a reference solve ended; ``RESULTS(code).message`` says it in words."""
     successful = 0
     budget_spent = 1
     rounds_spent = 2

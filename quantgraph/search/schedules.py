@@ -76,10 +76,12 @@ def never(since, failures_at_cap, cap, patience):
 
 
 def four_times(patience):
+    """The round limit of a stopping rule: four times its patience."""
     return 4 * patience
 
 
 def default_budget_rounds(patience):
+    """The round limit under ``stop='budget'``: ``4·22.5`` (the budget, not the rounds, ends the search)."""
     return 4 * 22.5
 
 

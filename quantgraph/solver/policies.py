@@ -34,14 +34,17 @@ class Policy:
 
 
 def carried(tau, incumbent_cost):
+    """Alg. 1's start threshold: the ``τ`` carried from earlier windows."""
     return tau
 
 
 def incumbent(tau, incumbent_cost):
+    """The shifted policy's start threshold: the incumbent plan's cost in this window."""
     return incumbent_cost
 
 
 def infinite(tau, incumbent_cost):
+    """The cold policy's start threshold: ``+∞`` (every string is marked at first)."""
     return jnp.float64(jnp.inf)
 
 

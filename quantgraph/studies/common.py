@@ -67,6 +67,7 @@ STREAMED_SEEDS = range(3)   # seeds of a study's cells past 24 bits (a streamed 
 
 
 def mean_std(values) -> tuple[float, float]:
+    """Mean and standard deviation of the values that are not ``None`` (NaN, NaN if none are)."""
     values = np.asarray([v for v in values if v is not None], dtype=float)
     return (float(values.mean()), float(values.std())) if values.size else (math.nan, math.nan)
 
@@ -77,6 +78,7 @@ CLOSED_LOOP_FIELDS = {"cost": "number", "queries": "int", "rounds": "int", "quer
 
 
 def closed_loop_records(sol, seeds, check: bool) -> list[dict]:
+    """One result record per seed of a batch ``Solution`` ``sol`` (cost, queries, rounds, windows optimal, final state)."""
     out = []
     for i in range(len(seeds)):
         out.append({"cost": float(sol.cost[i]), "queries": int(np.sum(sol.queries[i])),
@@ -142,6 +144,7 @@ def fit_line(x, y) -> dict:
 
 
 def markdown_table(header: list[str], rows: list[list]) -> str:
+    """A Markdown table of ``rows`` under ``header`` (floats to 4 significant digits, missing values as –)."""
     def fmt(v):
         if v is None or (isinstance(v, float) and not math.isfinite(v)):
             return "–"

@@ -85,6 +85,7 @@ def setup(config: dict):
 
 
 def evaluate(config: dict, seeds: list) -> list[dict]:
+    """Run one configuration of the fidelity grid over ``seeds``: one record per seed."""
     problem, solver_config = setup(config)
     exhaustive = config["search"] == "exhaustive"
     keys = jax.numpy.stack([jax.random.key(int(s)) for s in seeds])
@@ -114,8 +115,7 @@ def fields(cell: dict) -> dict:
 
 
 def memory(config: dict, batch: int) -> int:
-
-
+    """Bytes one batch of ``batch`` seeds of ``config`` holds (its windows' tables)."""
     bits = 12 if config["experiment"] == "double-integrator" else 14
     return window_bytes(bits, batch) + (window_bytes(10, batch) if config["experiment"] == "double-integrator"
                                          else 0)
@@ -136,6 +136,7 @@ def _reproduces_gs(rec) -> bool:
 
 
 def summarize(rows: list) -> dict:
+    """The study's summary from its cells: each reading's numbers next to the paper's, per experiment."""
     groups: dict[tuple, dict] = {}
     for cell, result in rows:
         config = tuple((k, v) for k, v in cell.items() if k not in ("seed", "search"))
@@ -206,8 +207,7 @@ def _conclusion(di: list, cp: list) -> str:
 
 
 def table(summary: dict) -> str:
-
-
+    """The summary as Markdown tables, one per experiment."""
     def fmt_state(mean, std=None, digits=3):
         if mean is None:
             return "–"

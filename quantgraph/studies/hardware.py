@@ -534,6 +534,7 @@ def verdict(fits: list[dict]) -> dict:
 
 
 def noise_rows(rows: list) -> list[dict]:
+    """The noise part's rows: per problem and backend, the marked probability and GroverMin's success under the device's noise."""
     table = []
     for problem in PROBLEMS:
         for b in dict.fromkeys(c["backend"] for c, _ in rows if c["part"] == "marked"):

@@ -122,7 +122,8 @@ def window_costs(problem: TrajectoryProblem, x, t, control_horizon: int | Window
       control_horizon: ``N_c``, or a ``Window`` (then no ``prediction_horizon``/``terminal``).
       batch_size: strings rolled out at once (bounds the working memory: ``ROLLOUT_BYTES·(n_x + n_u + 2)``
         bytes each, checked against the memory limit).
-      prediction_horizon, terminal: as in ``plan_cost``.
+      prediction_horizon: as in ``plan_cost``.
+      terminal: as in ``plan_cost``.
     Returns:
       float64 costs indexed by string index; ``+inf`` where infeasible.
     """

@@ -34,8 +34,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph._checks import check_int, check_key, check_number
+from quantgraph._checks import check_int, check_key, check_number, format_bytes, memory_limit_bytes
 from quantgraph._extras import require
+from quantgraph.search import budgets
+from quantgraph.search.engines.base import DEFAULT_TIME_BUDGET
+from quantgraph.search.results import TimeBudgetExceeded
 from quantgraph.window.qubo import Qubo, make_qubo
 
 BETA_SCHEDULES = ("geometric", "linear")
@@ -74,14 +77,17 @@ class AnnealConfig:
     """Simulated annealing of every window (``search="anneal"``): ``reads`` independent runs of
     ``sweeps`` sweeps (a sweep tries one flip of every bit), ``β`` from ``beta_range[0]`` (hot) to
     ``beta_range[1]`` (cold) on a ``beta_schedule`` (``"geometric"`` or ``"linear"``); ``None``:
-    the default from the window's couplings (``anneal``) or cost differences (``anneal_table``)."""
+    the default from the window's couplings (``anneal``) or cost differences (``anneal_table``);
+    ``time_budget``: seconds one window's annealing may take (``None``: no limit; ``anneal``)."""
 
     reads: int = 100
     sweeps: int = 1000
     beta_range: tuple[float, float] | None = None
     beta_schedule: str = "geometric"
+    time_budget: float | None = DEFAULT_TIME_BUDGET
 
     def __post_init__(self):
+        object.__setattr__(self, "time_budget", budgets.check_budget(self.time_budget))
         object.__setattr__(self, "reads", check_int("AnnealConfig.reads", self.reads, 1))
         object.__setattr__(self, "sweeps", check_int("AnnealConfig.sweeps", self.sweeps, 1))
         if self.beta_range is not None:
@@ -124,7 +130,7 @@ def cost_of(qubo: Qubo, bits) -> np.ndarray:
 
 
 def anneal(qubo, key, reads: int = 100, sweeps: int = 1000, beta_range=None,
-           beta_schedule_type: str = "geometric") -> ClassicalResult:
+           beta_schedule_type: str = "geometric", time_budget: float | None = DEFAULT_TIME_BUDGET) -> ClassicalResult:
     """Simulated annealing (``dwave.samplers``) on a window's QUBO; the best of ``reads`` reads.
 
     Args:
@@ -136,6 +142,9 @@ def anneal(qubo, key, reads: int = 100, sweeps: int = 1000, beta_range=None,
       beta_range: ``(β_hot, β_cold)``, ``0 < β_hot ≤ β_cold``; ``None``: the sampler's default from
         the couplings (reported in ``ClassicalResult.beta_range``).
       beta_schedule_type: ``"geometric"`` or ``"linear"``.
+      time_budget: seconds the reads may take (``None``: no limit): refused before any work when
+        ``sweeps·n·reads`` spin updates are expected to take longer (``check_work``), and stopped
+        between reads (``TimeBudgetExceeded``) when they do.
     """
     qubo = _check_qubo(qubo, "anneal", "annealing needs its couplings (Q, q, c); a table of costs already "
                        "gives the exact minimum as its argmin")
@@ -145,19 +154,26 @@ def anneal(qubo, key, reads: int = 100, sweeps: int = 1000, beta_range=None,
         raise ValueError(f"beta_schedule_type must be one of {BETA_SCHEDULES}, got {beta_schedule_type!r}")
     if beta_range is not None:
         beta_range = _check_beta_range(beta_range)
+    time_budget = budgets.check_budget(time_budget)
     samplers = require("dwave.samplers", "classical", "anneal")
     dimod = require("dimod", "classical", "anneal")
     Q, q, c = _parts(qubo)
     n = q.shape[0]
+    check_work("anneal", n, reads, sweeps, time_budget, reads * (9 * n + 32))
     upper = np.triu(Q + Q.T, 1)
     quadratic = {(i, j): upper[i, j] for i, j in zip(*np.nonzero(upper))}
     bqm = dimod.BinaryQuadraticModel({i: q[i] + Q[i, i] for i in range(n)}, quadratic, float(c), "BINARY")
     seed = int(jax.random.bits(key, (), jnp.uint32)) >> 1    # the sampler takes seeds below 2³¹
     start = time.perf_counter()
+    late = (lambda: False) if time_budget is None else (lambda: time.perf_counter() - start > time_budget)
     samples = samplers.SimulatedAnnealingSampler().sample(
         bqm, num_reads=reads, num_sweeps=sweeps, beta_range=beta_range,
-        beta_schedule_type=beta_schedule_type, seed=seed)
+        beta_schedule_type=beta_schedule_type, seed=seed, interrupt_function=late)
     seconds = time.perf_counter() - start
+    if len(samples) < reads:
+        raise TimeBudgetExceeded(f"anneal: {len(samples)} of {reads} reads ({sweeps} sweeps of {n} bits) took "
+                                 f"{seconds:.3g} s, past time_budget={time_budget:g} s; use fewer reads or "
+                                 "sweeps, or a larger time_budget")
     table = samples.record.sample[:, [samples.variables.index(i) for i in range(n)]].astype(np.int64)
     read_costs = cost_of(qubo, table)
     best = int(np.argmin(read_costs))
@@ -169,7 +185,8 @@ def anneal(qubo, key, reads: int = 100, sweeps: int = 1000, beta_range=None,
 
 
 def anneal_table(costs, key, reads: int = 100, sweeps: int = 1000, beta_range=None,
-                 beta_schedule_type: str = "geometric") -> ClassicalResult:
+                 beta_schedule_type: str = "geometric", time_budget: float | None = DEFAULT_TIME_BUDGET
+                 ) -> ClassicalResult:
     """Simulated annealing on a table of ``2ⁿ`` costs (``costs[s]`` the cost of string ``s``,
     ``+inf`` where infeasible): ``anneal``'s Metropolis schedule with each flip one lookup.
 
@@ -179,7 +196,8 @@ def anneal_table(costs, key, reads: int = 100, sweeps: int = 1000, beta_range=No
     ``β_hot`` to ``β_cold`` over the sweeps (``numpy.geomspace``/``linspace``, as the sampler);
     the default is the sampler's rule on the table: ``β_hot = ln 2 / max|Δ|``,
     ``β_cold = ln 100 / min|Δ|`` over all single flips with finite ``Δ ≠ 0``.  The answer is the
-    best final string of the reads; the key alone fixes the run.
+    best final string of the reads; the key alone fixes the run.  ``time_budget`` as in
+    ``anneal``, checked before any work only (the run is one compiled loop).
     """
     from quantgraph.search.grover import check_costs
 
@@ -188,8 +206,10 @@ def anneal_table(costs, key, reads: int = 100, sweeps: int = 1000, beta_range=No
     reads, sweeps = check_int("reads", reads, 1), check_int("sweeps", sweeps, 1)
     if beta_schedule_type not in BETA_SCHEDULES:
         raise ValueError(f"beta_schedule_type must be one of {BETA_SCHEDULES}, got {beta_schedule_type!r}")
+    time_budget = budgets.check_budget(time_budget)
     costs = costs.astype(jnp.float64)
     n = costs.shape[0].bit_length() - 1
+    check_work("anneal_table", n, reads, sweeps, time_budget, reads * (8 * n + 24))
     if beta_range is None:
         largest, smallest = (float(v) for v in _flip_gaps(costs, n))
         if not math.isfinite(smallest):   # every finite flip is flat: any β does the same
@@ -206,6 +226,33 @@ def anneal_table(costs, key, reads: int = 100, sweeps: int = 1000, beta_range=No
     return ClassicalResult(best, bits, float(np.min(read_costs)), float(sweeps) * n * reads, "cost lookups",
                            seconds, "best-of-reads", reads=reads, sweeps=sweeps, beta_range=(hot, cold),
                            read_costs=read_costs)
+
+
+def check_work(what: str, n: int, reads: int, sweeps: int, time_budget: float | None, read_bytes: int) -> None:
+    """Refuse, before any work, annealing whose reads (``read_bytes`` for all of them) and β
+    schedule (8 bytes a sweep) pass the memory limit, or whose ``sweeps·n·reads`` spin updates
+    are expected to take more than ``time_budget`` seconds (the sampler's rate measured once per
+    process, on 64 bits; accepted unmeasured under the budget at ``budgets.SLOW_RATE``)."""
+    need, limit = read_bytes + 8 * sweeps, memory_limit_bytes()
+    if need > limit:
+        raise ValueError(f"{what}: {reads} reads of {n} bits and a schedule of {sweeps} sweeps hold about "
+                         f"{format_bytes(need)}, more than the memory limit of {format_bytes(limit)}; use fewer "
+                         "reads or sweeps")
+    found = budgets.Estimate(float(sweeps) * n * reads, _anneal_rate, "spin updates",
+                             f"{sweeps} sweeps × {n} bits × {reads} reads", "Use fewer reads or sweeps")
+    budgets.check_estimate(found, time_budget, what, f"annealing a window of {n} bits", "time_budget=None")
+
+
+def _anneal_rate() -> float:
+    """Spin updates per second of ``dwave.samplers``' annealer here (64 dense bits, 20 reads × 200 sweeps)."""
+    samplers = require("dwave.samplers", "classical", "anneal")
+    dimod = require("dimod", "classical", "anneal")
+    rng = np.random.default_rng(0)
+    bqm = dimod.BinaryQuadraticModel({i: rng.normal() for i in range(64)},
+                                     {(i, j): rng.normal() for i in range(64) for j in range(i + 1, 64)}, 0.0,
+                                     "BINARY")
+    run = lambda: samplers.SimulatedAnnealingSampler().sample(bqm, num_reads=20, num_sweeps=200, seed=1).record
+    return budgets.measured_rate("anneal", lambda: run, 20 * 200 * 64)
 
 
 @partial(jax.jit, static_argnums=(1,))

@@ -206,3 +206,23 @@ def test_a_missing_extra_names_the_pip_install(monkeypatch, module, call):
     monkeypatch.setitem(sys.modules, module, None)     # import now raises ImportError
     with pytest.raises(MissingExtra, match=r"pip install 'quantgraph\[classical\]'"):
         call(make_qubo(*integer_qubo(3, 0)))
+
+
+@anneal_extra
+@pytest.mark.parametrize("call", [classical.anneal, lambda q, k, **kw: classical.anneal_table(all_costs(q), k, **kw)])
+def test_annealing_too_large_for_memory_or_time_is_refused_before_any_work(call):
+    """Hostile review round 5: reads=10**12 was a raw MemoryError, and 10**5 × 10**5 ran past a minute in C."""
+    qubo = make_qubo(*integer_qubo(6, 0))
+    with pytest.raises(ValueError, match=r"reads of 6 bits .* more than the memory limit"):
+        call(qubo, jax.random.key(0), reads=10**12)
+    with pytest.raises(ValueError, match=r"expected to take about .* time_budget=1 s"):
+        call(qubo, jax.random.key(0), reads=10**5, sweeps=10**5, time_budget=1.0)
+
+
+@anneal_extra
+def test_anneal_stops_between_reads_past_its_time_budget(monkeypatch):
+    """The estimate can be low (a loaded machine): the sampler's interrupt hook stops it after a read."""
+    monkeypatch.setattr(classical.budgets, "check_estimate", lambda *a, **k: None)   # a wrong estimate
+    with pytest.raises(classical.TimeBudgetExceeded, match=r"of 2000 reads .* past time_budget=0.05 s"):
+        classical.anneal(make_qubo(*integer_qubo(12, 0)), jax.random.key(0), reads=2000, sweeps=2000,
+                         time_budget=0.05)

@@ -83,11 +83,17 @@ class WeightedDigraph:
         millions of edges.  ``nodes``: the names of indices ``0 … n−1`` (default the indices, ``n``
         one past the largest); nodes without edges are kept.  A graph needs at least one edge (every
         query asks for a path between two different nodes); the size is checked against the memory
-        limit (``GRAPH_BYTES_PER_ITEM`` per node and per edge) before anything is allocated."""
+        limit (``GRAPH_BYTES_PER_ITEM`` per node and per edge) before anything is allocated: from the
+        arguments' shapes or lengths (``_length``), before a sequence such as ``range(10**10)`` is converted."""
+        what = f"{cls.__name__}.from_arrays"
+        edges = [_length(a, f"{what}: {name}") for name, a in (("tails", tails), ("heads", heads), ("weights", weights))]
+        n_nodes = 0 if nodes is None else _length(nodes, f"{what}: nodes")
+        check_graph_size(f"{what}:" if nodes is not None else f"{what}: from the shapes alone (no node index read yet),",
+                         n_nodes or 0, max(n or 0 for n in edges))   # lengths of sequences too, before np.shape copies them
         if all(np.size(a) == 0 for a in (tails, heads, weights)):
             raise ValueError("tails, heads and weights are empty: the graph has no edges, and a graph needs at "
                              "least one (every query asks for a path between two different nodes)")
-        return cls._from_arrays(tails, heads, weights, nodes, f"{cls.__name__}.from_arrays")
+        return cls._from_arrays(tails, heads, weights, nodes, what)
 
     @classmethod
     def _from_arrays(cls, tails, heads, weights, nodes, what: str, twice: str = ""):
@@ -96,16 +102,17 @@ class WeightedDigraph:
         if len(shapes[0]) != 1 or not shapes[0] == shapes[1] == shapes[2]:
             raise ValueError(f"tails, heads and weights must be 1-d arrays of one length, got shapes "
                              f"{shapes[0]}, {shapes[1]} and {shapes[2]}")
-        if nodes is not None and not hasattr(nodes, "__len__"):
-            raise TypeError(f"nodes must be a sequence of node names, got {type(nodes).__name__}")
+        n_names = None if nodes is None else _length(nodes, f"{what}: nodes")
+        if nodes is not None and n_names is None:
+            raise TypeError(f"nodes must be a sequence of node names, got {type(nodes).__name__} {_shown(nodes)}")
         size = shapes[0][0]   # sized from the shapes, before any array is converted or copied
         check_graph_size(f"{what}:" if nodes is not None else f"{what}: from the shapes alone (no node index read yet),",
-                         0 if nodes is None else len(nodes), size)
+                         n_names or 0, size)
         tails, heads = (_index_array(name, a) for name, a in (("tails", tails), ("heads", heads)))
         if nodes is None:
             largest = int(max(tails.max(), heads.max()))
             check_graph_size(f"{what}: the largest node index is {largest}, so", largest + 1, size)
-        n = largest + 1 if nodes is None else len(nodes)
+        n = largest + 1 if nodes is None else n_names
         names = list(range(n)) if nodes is None else list(nodes)
         _check_edge_arrays(cls.__name__, names, tails, heads, twice)
         weights = edge_weights(weights, lambda k: f"the weight of edge {names[tails[k]]!r}->{names[heads[k]]!r} "
@@ -201,10 +208,11 @@ class WeightedDigraph:
             raise TypeError(f"matrix must hold real numbers (the weights), got dtype {dtype}")
         if len(shape) != 2 or shape[0] != shape[1]:
             raise ValueError(f"matrix must be square (n × n), got shape {tuple(shape)}")
-        if nodes is not None and not hasattr(nodes, "__len__"):
-            raise TypeError(f"nodes must be a sequence of node names, got {type(nodes).__name__}")
-        if nodes is not None and len(nodes) != shape[0]:
-            raise ValueError(f"nodes must name the {shape[0]} rows, got {len(nodes)} names")
+        n_names = None if nodes is None else _length(nodes, f"{cls.__name__}.from_scipy: nodes")
+        if nodes is not None and n_names is None:
+            raise TypeError(f"nodes must be a sequence of node names, got {type(nodes).__name__} {_shown(nodes)}")
+        if nodes is not None and n_names != shape[0]:
+            raise ValueError(f"nodes must name the {shape[0]} rows, got {n_names} names")
         what = f"{cls.__name__}.from_scipy: a {shape[0]} × {shape[0]} matrix"
         check_graph_size(f"{what}:", shape[0], 0)   # its rows, before any entry is read
         if sparse.issparse(matrix):
@@ -362,13 +370,40 @@ def _listed(items, what: str, size, per: int, base: int = 0) -> list:
     is read whole: by ``len`` of a sized one, else on the first items of a stream up to one past the most
     that fit (``per`` items each, after ``base``), so a stream past the limit, endless or not, is refused
     without reading it on."""
-    if hasattr(items, "__len__"):
-        check_graph_size(what, *size(len(items)))
+    count = _length(items, what)
+    if count is not None:
+        check_graph_size(what, *size(count))
         return list(items)
+    try:
+        stream = iter(items)
+    except TypeError:   # e.g. a 0-d array, which has __iter__ but cannot be iterated
+        raise TypeError(f"{what} must be an iterable, got {type(items).__name__} {_shown(items)}") from None
     most = max((max(memory_limit_bytes(), GRAPH_FLOOR_BYTES) // GRAPH_BYTES_PER_ITEM - base) // per, 0)
-    out = list(itertools.islice(items, most + 1))
+    out = list(itertools.islice(stream, most + 1))
     check_graph_size(what if len(out) <= most else f"{what} read until past the limit,", *size(len(out)))
     return out
+
+
+def _length(items, what: str) -> int | None:
+    """How many items a sized argument holds, without reading or converting it: ``shape[0]`` of an
+    array, else ``len``; ``None`` for one with neither (a number, a 0-d array, a generator: the
+    callers refuse or stream it).  One whose length a Python int index cannot hold (``len`` raises
+    ``OverflowError``: ``range(10**20)``) is refused as past the memory limit."""
+    shape = getattr(items, "shape", None)
+    if shape is not None and not callable(shape):
+        shape = tuple(shape)
+        return int(shape[0]) if shape else None
+    if not hasattr(items, "__len__"):
+        return None
+    try:
+        return len(items)
+    except OverflowError:
+        limit = max(memory_limit_bytes(), GRAPH_FLOOR_BYTES)
+        raise ValueError(f"{what} holds more than {sys.maxsize} (2**63 - 1) items, too many "
+                         f"for len(), far past the limit of {format_bytes(limit)} ({GRAPH_BYTES_PER_ITEM} bytes per node and "
+                         f"per edge: half the RAM, or {MEMORY_VARIABLE})") from None
+    except TypeError:   # an unsized object (a 0-d array)
+        return None
 
 
 GRAPH_BYTES_PER_ITEM = 400   # a graph's Python objects and tables, per node and per edge (measured: about 270)

@@ -20,13 +20,15 @@ what ``TrajectoryProblem`` asks of any cost, one's own included.
 
 from __future__ import annotations
 
-from typing import Callable
+import math
+from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph._checks import as_float_array, check_int, check_normal, check_pytree, pytree_dataclass, set_field
+from quantgraph._checks import (QUBO_SMALLEST, as_float_array, check_int, check_normal, check_pytree, pytree_dataclass,
+                                set_field)
 from quantgraph.model.ops import JAX_OPS, MathOps, check_indexing, trace_user
 
 
@@ -45,6 +47,12 @@ class _Addable:
         """The state part of ``ℓ_k`` (what ``ℓ_k`` charges on ``x`` alone)."""
         raise TypeError(f"{type(self).__name__} does not split its stage cost into a state part; "
                         "local_lookahead='next-stage' needs QuadraticCost, AngleCost or sums of them")
+
+    def scale_products(self, scales: "Scales", name: str = "cost") -> list:
+        """``(log10 p, text, bounded)`` of each weight's largest product ``p`` with the magnitudes it
+        meets (``check_scales``; ``bounded``: ``p`` bounds what the weight adds, not only a lower
+        estimate).  Here the weights are unknown (``FunctionCost``): one unbounded entry."""
+        return [(-math.inf, f"{name} ({type(self).__name__}: weights unknown)", False)]
 
 
 @pytree_dataclass
@@ -102,6 +110,17 @@ class QuadraticCost(_Addable):
                 raise ValueError(f"cost.{name} is given per stage with {arr.shape[0]} rows; "
                                  f"the horizon {horizon} needs {rows}")
 
+    def scale_products(self, scales: "Scales", name: str = "cost") -> list:
+        """``Q`` and ``P`` meet the states' reach plus ``|x_ref|``, ``R`` the inputs' plus ``|u_ref|``
+        (``(x − x_ref)ᵀ W (x − x_ref)`` is at most ``Σ |W_ab| reach_a reach_b``)."""
+        x_reach = scales.states + np.abs(np.asarray(self.x_ref)).reshape(-1, scales.states.shape[0]).max(0)
+        u_reach = scales.inputs + np.abs(np.asarray(self.u_ref)).reshape(-1, scales.inputs.shape[0]).max(0)
+        states, inputs = f"{scales.states_are} plus |x_ref|", f"{scales.inputs_are} plus |u_ref|"
+        parts = (("Q", x_reach, states, scales.states_bounded), ("R", u_reach, inputs, True),
+                 ("P", x_reach, states, scales.states_bounded))
+        return [entry for field, reach, what, bounded in parts
+                for entry in _largest_product(f"{name}.{field}", np.asarray(getattr(self, field)), reach, what, bounded)]
+
     def state_weight(self, k):
         return self.Q[k] if self.Q.ndim == 3 else self.Q
 
@@ -152,6 +171,12 @@ class AngleCost(_Addable):
     def check_dims(self, n_states: int, n_inputs: int, horizon: int) -> None:
         if self.index >= n_states:
             raise ValueError(f"AngleCost.index={self.index} but the system has {n_states} states")
+
+    def scale_products(self, scales: "Scales", name: str = "cost") -> list:
+        """Each weight meets the penalty's largest value, 4 (``(sin a − sin b)² + (cos a − cos b)² ≤ 4``)."""
+        return [entry for field in ("weight", "terminal_weight")
+                for entry in _largest_product(f"{name}.{field}", np.reshape(np.asarray(getattr(self, field)), (1, 1)),
+                                              np.array([2.0]), "the square root of the angle penalty's largest value, 4")]
 
     def _penalty(self, x, ops):
         theta, ref = x[self.index], self.reference
@@ -221,6 +246,10 @@ class SumCost(_Addable):
     def check_dims(self, n_states: int, n_inputs: int, horizon: int) -> None:
         for t in self.terms:
             t.check_dims(n_states, n_inputs, horizon)
+
+    def scale_products(self, scales: "Scales", name: str = "cost") -> list:
+        """The terms' products."""
+        return [entry for i, term in enumerate(self.terms) for entry in scale_products(term, scales, f"{name}.terms[{i}]")]
 
     def stage(self, x, u, k, ops: MathOps = JAX_OPS):
         return sum(_on(t.stage, ops, x, u, k) for t in self.terms)
@@ -299,3 +328,66 @@ def _shipped(cost) -> bool:
     indices are checked by ``check_dims``)."""
     terms = cost.terms if type(cost) is SumCost else (cost,)
     return all(type(t) in (QuadraticCost, AngleCost) for t in terms)
+
+
+class Scales(NamedTuple):
+    """The magnitudes a cost's weights meet, per component: ``inputs`` ``(n_u,)`` the grid's largest
+    ``|u|``; ``states`` ``(n_x,)`` the states' reach, ``|x0|`` plus, for a linear system
+    (``states_bounded``), ``|B|·inputs`` (one step of the largest controls; for any other system
+    ``|x0|`` is only a lower estimate); ``*_are`` say what they are, for the messages."""
+
+    inputs: np.ndarray
+    states: np.ndarray
+    inputs_are: str
+    states_are: str
+    states_bounded: bool
+
+
+def scale_products(cost, scales: Scales, name: str = "cost") -> list:
+    """``cost.scale_products(scales, name)``; a cost of one's own without it: one unbounded entry."""
+    method = getattr(cost, "scale_products", None)
+    if not callable(method):
+        return [(-math.inf, f"{name} ({type(cost).__name__}: weights unknown)", False)]
+    return method(scales, name)
+
+
+def _largest_product(name: str, weight: np.ndarray, reach: np.ndarray, what: str, bounded: bool = True) -> list:
+    """``[(log10 p, text, bounded)]`` of the largest ``p = |W_ab|·reach_a·reach_b`` over the entries (and
+    stages) of ``W``, in logarithms (no factor under- or overflows); ``[]`` if every ``p`` is 0."""
+    magnitude = np.abs(weight).reshape(-1, *weight.shape[-2:]).max(0)
+    with np.errstate(divide="ignore"):
+        logs = np.log10(magnitude) + np.log10(reach)[:, None] + np.log10(reach)[None, :]
+    a, b = np.unravel_index(int(np.argmax(logs)), logs.shape)
+    if logs[a, b] == -np.inf:   # (+inf, a reach past float64's range, is kept: far above the floor)
+        return []
+    staged = " (its largest over the stages)" if weight.ndim == 3 else ""
+    entry = f"[{a}, {b}]" if magnitude.shape != (1, 1) else ""
+    return [(float(logs[a, b]), f"{name}{entry} = {magnitude[a, b]:.3g}{staged} times {reach[a]:.3g} and "
+                                f"{reach[b]:.3g} ({what})", bounded)]
+
+
+def _power(log10: float) -> str:
+    """``10**log10`` written out, also past float64's range."""
+    exponent = math.floor(log10)
+    return f"{10 ** (log10 - exponent):.3g}e{exponent:+d}"
+
+
+def check_scales(cost, scales: Scales) -> None:
+    """Refuse a cost whose weights are too small for the problem's concrete magnitudes (``Scales``):
+    one whose every product ``|W_ab|·reach_a·reach_b`` bounds what its weight adds and lies below
+    ``2**-970`` (``QUBO_SMALLEST``, the floor ``make_qubo`` enforces).  Every window cost and
+    window-QUBO coefficient then lies at that scale, where sums can be subnormal, which XLA:CPU
+    flushes to 0, so the window costs would silently be 0.  A small weight beside larger ones is
+    accepted (its share is below their rounding in float64 too), and so is a cost with a weight
+    of unknown reach (a state weight of a nonlinear system, a ``FunctionCost``).  A scale check,
+    not a bound: states that ``A`` amplifies over the horizon are not followed.  (Costs that
+    overflow are not refused here: an infinite cost makes the closed loop infeasible, loudly.)"""
+    entries = scale_products(cost, scales)
+    if entries and all(bounded for *_, bounded in entries) and max(e[0] for e in entries) < math.log10(QUBO_SMALLEST):
+        log10, text, _ = max(entries)
+        raise ValueError(f"the cost's weights are too small for the problem's magnitudes: its largest product, "
+                         f"{text}, is {_power(log10)}, below 2**-970 ≈ {QUBO_SMALLEST:.3g}, so every window cost and "
+                         "window-QUBO coefficient would lie at that scale, where sums can be subnormal, which XLA "
+                         "flushes to 0 on CPU (the window costs would silently be 0). Rescale the problem: multiply "
+                         "every cost weight by one factor (the optimal controls stay the same), or measure the states "
+                         "and controls in smaller units")

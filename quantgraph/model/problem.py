@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from quantgraph._checks import as_float_array, check_int, check_shape, is_concrete, pytree_dataclass, real_numpy, set_field
-from quantgraph.model.costs import check_cost
+from quantgraph.model.costs import Scales, check_cost, check_scales
 from quantgraph.model.encoding import ControlGrid
 from quantgraph.model.systems import check_linearity, check_step, check_system, linearity_points
 
@@ -46,8 +46,9 @@ class TrajectoryProblem:
     def __post_init__(self):
         """Check the parts against each other: the system (``check_system``; ``step`` traced once,
         ``check_step``; an ``is_linear`` one's ``step`` against ``A x + B u``, ``check_linearity``),
-        the cost (``check_cost``, ``check_dims``), grid, horizon, ``x0`` and the state box.  Under
-        ``jit``/``vmap``/``grad`` (traced leaves) only shapes and types are checked: the checks on
+        the cost (``check_cost``, ``check_dims``; its weights against the grid's and states' magnitudes,
+        ``check_scales``: no window costs all below ``2**-970``), grid, horizon, ``x0`` and the state
+        box.  Under ``jit``/``vmap``/``grad`` (traced leaves) only shapes and types are checked: the checks on
         values (positive masses, finite bounds, linearity) need the values, which ``check_elements``
         checks for a problem batched under ``vmap`` once they exist (``solve_batch`` calls it); a
         problem built inside a traced function is otherwise trusted for its values."""
@@ -68,6 +69,8 @@ class TrajectoryProblem:
         if hasattr(cost, "check_dims"):
             cost.check_dims(n_x, n_u, horizon)
         check_cost(cost, x0, self.grid.u_min)
+        if all(is_concrete(leaf) for leaf in jax.tree.leaves((system, cost, self.grid, x0))):
+            check_scales(cost, cost_scales(system, self.grid, x0))
         if self.state_bounds is not None:
             set_field(self, "state_bounds", _bounds(self.state_bounds, n_x, x0))
         if system.is_linear and all(is_concrete(b) for b in (self.grid.u_min, self.grid.u_max)):
@@ -142,6 +145,21 @@ class TrajectoryProblem:
             return jnp.bool_(True)
         lower, upper = self.state_bounds
         return jnp.all((x >= lower) & (x <= upper))
+
+
+def cost_scales(system, grid: ControlGrid, x0) -> Scales:
+    """The magnitudes the cost's weights meet (concrete values): the grid's largest ``|u|`` per
+    input, and the states' reach ``|x0| + |B|·|u|max`` (a linear system; any other: ``|x0|``, a
+    lower estimate)."""
+    lo, hi = np.asarray(grid.u_min, np.float64), np.asarray(grid.u_max, np.float64)
+    inputs = np.maximum(np.abs(lo), np.abs(hi))
+    states = np.abs(np.asarray(x0, np.float64))
+    linear = bool(getattr(system, "is_linear", False))
+    if linear:
+        with np.errstate(over="ignore"):   # an inf reach: its products are no longer below the floor
+            states = states + np.abs(np.asarray(system.B, np.float64)) @ inputs
+    return Scales(inputs, states, "the grid's largest |u| per input",
+                  "the states' reach, |x0| + |B|·(largest |u|)" if linear else "|x0|", linear)
 
 
 def trajectory_cost(problem: TrajectoryProblem, xs: jax.Array, us: jax.Array) -> jax.Array:

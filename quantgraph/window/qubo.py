@@ -262,7 +262,7 @@ def window_qubo_traced(problem, x, t, window: Window | int) -> Qubo:
         return (s, G, H, g, c0), None
 
     init = (x, jnp.zeros((n_x, n_v)), jnp.zeros((n_v, n_v)), jnp.zeros(n_v), jnp.zeros(()))
-    (s, G, H, g, c0), _ = jax.lax.scan(advance, init, jnp.arange(horizon))
+    (s, G, H, g, c0), _ = jax.lax.scan(advance, init, jnp.arange(window.longest(horizon)))
     if window.terminal:
         d = s - cost.terminal_ref()
         P = symmetric_part(cost.P)

@@ -13,11 +13,11 @@ import numpy as np
 from quantgraph._checks import as_float_array, check_int, check_key, format_bytes, is_concrete, memory_limit_bytes
 from quantgraph.model.problem import TrajectoryProblem
 from quantgraph.search import budgets
-from quantgraph.model.systems import check_linear_loop
 from quantgraph.solver.config import (CLASSICAL_SEARCHES, MAX_CHUNK, ROLLOUT_BATCH, QuantGraphConfig, check_config, check_loop_time,
                                       check_search, qubo_windows, solve_bytes, streams_window, watched)
+from quantgraph.solver.feedback import applies_feedback, check_noise, check_plant
 from quantgraph.solver.host import solve_host, stack_solutions
-from quantgraph.solver.receding import solve_traced
+from quantgraph.solver.receding import check_model_loop, solve_traced
 from quantgraph.solver.soft import check_temperature
 from quantgraph.solver.results import Solution, raise_on_failure
 from quantgraph.window.stream import stream_bytes
@@ -55,7 +55,7 @@ def batch_bytes(problem: TrajectoryProblem, config: QuantGraphConfig, n_keys: in
                  + config.gas.history_bytes(2**n)
                  + (min(ROLLOUT_BATCH, 2**n) * 16 * (n_x + n_u + 2) if rolled else 0)
                  for n in _widths(problem, config))
-    outputs = 8 * (2 * (T + 1) * n_x + 2 * T * (n_u + 2) + n_windows * (10 + config.control_horizon * n_u))
+    outputs = 8 * (2 * (T + 1) * n_x + 2 * T * (n_u + 2) + n_windows * (11 + n_x + config.control_horizon * n_u))
     outputs += sum(jnp.size(leaf) * jnp.result_type(leaf).itemsize  # a batched problem's own element
                    for leaf in jax.tree.leaves(problem))
     if one_key_at_a_time(problem, config):  # one search at a time per device
@@ -65,7 +65,7 @@ def batch_bytes(problem: TrajectoryProblem, config: QuantGraphConfig, n_keys: in
 
 def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = QuantGraphConfig(),
                 search: str = "gas", check: bool = True, throw: bool = False, x0=None,
-                temperature=None) -> Solution:
+                temperature=None, plant=None, process_noise=None, measurement_noise=None) -> Solution:
     """``solve`` over a batch of ``B`` elements; every field of the ``Solution`` gains a
     leading axis ``B``, and element ``i`` is bit for bit ``solve(problem_i, keys[i], ...)``.
 
@@ -90,6 +90,8 @@ def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = Qua
     one element after another (``lax.map``, on each device) inside the compiled program:
     under ``vmap`` their pivot tables' branches would both run every round.  ``throw``
     as in ``solve``, over every element; ``temperature`` as in ``solve`` (one for the batch).
+    ``plant``, ``process_noise`` and ``measurement_noise`` as in ``solve``: one plant and one noise
+    for the whole batch (not batched), each element's noise drawn from its own key.
     """
     check_search(search, check, throw, config)
     temperature = check_temperature(search, temperature)
@@ -97,6 +99,9 @@ def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = Qua
     element = first_element(problem) if n_problems is not None else problem
     check_config(element, config, search, check)
     check_search(search, check, throw, config, element)
+    plant = check_plant(plant, element.system, element.x0, element.grid.u_min)
+    feedback = (plant, check_noise("process_noise", process_noise, element.n_states),
+                check_noise("measurement_noise", measurement_noise, element.n_states))
     for size in (n_problems, _leading(x0, 2), None if _is_single_key(keys) else _leading(keys, 1)):
         if size is not None:  # before x0 or the keys are copied (a broadcast view holds no memory)
             check_batch_size(element, config, size)
@@ -113,27 +118,27 @@ def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = Qua
     n = keys.shape[0]
     check_loop_time(element, config, search, check, n, "solve_batch")
     if search in CLASSICAL_SEARCHES:   # host calls: one element after another (solver.host)
-        solution = _solve_batch_host(problem, keys, config, search, check, x0, n_problems is not None)
+        solution = _solve_batch_host(problem, keys, config, search, check, x0, n_problems is not None, feedback)
     else:
-        solution = _solve_batch_compiled(problem, keys, config, search, check, x0, n_problems, temperature)
+        solution = _solve_batch_compiled(problem, keys, config, search, check, x0, n_problems, temperature, feedback)
     if qubo_windows(element):  # as in solve: step must have been A x + B u where each loop went
-        check_linear_loop(problem.system, solution.xs, solution.us, solution.plans, batched=n_problems is not None)
+        check_model_loop(problem.system, solution, applies_feedback(*feedback), batched=n_problems is not None)
     if throw:
         raise_on_failure(solution, config.gas.stop)
     return solution
 
 
-def _solve_batch_host(problem, keys, config, search, check, x0, batched) -> Solution:
+def _solve_batch_host(problem, keys, config, search, check, x0, batched, feedback) -> Solution:
     """A batch of classical-search loops, element by element (``solver.host``)."""
     limit, solutions = memory_limit_bytes(), []
     for i in range(keys.shape[0]):
         element = jax.tree.map(lambda a: a[i], problem) if batched else problem
         element = element if x0 is None else element.with_initial_state(x0[i])
-        solutions.append(solve_host(element, keys[i], config, search, check, limit))
+        solutions.append(solve_host(element, keys[i], config, search, check, limit, *feedback))
     return stack_solutions(solutions)
 
 
-def _solve_batch_compiled(problem, keys, config, search, check, x0, n_problems, temperature) -> Solution:
+def _solve_batch_compiled(problem, keys, config, search, check, x0, n_problems, temperature, feedback) -> Solution:
     """The batch in compiled chunks (``solve_batch``'s docstring)."""
     n = keys.shape[0]
     element = first_element(problem) if n_problems is not None else problem
@@ -153,7 +158,7 @@ def _solve_batch_compiled(problem, keys, config, search, check, x0, n_problems, 
         part_keys, part_x0, part_problem = part
         sol = budgets.run(lambda: _solve_batch(problem if part_problem is None else part_problem, part_keys, config,
                                                search, check, x0=part_x0, temperature=temperature, mesh=mesh,
-                                               memory_limit=limit), is_watched)
+                                               memory_limit=limit, feedback=feedback), is_watched)
         parts.append(sol if filled == size else jax.tree.map(lambda a: a[:filled], sol))
     return parts[0] if len(parts) == 1 else jax.tree.map(lambda *a: jnp.concatenate(a), *parts)
 
@@ -318,28 +323,30 @@ def _chunk_size(problem: TrajectoryProblem, config: QuantGraphConfig, n: int, de
 
 
 @partial(jax.jit, static_argnums=(2, 3, 4), static_argnames=("mesh", "memory_limit"))
-def _solve_batch(problem, keys, config, search, check, x0=None, temperature=None, mesh=None, memory_limit=None):
+def _solve_batch(problem, keys, config, search, check, x0=None, temperature=None, mesh=None, memory_limit=None,
+                 feedback=(None, None, None)):
     """The compiled batch: ``problem`` single or batched (``x0.ndim == 2``), ``keys`` ``(B,)``,
     ``x0`` ``None`` or ``(B, n_x)``; split over ``mesh`` when one is given; windows stream
-    above ``memory_limit`` bytes (static: the compiled batch is keyed by it)."""
+    above ``memory_limit`` bytes (static: the compiled batch is keyed by it); ``feedback``
+    ``(plant, process_noise, measurement_noise)``, the same for every element."""
     batched = problem.x0.ndim == 2
     element = first_element(problem) if batched else problem
     sequential = search == "gas" and one_key_at_a_time(element, config, memory_limit)
 
-    def run(problem, keys, x0, temperature):
+    def run(problem, keys, x0, temperature, feedback):
         def one(inputs):
             own_problem, key, start = inputs
             element = problem if own_problem is None else own_problem
             element = element if start is None else element.with_initial_state(start)
-            return solve_traced(element, key, config, search, check, temperature, memory_limit)
+            return solve_traced(element, key, config, search, check, temperature, memory_limit, *feedback)
 
         inputs = (problem if batched else None, keys, x0)
         return jax.lax.map(one, inputs) if sequential else jax.vmap(one)(inputs)
 
     if mesh is None:
-        return run(problem, keys, x0, temperature)
+        return run(problem, keys, x0, temperature, feedback)
     # check_vma=False: the solver's scans start from constants (device-invariant) and carry
     # per-element values; every output is split along the batch, as out_specs says
     split, whole = jax.sharding.PartitionSpec(BATCH_AXIS), jax.sharding.PartitionSpec()
-    return jax.shard_map(run, mesh=mesh, in_specs=(split if batched else whole, split, split, whole),
-                         out_specs=split, check_vma=False)(problem, keys, x0, temperature)
+    return jax.shard_map(run, mesh=mesh, in_specs=(split if batched else whole, split, split, whole, whole),
+                         out_specs=split, check_vma=False)(problem, keys, x0, temperature, feedback)

@@ -14,7 +14,8 @@ string's window cost is read from the same table (or stream) as the window's min
 and ``seconds`` (the search's wall time); ``queries`` and ``rounds`` are 0.  A window whose MIQP
 stopped at its time limit has status ``RESULTS.time_limit``.  The keys: the same split as
 ``solve`` (local stage, then one key per window); annealing's seed comes from the window's key,
-so a key fixes the run, and SCIP is deterministic.
+so a key fixes the run, and SCIP is deterministic.  A plant and process or measurement noise work
+as in the compiled loop (``solver.feedback``): the same draws, the same true states.
 """
 
 from __future__ import annotations
@@ -24,7 +25,6 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from quantgraph.model.systems import rollout
 from quantgraph.model.problem import trajectory_cost
 from quantgraph.search import classical
 from quantgraph.search.engines.counting import CostTable
@@ -32,9 +32,9 @@ from quantgraph.search.engines.streaming import QuboStream
 from quantgraph.search.results import RESULTS
 from quantgraph.solver.config import QuantGraphConfig, qubo_windows
 from quantgraph.solver.local import local_stage_traced
-from quantgraph.solver.receding import (_segments, closed_loop_feasible, window_decision, window_opening,
-                                        window_source)
-from quantgraph.solver.results import Solution
+from quantgraph.solver.receding import (_segments, closed_loop_feasible, closed_loop_states, loop_noise, plant_step,
+                                        window_decision, window_opening, window_source)
+from quantgraph.solver.results import Solution, excess_costs
 from quantgraph.window.box import box_constraints
 from quantgraph.window.qubo import Qubo, window_qubo_traced
 
@@ -42,9 +42,9 @@ MIQP_STATUS = {"optimal": RESULTS.successful, "gap-limit": RESULTS.successful, "
 
 
 def solve_host(problem, key, config: QuantGraphConfig, search: str, check: bool = True,
-               memory_limit: int | None = None) -> Solution:
+               memory_limit: int | None = None, plant=None, process_noise=None, measurement_noise=None) -> Solution:
     """The closed loop with ``search`` ``"anneal"`` or ``"miqp"`` (module docstring); ``problem``,
-    ``key`` and ``config`` already checked by ``solve``."""
+    ``key``, ``config``, ``plant`` and the noises already checked by ``solve``."""
     window = config.window
     horizon = problem.horizon
     n_windows = len(window.starts(horizon))
@@ -56,23 +56,30 @@ def solve_host(problem, key, config: QuantGraphConfig, search: str, check: bool 
     else:
         carry = (problem.x0, jnp.float64(jnp.inf), jnp.zeros((n_c, n_u)), jnp.bool_(False))
     keys = jax.random.split(key_global, n_windows)
+    true_plant, process, measured = _loop_noise(problem, key, n_windows, plant, process_noise, measurement_noise)
     records = []
     for bits, first, stop in _segments(config.bits_per_window(n_windows)):
         segment = problem.with_bits(bits)
         steps = window.longest(horizon, first)
         for t in range(first, stop):
-            carry, record = _window(segment, config, search, check, steps, memory_limit, carry, t, keys[t])
+            truth = carry[0]
+            x = truth if measured is None else _add(truth, measured[t])
+            carry, record = _window(segment, config, search, check, steps, memory_limit, (x, *carry[1:]), t, keys[t])
+            record.update(state=x, **({} if true_plant is None else {"true": truth}))
+            if true_plant is not None:
+                carry = _plant_step(true_plant, carry, truth, record["plan"], None if process is None else process[t])
             records.append(record)
     out = {name: jnp.stack([r[name] for r in records]) for name in records[0]}
     plans = out["plan"]
-    xs, us, cost, feasible = _closed_loop(problem, plans)
+    xs, us, cost, feasible = _closed_loop(problem, true_plant, out, carry[0], process)
     zeros = jnp.zeros(n_windows, jnp.int64)
     return Solution(
         xs=xs, us=us, cost=cost, feasible=feasible,
         queries=zeros, rounds=zeros, thresholds=out["threshold"], window_cost=out["cost"], window_min=out["min"],
         window_optimal=jnp.isfinite(out["cost"]) & (out["cost"] == out["min"]),
         improved=out["improved"], fallback=out["fallback"], plans=plans, local=local, status=out["status"],
-        streamed=out["streamed"], work=out["work"], seconds=out["seconds"])
+        streamed=out["streamed"], window_states=out["state"], window_excess=excess_costs(out["cost"], out["min"]),
+        work=out["work"], seconds=out["seconds"])
 
 
 def _window(problem, config, search, check, steps, memory_limit, carry, t, key):
@@ -98,9 +105,9 @@ def _search(problem, config, search, costs, qubo, x, t, key) -> classical.Classi
     settings = config.anneal
     if qubo_windows(problem):
         return classical.anneal(qubo, key, settings.reads, settings.sweeps, settings.beta_range,
-                                settings.beta_schedule)
+                                settings.beta_schedule, settings.time_budget)
     return classical.anneal_table(costs, key, settings.reads, settings.sweeps, settings.beta_range,
-                                  settings.beta_schedule)
+                                  settings.beta_schedule, settings.time_budget)
 
 
 @partial(jax.jit, static_argnums=(1, 2, 3, 4))
@@ -123,12 +130,23 @@ def _decide(problem, config, costs, qubo: Qubo | None, x, tau, index, improved, 
 
 
 @jax.jit
-def _closed_loop(problem, plans):
-    """Every window's first input, the last window's whole plan: the trajectory, its cost, feasibility."""
+def _closed_loop(problem, plant, out, x_last, process):
+    """Every window's first input, the last window's whole plan: the trajectory (``closed_loop_states``:
+    the model's rollout, or the plant's true states), its cost, feasibility."""
+    plans = out["plan"]
     us = jnp.concatenate([plans[:-1, 0], plans[-1]])
-    xs = rollout(problem.system, problem.x0, us)
+    xs = closed_loop_states(problem, plant, {"plan": plans, "true": out.get("true")}, x_last, process)
     cost = trajectory_cost(problem, xs, us)
     return xs, us, cost, closed_loop_feasible(problem, xs, cost)
+
+
+@partial(jax.jit, static_argnums=(2,))
+def _loop_noise(problem, key, n_windows, plant, process_noise, measurement_noise):
+    return loop_noise(problem, key, n_windows, plant, process_noise, measurement_noise)
+
+
+_plant_step = jax.jit(plant_step)
+_add = jax.jit(jnp.add)
 
 
 @partial(jax.jit, static_argnums=(2,))

@@ -20,6 +20,13 @@ result.  Threshold policies:
 * ``"cold"``: ``τ = +∞`` every window.
 
 The loop over windows is one ``lax.scan`` per run of windows with equal bits.
+
+Feedback under imperfection (``solver.feedback``): with a ``plant`` or a process or measurement
+noise, every window plans on ``problem.system`` from its measured state ``y_t = x_t + v_t``
+(``Solution.window_states``) and its first input drives the plant, ``x_{t+1} =
+plant.step(x_t, u_t) + w_t``; ``xs`` are then the loop's true states and ``cost`` their cost.
+Without any of the three the loop is bit for bit what it was (``xs`` the rollout of ``us`` on
+the model), and the noise never draws from the searches' keys.
 """
 
 from __future__ import annotations
@@ -39,9 +46,11 @@ from quantgraph.search.results import RESULTS
 from quantgraph.search import budgets
 from quantgraph.solver.config import (CLASSICAL_SEARCHES, ROLLOUT_BATCH, QuantGraphConfig, check_config, check_loop_time, check_search,
                                       qubo_windows, streams_window, watched)
+from quantgraph.solver.feedback import (advance, applies_feedback, as_noise, check_noise, check_plant,
+                                        noise_streams)
 from quantgraph.solver.local import local_stage_traced
 from quantgraph.solver.soft import SOFT_SEARCHES, check_temperature, soft_decision
-from quantgraph.solver.results import Solution, raise_on_failure
+from quantgraph.solver.results import Solution, excess_costs, raise_on_failure
 from quantgraph.window.qubo import all_costs_traced, window_qubo_traced
 from quantgraph.window.rollout import window_costs_traced
 from quantgraph.window.spec import Window
@@ -60,7 +69,8 @@ def global_window_costs(problem: TrajectoryProblem, x, t, window: Window, steps:
 
 
 def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraphConfig(),
-          search: str = "gas", check: bool = True, throw: bool = False, temperature=None) -> Solution:
+          search: str = "gas", check: bool = True, throw: bool = False, temperature=None, plant=None,
+          process_noise=None, measurement_noise=None) -> Solution:
     """QuantGraph on ``problem``: optional local stage, then the receding-horizon global stage.
 
     Args:
@@ -86,6 +96,15 @@ def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraph
         ``False`` (default) returns the solution with its codes.
       temperature: ``T > 0`` of the soft searches, in cost units (strings within
         about ``T`` of a window's optimum share its decision); ``None`` otherwise.
+      plant: the system the inputs drive (``None``: ``problem.system``, the model every window
+        plans on); the model's ``n_states`` and ``n_inputs``; stepped by its ``step`` even when
+        ``is_linear``.
+      process_noise, measurement_noise: ``None``, a covariance ``(n_x, n_x)`` (symmetric positive
+        semidefinite) or a function ``(key, t) -> (n_x,)``: ``w_k`` added to the plant's state
+        after step ``k < T``, ``v_t`` added to the state window ``t`` plans from (the true state
+        stays unmeasured); drawn from ``key``'s noise streams (``solver.feedback``), apart from
+        the searches' keys.  With a plant or a noise, ``xs`` and ``cost`` are the true closed loop
+        and each window's prediction is the model's rollout of its plan from ``window_states``.
 
     Each window's search is refused before any work if it is expected to take more than its
     engine's ``time_budget``, and stopped (``search.results.TimeBudgetExceeded``) if it runs past
@@ -93,8 +112,14 @@ def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraph
     take more than ``config.time_budget`` (``config.check_loop_time``).  A system of one's own with
     ``is_linear`` (its windows the QUBO of ``A``, ``B``) is checked after the loop: ``step`` must be
     ``A x + B u`` at every applied transition and along every window's chosen plan
-    (``systems.check_linear_loop``), or the solve is refused.
+    (``systems.check_linear_loop``), or the solve is refused; with a plant or a noise the model's
+    ``step`` is checked along the windows' predictions from their measured states instead
+    (``check_model_loop``; the plant is never solved through ``A`` and ``B``, so it is not).
     """
+    plant = check_plant(plant, problem.system, problem.x0, problem.grid.u_min)
+    process_noise = check_noise("process_noise", process_noise, problem.n_states)
+    measurement_noise = check_noise("measurement_noise", measurement_noise, problem.n_states)
+    feedback = (plant, process_noise, measurement_noise)
     check_config(problem, config, search, check)
     check_search(search, check, throw, config, problem)
     check_loop_time(problem, config, search, check)
@@ -102,29 +127,46 @@ def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraph
     key, limit = check_key(key), memory_limit_bytes()
     if search in CLASSICAL_SEARCHES:
         from quantgraph.solver.host import solve_host   # host imports this module
-        solution = solve_host(problem, key, config, search, check, limit)
+        solution = solve_host(problem, key, config, search, check, limit, *feedback)
     else:
-        solution = budgets.run(lambda: _solve(problem, key, config, search, check, temperature, limit),
+        solution = budgets.run(lambda: _solve(problem, key, config, search, check, temperature, limit, *feedback),
                                watched(problem, config, search, limit))
     if qubo_windows(problem):  # solved through A and B: step must have been A x + B u where the loop went
-        check_linear_loop(problem.system, solution.xs, solution.us, solution.plans)
+        check_model_loop(problem.system, solution, applies_feedback(*feedback))
     if throw:
         raise_on_failure(solution, config.gas.stop)
     return solution
 
 
+def check_model_loop(system, solution: Solution, feedback: bool, batched: bool = False) -> None:
+    """``systems.check_linear_loop`` on the model of a loop solved through its ``A`` and ``B``:
+    without feedback at the applied transitions and along each window's plan from ``xs``, as
+    always; with a plant or a noise (``feedback``) the windows predicted from their measured
+    states, so those start the predictions (``window_states`` for ``xs[:W]``; the transitions
+    checked are then each window's first predicted step, and the last window's inputs at the
+    true states it met, where the model's ``A x + B u`` claim holds as anywhere)."""
+    xs = solution.xs
+    if feedback:
+        n_windows = solution.plans.shape[-3]
+        xs = jnp.concatenate([solution.window_states, xs[..., n_windows:, :]], axis=-2)
+    check_linear_loop(system, xs, solution.us, solution.plans, batched=batched)
+
+
 @partial(jax.jit, static_argnums=(2, 3, 4, 6))
-def _solve(problem, key, config, search, check, temperature, memory_limit):
-    return solve_traced(problem, key, config, search, check, temperature, memory_limit)
+def _solve(problem, key, config, search, check, temperature, memory_limit, plant, process_noise, measurement_noise):
+    return solve_traced(problem, key, config, search, check, temperature, memory_limit, plant, process_noise,
+                        measurement_noise)
 
 
 def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas",
-                 check: bool = True, temperature=None, memory_limit: int | None = None) -> Solution:
+                 check: bool = True, temperature=None, memory_limit: int | None = None, plant=None,
+                 process_noise=None, measurement_noise=None) -> Solution:
     """``solve`` without checks, for ``jit``/``vmap``/``grad`` (a soft search's windows are
     rematerialised in the backward pass: memory grows with the windows' states, not ``W·2^n``).
     ``memory_limit``: the bytes above which a window streams (``search.gas.streams``); ``None``
     reads ``_checks.memory_limit_bytes()`` when traced, so a caller under ``jit`` whose limit
-    may change should pass it as a static argument."""
+    may change should pass it as a static argument.  ``plant`` and the noises as in ``solve``
+    (a noise given as an array is factored here, unchecked; ``feedback.check_noise`` checks it)."""
     window = config.window
     n_c = window.control_horizon
     horizon = problem.horizon
@@ -144,20 +186,22 @@ def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas",
 
     carry = (problem.x0, tau, incumbent, has_incumbent)  # incumbent: a plan for the next window
     keys = jax.random.split(key_global, n_windows)
+    true_plant, process, measured = loop_noise(problem, key, n_windows, plant, process_noise, measurement_noise)
     outputs = []
     for bits, start, stop in _segments(config.bits_per_window(n_windows)):
         segment = problem.with_bits(bits)
         body = partial(_window_step, segment, config, search, check, window.longest(horizon, start), temperature,
-                       memory_limit)
+                       memory_limit, true_plant)
         if search in SOFT_SEARCHES:
             body = jax.checkpoint(body)
         ts = jnp.arange(start, stop)
-        carry, out = jax.lax.scan(body, carry, (ts, keys[start:stop]))
+        noise = tuple(None if a is None else a[start:stop] for a in (measured, process))
+        carry, out = jax.lax.scan(body, carry, (ts, keys[start:stop], *noise))
         outputs.append(out)
     out = jax.tree.map(lambda *parts: jnp.concatenate(parts), *outputs)
     plans = out["plan"]
     us = jnp.concatenate([plans[:-1, 0], plans[-1]])
-    xs = rollout(problem.system, problem.x0, us)
+    xs = closed_loop_states(problem, true_plant, out, carry[0], process)
     cost = trajectory_cost(problem, xs, us)
     return Solution(
         xs=xs, us=us, cost=cost,
@@ -166,7 +210,42 @@ def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas",
         window_cost=out["cost"], window_min=out["min"],
         window_optimal=jnp.isfinite(out["cost"]) & (out["cost"] == out["min"]),  # one kernel: exact
         improved=out["improved"], fallback=out["fallback"], plans=plans, local=local, status=out["status"],
-        streamed=out["streamed"])
+        streamed=out["streamed"], window_states=out["state"], window_excess=excess_costs(out["cost"], out["min"]))
+
+
+def loop_noise(problem, key, n_windows: int, plant, process_noise, measurement_noise):
+    """The loop's plant (``None`` when nothing departs from the model: the loop as it always was,
+    else the plant or the model) and its draws: process ``(T, n_x)`` and measurement ``(W, n_x)``
+    (``None`` where that noise is absent), from ``key``'s noise streams (``feedback.noise_streams``)."""
+    if not applies_feedback(plant, process_noise, measurement_noise):
+        return None, None, None
+    process_noise, measurement_noise = as_noise(process_noise), as_noise(measurement_noise)
+    process_stream, measurement_stream = noise_streams(key)
+    process = None if process_noise is None else process_noise.draws(process_stream, problem.horizon)
+    measured = None if measurement_noise is None else measurement_noise.draws(measurement_stream, n_windows)
+    return problem.system if plant is None else plant, process, measured
+
+
+def closed_loop_states(problem, plant, out, x_last, process) -> jax.Array:
+    """``xs`` ``(T+1, n_x)``: without feedback (``plant`` ``None``) the rollout of the applied
+    inputs on the model, as always; with it the true states the windows started from, the state
+    after the last window's first input (``x_last``) and the rest of its plan applied to the plant,
+    with process noise."""
+    plans = out["plan"]
+    if plant is None:
+        return rollout(problem.system, problem.x0, jnp.concatenate([plans[:-1, 0], plans[-1]]))
+    n_windows = plans.shape[0]
+    tail = advance(plant, x_last, plans[-1, 1:], None if process is None else process[n_windows:])
+    return jnp.concatenate([out["true"], x_last[None], tail])
+
+
+def plant_step(plant, carry, x, plan, noise):
+    """``carry`` with its state the plant's next true state ``plant.step(x, u₀) + w`` (``plant``
+    ``None``: the carry as ``window_decision`` made it, the model's step)."""
+    if plant is None:
+        return carry
+    x_next = plant.step(x, plan[0])
+    return (x_next if noise is None else x_next + noise, *carry[1:])
 
 
 def closed_loop_feasible(problem, xs: jax.Array, cost: jax.Array) -> jax.Array:
@@ -200,9 +279,23 @@ def window_source(problem, config: QuantGraphConfig, x, t, steps: int, memory_li
     return CostTable(costs), costs, False
 
 
-def _window_step(problem, config, search, check, steps, temperature, memory_limit, carry, inputs):
+def _window_step(problem, config, search, check, steps, temperature, memory_limit, plant, carry, inputs):
+    """One window from the true state ``carry[0]``: planned from the measured state, its first input
+    applied to the plant (``plant_step``)."""
+    t, key, measurement, process = inputs
+    truth = carry[0]
+    x = truth if measurement is None else truth + measurement
+    carry, out = window_choice(problem, config, search, check, steps, temperature, memory_limit,
+                                (x, *carry[1:]), t, key)
+    out.update(state=x, **({} if plant is None else {"true": truth}))
+    return plant_step(plant, carry, truth, out["plan"], process), out
+
+
+def window_choice(problem, config, search, check, steps, temperature, memory_limit, carry, t, key):
+    """Window ``t``'s search and decision from the state ``carry[0]`` (whatever state the caller
+    plans from: the measured one in the loop, a nominal one in an open-loop comparison): the
+    next carry (its state the model's step) and the window's record."""
     x, tau, incumbent, has_incumbent = carry
-    t, key = inputs
     n_c = config.control_horizon
     soft = search in SOFT_SEARCHES
     source, costs, streamed = window_source(problem, config, x, t, steps, memory_limit, search)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from quantgraph.search.results import RESULTS, SolveError
@@ -35,7 +36,13 @@ class Solution(NamedTuple):
     (nothing beat it: the incumbent (``shifted``) or the best measured string
     (``paper``) was kept); ``plans`` ``(W, N_c, n_u)``; ``local`` the
     ``LocalResult`` or ``None``; ``streamed`` ``(W,)``: the window's costs were recomputed from its
-    QUBO pass by pass (``engines.Streaming``: chosen, or picked because the window did not fit).
+    QUBO pass by pass (``engines.Streaming``: chosen, or picked because the window did not fit);
+    ``window_states`` ``(W, n_x)``: the state each window planned from (the measured state under
+    measurement noise; its prediction is the model's rollout of its plan from there);
+    ``window_excess`` ``(W,)``: ``window_cost − window_min`` (``excess_costs``: ``≥ 0``, exactly 0
+    where ``window_optimal``, NaN unchecked).  With a plant or a noise (``solve``'s ``plant``,
+    ``process_noise``, ``measurement_noise``) ``xs`` are the true states of the plant and ``cost``
+    their cost.
     The classical searches (``search="anneal"``/``"miqp"``, ``solver.host``) also record, per window,
     ``work`` (annealing: ``sweeps·n·reads`` spin updates or cost lookups; the MIQP: SCIP's nodes) and
     ``seconds`` (the search's wall time); both are ``None`` for the other searches.
@@ -57,9 +64,20 @@ class Solution(NamedTuple):
     local: LocalResult | None
     status: jax.Array
     streamed: jax.Array
+    window_states: jax.Array
+    window_excess: jax.Array
     work: jax.Array | None = None
     seconds: jax.Array | None = None
 
+
+def excess_costs(window_cost, window_min) -> jax.Array:
+    """Each window's miss: ``window_cost − window_min`` where it was not optimal, exactly 0 where it
+    was (``window_optimal``), ``+inf`` where the window had no finite optimum (every string
+    infeasible), NaN where unchecked (``window_min`` NaN).  A soft search's expectation, which
+    may round below the optimum by an ulp, is clipped at 0."""
+    optimal = jnp.isfinite(window_cost) & (window_cost == window_min)
+    excess = jnp.where(jnp.isfinite(window_min), jnp.maximum(window_cost - window_min, 0.0), jnp.inf)
+    return jnp.where(jnp.isnan(window_min), jnp.nan, jnp.where(optimal, 0.0, excess))
 
 
 def failed_windows(status, stop: str):

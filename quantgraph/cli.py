@@ -11,8 +11,8 @@
   quantgraph study NAME [--quick]      fidelity | precision | precision-cart-pole | queries |
                                        warm-start | noise | cart-pole | gas-schedules |
                                        resources | static-graph | double-integrator |
-                                       learning | graphs | hardware: a resumable sweep into --out (NAME.jsonl, .json, .md,
-                                       .png); --seeds N for cart-pole, gas-schedules,
+                                       learning | graphs | hardware | classical: a resumable sweep into --out
+                                       (NAME.jsonl, .json, .md, .png); --seeds N for cart-pole, gas-schedules,
                                        static-graph and double-integrator; --scheduler
                                        local:N | tcp://HOST:PORT runs the cells on Dask
 

@@ -363,28 +363,37 @@ def miqp(qubo, time_limit: float = 60.0, gap: float = 0.0, constraints=None) -> 
 
 def anneal_work_to_target(qubo, result: ClassicalResult, optimum: float | None = None, p: float = 0.99,
                           confidence: float = 0.95) -> WorkToTarget:
-    """Spin updates to reach the window optimum with probability ``≥ p``, from an ``anneal`` result.
+    """Spin updates to reach the window optimum with probability ``≥ p``, from an ``anneal`` result
+    (``qubo`` its ``Qubo``) or an ``anneal_table`` one (``qubo`` the table of costs).
 
     ``optimum``: the minimum cost (e.g. ``all_costs(qubo).min()``); ``None``: by brute force in
-    numpy (``n ≤ 20``).  A read succeeds when its cost is within ``rounding_bound(qubo)`` of it;
+    numpy (``n ≤ 20``), or the table's minimum.  A read succeeds when its cost is within
+    ``rounding_bound(qubo)`` of it (a table's reads are its own entries: exactly equal);
     ``k`` of ``R`` reads succeed; ``s`` is the one-sided Wilson score lower bound on the per-read
     rate at ``confidence``; reads needed ``⌈log(1−p)/log(1−s)⌉``; work = reads·sweeps·n (``inf``
     when ``s = 0``).
     """
-    qubo = _check_qubo(qubo, "anneal_work_to_target", "the reads are scored against its QUBO")
     if result.read_costs is None:
-        raise ValueError("result must come from anneal (it carries read_costs)")
+        raise ValueError("result must come from anneal or anneal_table (it carries read_costs)")
     p = _check_probability("p", p)
     confidence = _check_probability("confidence", confidence)
-    n = qubo.n_bits
-    if optimum is None:
-        check_int("the window's bits (brute force; pass optimum= for more)", n, 1, 20)
-        optimum = float(cost_of(qubo, _all_bits(n)).min())
+    if isinstance(qubo, Qubo) or (isinstance(qubo, tuple) and len(qubo) == 3):
+        qubo = make_qubo(*qubo)
+        n, slack = qubo.n_bits, rounding_bound(qubo)
+        if optimum is None:
+            check_int("the window's bits (brute force; pass optimum= for more)", n, 1, 20)
+            optimum = float(cost_of(qubo, _all_bits(n)).min())
+    else:
+        from quantgraph.search.grover import check_costs
+
+        table, _ = check_costs(qubo, jnp.inf, power_of_two=True)
+        n, slack = table.shape[0].bit_length() - 1, 0.0
+        optimum = float(jnp.min(table)) if optimum is None else optimum
     optimum = check_number("optimum", optimum)
     runs = result.read_costs.shape[0]
-    hits = int(np.sum(result.read_costs <= optimum + rounding_bound(qubo)))
+    hits = int(np.sum(result.read_costs <= optimum + slack))
     rate = hits / runs
-    lower = _wilson_lower(hits, runs, confidence)
+    lower = wilson_lower(hits, runs, confidence)
     if lower <= 0:
         return WorkToTarget(math.inf, "spin updates", rate, lower, runs)
     needed = math.ceil(math.log1p(-p) / math.log1p(-lower))
@@ -489,8 +498,11 @@ def _all_bits(n: int) -> np.ndarray:
     return (np.arange(2**n)[:, None] >> np.arange(n)) & 1
 
 
-def _wilson_lower(hits: int, runs: int, confidence: float) -> float:
-    """One-sided Wilson score lower bound on a binomial rate."""
+def wilson_lower(hits: int, runs: int, confidence: float) -> float:
+    """One-sided Wilson score lower bound on a binomial rate from ``hits`` of ``runs`` (0 with no
+    hit: the formula's value there is 0 up to rounding, e.g. 8.5e-22 at 300 000 runs)."""
+    if hits == 0:
+        return 0.0
     z = statistics.NormalDist().inv_cdf(confidence)
     rate = hits / runs
     centre = rate + z * z / (2 * runs)

@@ -15,7 +15,10 @@ exhaustive variants), ``gas-schedules`` (GroverMin's growth schedules) and
 with Adam; needs optax) and ``graphs`` (random DAGs, grids and geometric graphs to 10⁶ nodes:
 monolithic and receding-horizon GroverMin against DP, Dijkstra and A*) and ``hardware`` (the paper's windows
 transpiled to IBM fake backends, GroverMin under their noise, fault-tolerant costs of both oracles, and the
-crossover with classical evaluation; needs the ``hardware`` extra).
+crossover with classical evaluation; needs the ``hardware`` extra) and ``classical`` (GroverMin against simulated
+annealing, SCIP's exact MIQP and exhaustive search on the paper's windows, cart-pole windows and random QUBOs, and
+in the closed loops; needs the ``classical`` extra) and ``feedback`` (the receding-horizon loop under
+search misses, a plant apart from the model, and process and sensor noise, against open-loop twins).
 ``paper`` runs the paper's experiments, ``plotting`` draws every figure; ``load`` returns a results
 file's (or folder's) cells as a pandas DataFrame.
 """
@@ -24,8 +27,8 @@ from __future__ import annotations
 
 from quantgraph._checks import check_int
 from quantgraph._io import file_path, folder_path, json_text, write_text_atomic
-from quantgraph.studies import (cart_pole, double_integrator, fidelity, graph_scaling, hardware, learning, noise,
-                               precision, queries, resources, schedules, static_graph, warm_start)
+from quantgraph.studies import (cart_pole, classical, double_integrator, feedback, fidelity, graph_scaling, hardware,
+                               learning, noise, precision, queries, resources, schedules, static_graph, warm_start)
 from quantgraph.studies.common import Study
 from quantgraph.studies.frames import load
 from quantgraph.studies.sweeps import check_cells, run_sweep
@@ -35,7 +38,7 @@ __all__ = ["STUDIES", "Study", "load", "run_study", "run_sweep"]
 STUDIES: dict[str, Study] = {study.name: study for study in (
     fidelity.STUDY, precision.PRECISION, precision.PRECISION_CART_POLE, queries.STUDY, warm_start.STUDY,
     noise.STUDY, cart_pole.STUDY, schedules.STUDY, resources.STUDY, static_graph.STUDY, double_integrator.STUDY,
-    learning.STUDY, graph_scaling.STUDY, hardware.STUDY)}
+    learning.STUDY, graph_scaling.STUDY, hardware.STUDY, classical.STUDY, feedback.STUDY)}
 
 
 def run_study(name: str, out_dir, quick: bool = False, progress: bool | None = None,

@@ -226,3 +226,22 @@ def test_anneal_stops_between_reads_past_its_time_budget(monkeypatch):
     with pytest.raises(classical.TimeBudgetExceeded, match=r"of 2000 reads .* past time_budget=0.05 s"):
         classical.anneal(make_qubo(*integer_qubo(12, 0)), jax.random.key(0), reads=2000, sweeps=2000,
                          time_budget=0.05)
+
+
+def test_wilson_bound_is_zero_without_a_hit_so_the_work_is_infinite():
+    """The formula gives 8.5e-22 at 0 of 300 000 (rounding), which made the work a finite 3.4e23."""
+    assert classical.wilson_lower(0, 300_000, 0.95) == 0.0 and classical.wilson_lower(1, 10, 0.95) > 0
+    fake = classical.ClassicalResult(0, np.zeros(3, np.int8), 1.0, 1.0, "cost lookups", 0.0, "best-of-reads",
+                                     reads=300_000, sweeps=10, read_costs=np.ones(300_000))
+    assert classical.anneal_work_to_target(np.arange(8.0), fake).work == math.inf
+
+
+def test_work_to_target_on_a_table_counts_exact_hits():
+    costs = np.array([3.0, 1.0, 2.0, np.inf])
+    reads = np.array([1.0, 2.0, 1.0, 1.0])                  # 3 of 4 reads at the minimum
+    fake = classical.ClassicalResult(1, np.array([1, 0], np.int8), 1.0, 80.0, "cost lookups", 0.0, "best-of-reads",
+                                     reads=4, sweeps=10, read_costs=reads)
+    found = classical.anneal_work_to_target(costs, fake, p=0.9)
+    lower = classical.wilson_lower(3, 4, 0.95)
+    assert found.success_rate == 0.75 and found.success_lower == lower
+    assert found.work == math.ceil(math.log(0.1) / math.log1p(-lower)) * 10 * 2

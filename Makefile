@@ -6,12 +6,12 @@ STAMP  := $(VENV)/.installed
 # test files run on this many processes (pytest-xdist; one file stays on one process)
 TEST_WORKERS ?= 2
 
-.PHONY: test demo bench clean
+.PHONY: test demo bench docs clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[all,test]'
+	$(PY) -m pip install --quiet -e '.[all,test,docs]'
 	touch $(STAMP)
 
 # No persistent JAX compilation cache: sharing one between the workers and the processes the
@@ -23,8 +23,12 @@ test: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/quantgraph demo
 
+# the documentation site, into site/ (tests/test_docs.py builds it strictly inside make test)
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict
+
 bench: $(STAMP)
 	$(PY) experiments/benchmark.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache
+	rm -rf $(VENV) .pytest_cache site

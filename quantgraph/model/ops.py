@@ -41,6 +41,7 @@ class MathOps(NamedTuple):
 
 JAX_OPS = MathOps(jnp.sin, jnp.cos, jnp.stack, jnp.matmul, lambda d, W: d @ W @ d,
                   jnp.exp, jnp.tanh, jnp.sqrt, jnp.abs, jnp.arctan2, jnp.clip)
+"""JAX's operations: the default ``ops`` of every ``step`` and cost (``def step(self, x, u, ops=qg.JAX_OPS)``)."""
 
 
 def numeric_twin(tree):

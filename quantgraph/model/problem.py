@@ -174,6 +174,7 @@ def trajectory_cost(problem: TrajectoryProblem, xs: jax.Array, us: jax.Array) ->
 
 
 def trajectory_feasible(problem: TrajectoryProblem, xs: jax.Array) -> jax.Array:
+    """Whether every state of ``xs`` ``(T+1, n_x)`` lies in the problem's state box (true without one)."""
     return jnp.all(jax.vmap(problem.inside)(xs))
 
 

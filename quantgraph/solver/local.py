@@ -110,6 +110,7 @@ def local_costs_traced(problem: TrajectoryProblem, x, k, lookahead: str = "termi
 
 
 def local_stage_traced(problem, key, config: QuantGraphConfig) -> LocalResult:
+    """``local_stage`` without checks, for use inside ``jit`` (the solver's and the host loop's)."""
     local = problem.with_bits(config.local_bits)
 
     def step(x, inputs):

@@ -99,12 +99,13 @@ def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraph
       plant: the system the inputs drive (``None``: ``problem.system``, the model every window
         plans on); the model's ``n_states`` and ``n_inputs``; stepped by its ``step`` even when
         ``is_linear``.
-      process_noise, measurement_noise: ``None``, a covariance ``(n_x, n_x)`` (symmetric positive
-        semidefinite) or a function ``(key, t) -> (n_x,)``: ``w_k`` added to the plant's state
-        after step ``k < T``, ``v_t`` added to the state window ``t`` plans from (the true state
-        stays unmeasured); drawn from ``key``'s noise streams (``solver.feedback``), apart from
-        the searches' keys.  With a plant or a noise, ``xs`` and ``cost`` are the true closed loop
-        and each window's prediction is the model's rollout of its plan from ``window_states``.
+      process_noise: ``None``, a covariance ``(n_x, n_x)`` (symmetric positive semidefinite) or a
+        function ``(key, t) -> (n_x,)``: ``w_k`` added to the plant's state after step ``k < T``;
+        drawn from ``key``'s noise streams (``solver.feedback``), apart from the searches' keys.
+      measurement_noise: as ``process_noise``: ``v_t`` added to the state window ``t`` plans from
+        (the true state stays unmeasured).  With a plant or a noise, ``xs`` and ``cost`` are the
+        true closed loop and each window's prediction is the model's rollout of its plan from
+        ``window_states``.
 
     Each window's search is refused before any work if it is expected to take more than its
     engine's ``time_budget``, and stopped (``search.results.TimeBudgetExceeded``) if it runs past

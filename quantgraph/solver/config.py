@@ -273,10 +273,12 @@ def watched(problem: TrajectoryProblem, config: QuantGraphConfig, search: str, l
 
 def solve_bytes(problem: TrajectoryProblem, config: QuantGraphConfig) -> int:
     """Bytes of one solve's results and per-window records (``T + 1`` states, ``T`` controls, the
-    ``W`` windows' plans, records and keys): what grows with the horizon, not with the bits."""
+    ``W`` windows' plans, records (their states and excess costs included) and keys): what grows
+    with the horizon, not with the bits."""
     n_windows = len(config.window.starts(problem.horizon))
     n_x, n_u, T = problem.n_states, problem.n_inputs, problem.horizon
-    return 8 * (2 * (T + 1) * n_x + 2 * T * (n_u + 2) + n_windows * (12 + config.control_horizon * n_u))
+    return 8 * (2 * (T + 1) * n_x + 2 * T * (n_u + 2)
+                + n_windows * (12 + config.control_horizon * n_u + n_x + 1))
 
 
 def check_solve_size(problem: TrajectoryProblem, config: QuantGraphConfig) -> None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import os
 from typing import Any
 
@@ -66,6 +67,119 @@ def as_float_array(name: str, value: Any, ndim: int | tuple[int, ...] | None = N
     return out
 
 
+EXACT_INTEGER = 2**53   # every integer of magnitude at most this is a float64 exactly
+
+
+def real_values(name: str, value: Any, exact_integers: bool = False) -> np.ndarray:
+    """``value`` as a float64 numpy array by the rule of every graph weight (``graphs.dag.real_number``):
+    numbers (Python and numpy ints and floats, ``fractions.Fraction``) and arrays of integers or floats;
+    ``None``, strings, bytes, bools, complex numbers and other objects are a ``TypeError`` naming ``name``
+    (``real_numpy`` reads ``"1"`` as 1 and ``True`` as 1; this refuses them).  An object array (or a list
+    holding ints past int64) is read entry by entry.  An int past float64's range, or a finite long double
+    that overflows it, is a ``ValueError``.  With ``exact_integers`` an integer float64 cannot hold exactly
+    (``|v| > 2**53`` and not a float64: ``2**53 + 1``) is a ``ValueError`` naming the first one, where
+    ``float`` would round it silently (a table of integer costs then ties or reorders).  No finiteness or
+    subnormal check: the callers decide."""
+    if value is None:
+        raise TypeError(f"{name} is required (a real number or array), got None")
+    if isinstance(value, (str, bytes)):
+        raise TypeError(f"{name} must be a real number or array, got the string {_shown(value)}")
+    try:
+        raw = np.asarray(value)
+    except OverflowError:   # a Python int past int64 in a list
+        raw = np.asarray(value, dtype=object)
+    except ValueError as err:   # a ragged nesting
+        raise ValueError(f"{name} must be a real number or a rectangular array of them, got {_shown(value)} "
+                         f"({err})") from None
+    kind = raw.dtype.kind
+    if kind == "V" and jnp.issubdtype(raw.dtype, jnp.floating):
+        kind = "f"   # bfloat16 and JAX's other small floats (ml_dtypes)
+    if kind == "O":
+        flat = [_real_entry(f"{name}{_at(raw, k)}", v, exact_integers) for k, v in enumerate(raw.reshape(-1))]
+        return np.array(flat, dtype=np.float64).reshape(raw.shape)
+    if kind == "c":
+        raise TypeError(f"{name} must be real, got a complex array {_shown(value)} (pass .real if that is meant)")
+    if kind == "b":
+        raise TypeError(f"{name} must be real numbers, got booleans {_shown(value)} (True/False are no numbers "
+                        "here: pass ints or floats, e.g. .astype(float))")
+    if kind not in "iuf":
+        what = "strings" if kind in "US" else f"dtype {raw.dtype}"
+        raise TypeError(f"{name} must be real numbers (ints or floats), got {what}: {_shown(value)}")
+    with np.errstate(over="ignore"):
+        out = raw.astype(np.float64)
+    if kind == "f" and raw.dtype.itemsize > 8:
+        lost = np.flatnonzero(np.isinf(out).reshape(-1) & np.isfinite(raw).reshape(-1))   # a long double past float64
+        if lost.size:
+            k = int(lost[0])
+            raise ValueError(f"{name}{_at(raw, k)} is {raw.reshape(-1)[k]!r}, too large for a float64 (above about "
+                             "1.8e308)")
+    if isinstance(value, (list, tuple)):
+        # numpy reads a bool mixed with numbers as 0/1, and rounds a Python int mixed with floats: find them
+        flat = np.asarray(value, dtype=object).reshape(-1)
+        if flat.size == out.size:
+            for k, v in enumerate(flat):
+                if isinstance(v, (bool, np.bool_)) or (exact_integers and kind == "f" and isinstance(v, int)
+                                                       and abs(v) > EXACT_INTEGER):
+                    _real_entry(f"{name}{_at(raw, k)}", v, exact_integers)
+    if kind in "iu" and exact_integers and raw.dtype.itemsize >= 8:
+        inexact = _inexact_integers(raw, out)
+        if inexact.size:
+            k = int(inexact[0])
+            _refuse_inexact(f"{name}{_at(raw, k)}", int(raw.reshape(-1)[k]))
+    return out
+
+
+def _inexact_integers(raw: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Flat indices of the 64-bit integers ``raw`` whose float64 ``out`` is another number."""
+    flat, rounded = raw.reshape(-1), out.reshape(-1)
+    limit = raw.dtype.type(EXACT_INTEGER)
+    big = (flat > limit) | (flat < -limit) if raw.dtype.kind == "i" else flat > limit   # in integers: no rounding
+    if not big.any():
+        return np.flatnonzero(big)
+    top = 2.0**63 if raw.dtype.kind == "i" else 2.0**64   # the float64 past the type's range
+    back = np.where(rounded < top, rounded, 0.0).astype(raw.dtype)
+    return np.flatnonzero(big & ((rounded >= top) | (back != flat)))
+
+
+def _at(raw: np.ndarray, k: int) -> str:
+    return "" if raw.ndim == 0 else f"[{', '.join(str(int(i)) for i in np.unravel_index(k, raw.shape))}]"
+
+
+def _refuse_inexact(subject: str, v: int) -> None:
+    raise ValueError(f"{subject} is the integer {v}, which a float64 cannot hold exactly (integers are "
+                     f"exact only up to 2**53 = {EXACT_INTEGER} in magnitude; it would become {float(v):.17g} "
+                     "and tie with or reorder its neighbours): subtract a common offset, or pass floats if "
+                     "rounding is meant")
+
+
+def _real_entry(subject: str, v: Any, exact_integers: bool) -> float:
+    """One entry (named ``subject``) of an object array by ``real_values``' rule."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
+        complex_ = isinstance(v, numbers.Complex) and not isinstance(v, (bool, np.bool_, numbers.Real))
+        why = ": it has an imaginary part (pass .real if that is meant)" if complex_ else ""
+        raise TypeError(f"{subject} must be a real number (an int, a float or a Fraction; not a bool or a string), "
+                        f"got {_shown(v)} ({type(v).__name__}){why}")
+    try:
+        out = float(v)
+    except OverflowError:
+        raise ValueError(f"{subject} is {_shown(v)}, too large for a float64 (above about 1.8e308)") from None
+    if exact_integers and isinstance(v, (int, np.integer)) and int(v) != out:
+        _refuse_inexact(subject, int(v))
+    return out
+
+
+def as_real_array(name: str, value: Any, ndim: int | tuple[int, ...] | None = None) -> jax.Array:
+    """``as_float_array`` by ``real_values``' rule: strings, bools and other non-numbers refused (a traced
+    ``value``: complex and bool dtypes), then NaN/inf and a wrong ``ndim``."""
+    if value is None or all(is_concrete(part) for part in jax.tree_util.tree_leaves(value)):
+        value = real_values(name, value)
+    else:
+        value = jnp.asarray(value)   # a tracer, or a tuple holding one
+        if value.dtype == jnp.bool_:
+            raise TypeError(f"{name} must be real numbers, got a traced bool array")
+    return as_float_array(name, value, ndim)
+
+
 SMALLEST_NORMAL = float(np.finfo(np.float64).tiny)   # 2.2e-308: XLA on CPU flushes smaller magnitudes to 0
 
 
@@ -110,6 +224,25 @@ def check_qubo_coefficients(name: str, value: Any) -> None:
         v = float(arr[small].flat[0])
         raise ValueError(f"{name} has a {'subnormal' if abs(v) < SMALLEST_NORMAL else 'tiny'} entry {v!r}{where} "
                          f"(nonzero, magnitude below 2**-970 ≈ {QUBO_SMALLEST:.3g}): {QUBO_TINY_REASON}")
+
+
+QUBO_MAX_MAGNITUDE = 1e300   # |c| + Σ|q| + Σ|Q| below this: no string's cost overflows (interop's LP rule)
+
+
+def check_qubo_magnitude(Q: Any, q: Any, c: Any, what: str = "the QUBO") -> None:
+    """Refuse concrete coefficients whose magnitudes ``S = |c| + Σ|q| + Σ|Q|`` reach
+    ``QUBO_MAX_MAGNITUDE`` (1e300, the LP reader's bound): every string's cost, and every partial
+    sum the kernels form on the way (a subset of the same terms), is at most ``S`` in magnitude up to
+    rounding, so below the bound nothing overflows float64 (at ``1.8e308`` a cost would become
+    ``±inf``, or ``NaN`` where two infinities meet, and the argmin would move)."""
+    if not all(is_concrete(part) for part in (Q, q, c)):
+        return
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = float(sum(np.abs(np.asarray(part, dtype=np.float64)).sum() for part in (Q, q, c)))
+    if not total < QUBO_MAX_MAGNITUDE:
+        raise ValueError(f"{what}: the coefficients' magnitudes |c| + Σ|q| + Σ|Q| sum to {total:g}; a string's "
+                         f"cost could overflow (the sum must stay below {QUBO_MAX_MAGNITUDE:g}): rescale the problem "
+                         "(every coefficient by one factor)")
 
 
 def check_pytree(name: str, obj: Any, advice: str) -> list:

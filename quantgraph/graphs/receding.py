@@ -55,7 +55,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph._checks import SMALLEST_NORMAL, check_int, check_key
+from quantgraph._checks import SMALLEST_NORMAL, check_int, check_key, real_values
 from quantgraph._extras import require
 from quantgraph.graphs.dag import WeightedDigraph, real_array, real_number
 from quantgraph.search.gas import GasConfig, grover_min, grover_min_traced
@@ -311,10 +311,11 @@ def consistent_closure(graph, bound) -> np.ndarray:
     a formula that misses consistency by rounding (a Euclidean distance, ALT's differences) is lowered
     only where it misses.  A subnormal ``bound`` entry reads as 0 (the rule of every estimate,
     ``dag.real_number``: XLA flushes it to 0 in a window's scores), so the result is 0 or normal."""
+    _check_graph(graph, "consistent_closure")
     csgraph = require("scipy.sparse.csgraph", "graphs", "consistent_closure")
     sparse = require("scipy.sparse", "graphs", "consistent_closure")
     n = len(graph.nodes)
-    bound = np.asarray(bound, float)
+    bound = _checked_bound(bound, n)
     bound = np.where(np.abs(bound) < SMALLEST_NORMAL, 0.0, bound)
     finite = np.flatnonzero(np.isfinite(bound))
     rows = np.concatenate([graph.heads, np.full(finite.size, n)])
@@ -322,6 +323,24 @@ def consistent_closure(graph, bound) -> np.ndarray:
     data = np.concatenate([graph.weights, bound[finite]])
     closure = sparse.csr_array((data, (rows, cols)), shape=(n + 1, n + 1))
     return csgraph.dijkstra(closure, directed=True, indices=n)[:n]
+
+
+def _checked_bound(bound, n: int) -> np.ndarray:
+    """``consistent_closure``'s ``bound``: an array of ``n`` values in node order, each a real number by
+    the weights' rule (``_checks.real_values``: no bools, strings or complex numbers) ``>= 0`` or
+    ``+inf``, not NaN, as the potentials and heuristics are checked (``_checked_values``; a subnormal
+    entry is read as 0 afterwards, not refused)."""
+    if callable(bound) or isinstance(bound, (str, bytes, dict, set)):
+        raise TypeError(f"bound must be an array of {n} numbers in node order (>= 0 or +inf), got "
+                        f"{type(bound).__name__}")
+    values = real_values("bound", bound)
+    if values.shape != (n,):
+        raise ValueError(f"bound must hold one value per node, shape ({n},), got shape {values.shape}")
+    bad = np.isnan(values) | (values < 0)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"bound must be >= 0 (or +inf) at every node; bound[{i}] is {float(values[i])!r}")
+    return values
 
 
 def _heuristic(graph, target: int, heuristic) -> np.ndarray:

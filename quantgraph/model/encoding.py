@@ -17,11 +17,13 @@ function; changing ``bits`` does.
 
 from __future__ import annotations
 
+import numbers
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph._checks import check_int, is_concrete, pytree_dataclass, real_numpy, set_field
+from quantgraph._checks import check_int, is_concrete, pytree_dataclass, real_values, set_field
 
 
 @pytree_dataclass(meta=("bits",))
@@ -111,7 +113,11 @@ class ControlGrid:
         return self.u_min + self.step_size * levels
 
     def levels_from_index(self, index: jax.Array, steps: int) -> jax.Array:
-        """String index ``s`` -> integer levels, shape ``(..., steps, n_u)``."""
+        """String index ``s`` -> integer levels, shape ``(..., steps, n_u)``; a concrete ``s`` must be an
+        integer in ``[0, 2**n)``, ``n = window_bits(steps)`` (outside it the levels would wrap silently)."""
+        steps = check_int("steps", steps, 1)
+        if is_concrete(index):
+            _check_index(index, self.window_bits(steps))
         levels = fields_from_index(index, steps * self.n_inputs, self.bits)
         return levels.reshape(levels.shape[:-1] + (steps, self.n_inputs))
 
@@ -126,7 +132,14 @@ class ControlGrid:
         return jnp.clip(jnp.round(raw), 0, self.levels - 1).astype(jnp.int64)
 
     def index_from_levels(self, levels: jax.Array) -> jax.Array:
-        """Levels ``(steps, n_u)`` -> string index (inverse of ``levels_from_index``)."""
+        """Levels ``(steps, n_u)`` -> string index (inverse of ``levels_from_index``); concrete levels must
+        be integers in ``[0, 2**bits)`` (a larger one would carry into the next field silently), and the
+        string at most 62 bits."""
+        if is_concrete(levels):
+            _check_index(levels, self.bits, "levels")
+        if jnp.size(levels) * self.bits > MAX_INDEX_BITS:
+            raise ValueError(f"levels of {jnp.size(levels)} fields of {self.bits} bits make a string of "
+                             f"{jnp.size(levels) * self.bits} bits, more than the {MAX_INDEX_BITS} an index holds")
         flat = jnp.asarray(levels, dtype=jnp.int64).reshape(-1)
         shifts = self.bits * jnp.arange(flat.shape[0], dtype=jnp.int64)
         return jnp.sum(flat << shifts)
@@ -157,16 +170,95 @@ def fields_from_index(index: jax.Array, n_fields: int, width: int) -> jax.Array:
     return (jnp.asarray(index, dtype=jnp.int64)[..., None] >> shifts) & (2**width - 1)
 
 
+MAX_INDEX_BITS = 62   # a string index is an int64; past 62 bits no window fits anyway (_checks.check_window_size)
+
+
 def bits_from_index(index: jax.Array, n_bits: int) -> jax.Array:
-    """String index -> its ``n_bits`` bits, least significant first (int8)."""
+    """String index ``s`` (an integer, or an array of them) -> its ``n_bits`` bits, least significant
+    first (int8), ``0 ≤ n_bits ≤ 62``.  A concrete ``index`` must hold integers (ints, or floats of
+    integer value; not bools) in ``[0, 2**n_bits)``: outside it the bits would wrap silently.  A traced
+    one is not checked (inside ``jit``)."""
+    n_bits = check_int("n_bits", n_bits, 0, MAX_INDEX_BITS)
+    if is_concrete(index):
+        _check_index(index, n_bits)
     return fields_from_index(index, n_bits, 1).astype(jnp.int8)
 
 
 def index_from_bits(bits: jax.Array) -> jax.Array:
-    """Bits ``(..., n)`` (least significant first) -> string index."""
+    """Bits ``(..., n)`` (least significant first, ``1 ≤ n ≤ 62``) -> string index ``Σ_j b_j 2^j``.
+    Concrete bits must be 0/1 (ints, floats or bools; ``2`` would carry into the next bit silently);
+    traced ones are not checked (inside ``jit``), but their ``n`` is (``2**63`` wraps an int64)."""
+    if is_concrete(bits):
+        _check_bits(bits)
     bits = jnp.asarray(bits, dtype=jnp.int64)
+    if bits.ndim == 0 or not 1 <= bits.shape[-1] <= MAX_INDEX_BITS:
+        raise ValueError(f"bits must be an array of shape (..., n) with 1 <= n <= {MAX_INDEX_BITS} (a string "
+                         f"index is an int64), got shape {tuple(bits.shape)}")
     j = jnp.arange(bits.shape[-1], dtype=jnp.int64)
     return jnp.sum(bits << j, axis=-1)
+
+
+def _check_index(index, n_bits: int, name: str = "index") -> None:
+    """A concrete string index (or control ``levels``, ``name``): integers (ints, or floats of integer
+    value; not bools) in ``[0, 2**n_bits)``."""
+    what = (f"{name} must be integers in [0, 2**{n_bits}) = [0, {2**n_bits}) "
+            f"({'strings' if name == 'index' else 'levels'} of {n_bits} bits)")
+    try:
+        raw = np.asarray(index)
+    except OverflowError:   # a Python int past int64 in a list
+        raw = np.asarray(index, dtype=object)
+    if raw.dtype.kind == "O":
+        values = [_integer_entry(v, what, index) for v in raw.reshape(-1)]
+    elif raw.dtype.kind in "iuf":
+        values = raw.reshape(-1)
+        if raw.dtype.kind == "f":
+            with np.errstate(invalid="ignore"):
+                bad = ~(np.isfinite(values) & (values == np.floor(values)))
+            if bad.any():
+                raise TypeError(f"{what}, got {_shown(index)} (the entry {values[bad][0].item()!r} is no integer)")
+    else:
+        raise TypeError(f"{what}, got {_shown(index)} (dtype {raw.dtype})")
+    if len(values):
+        low, high = (values.min(), values.max()) if isinstance(values, np.ndarray) else (min(values), max(values))
+        if low < 0 or high >= 2**n_bits:
+            raise ValueError(f"{what}, got {_shown(index)} (the entry {_item(low if low < 0 else high)!r} is outside)")
+
+
+def _integer_entry(v, what: str, index):
+    """One entry of an object index array as an int (``_check_index``)."""
+    if isinstance(v, numbers.Integral) and not isinstance(v, (bool, np.bool_)):
+        return int(v)
+    if isinstance(v, (float, np.floating)) and np.isfinite(v) and v == np.floor(v):
+        return int(v)
+    raise TypeError(f"{what}, got {_shown(index)} (the entry {v!r} is no integer)")
+
+
+def _check_bits(bits) -> None:
+    """Concrete bits: an array of 0/1 values (ints, floats or bools; no strings or other objects)."""
+    raw = np.asarray(bits, dtype=object) if isinstance(bits, (str, bytes)) else np.asarray(bits)
+    allowed = "bits must be 0/1 values (ints, floats or bools)"
+    if raw.dtype.kind == "O":
+        flat = raw.reshape(-1)
+        if not all(isinstance(v, numbers.Real) for v in flat):   # bools are Real
+            raise TypeError(f"{allowed}, got {_shown(bits)}")
+        bad = [v for v in flat if not (v == 0 or v == 1)]
+    elif raw.dtype.kind in "biuf":
+        flat = raw.reshape(-1)
+        bad = flat[~((flat == 0) | (flat == 1))]
+    else:
+        raise TypeError(f"{allowed}, got {_shown(bits)} (dtype {raw.dtype})")
+    if len(bad):
+        raise ValueError(f"bits must be 0/1 values, got {_shown(bits)} (the entry {_item(bad[0])!r} is neither 0 nor 1)")
+
+
+def _item(v):
+    """A numpy scalar as its Python number (for messages)."""
+    return v.item() if isinstance(v, np.generic) else v
+
+
+def _shown(value, limit: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "…"
 
 
 def _divide_correctly_rounded(numerator: jax.Array, divisor: int) -> jax.Array:
@@ -184,14 +276,14 @@ def _as_bound_array(name: str, value) -> jax.Array:
     """A bound as a float64 array of shape ``(n,)``, ``n ≥ 1`` (a scalar as ``(1,)``); a concrete
     one must be finite, a traced one is checked for its shape and type only."""
     if all(is_concrete(part) for part in jax.tree_util.tree_leaves(value)):  # also a tuple of tracers
-        arr = np.atleast_1d(real_numpy(name, value))
+        arr = np.atleast_1d(real_values(name, value))
         if arr.ndim != 1 or arr.size == 0:
             raise ValueError(f"{name} must be a scalar or a 1-D sequence, got {value!r}")
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"{name} must be finite, got {value!r}")
         return jnp.asarray(arr)
     arr = jnp.asarray(value)
-    if jnp.iscomplexobj(arr):
+    if jnp.iscomplexobj(arr) or arr.dtype == jnp.bool_:
         raise TypeError(f"{name} must be real, got a traced {arr.dtype} array")
     arr = jnp.atleast_1d(arr.astype(jnp.float64))
     if arr.ndim != 1 or arr.shape[0] == 0:

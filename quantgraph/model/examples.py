@@ -14,7 +14,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph._checks import check_int
+from quantgraph._checks import as_real_array, check_int, check_shape
 from quantgraph.model.costs import AngleCost, QuadraticCost
 from quantgraph.model.encoding import ControlGrid
 from quantgraph.model.problem import TrajectoryProblem
@@ -30,15 +30,17 @@ def double_integrator_problem(bits: int = 6, horizon: int = 12, dt: float = 0.1,
     model (the 12th) carries ``P`` as its state weight, ``Q_{T−1} = P``;
     ``φ(x_T)`` stays ``P`` as well.
     """
-    target = jnp.asarray(target, dtype=jnp.float64)
+    x0 = as_real_array("x0", x0, ndim=1)   # checked here, before any conversion: the messages name x0 and target
+    target = as_real_array("target", target, ndim=1)
+    check_shape("target", target, ((2,),))
     horizon = check_int("horizon", horizon, 1)
+    _check_flag("last_stage_terminal_weight", last_stage_terminal_weight)
     Q, P = np.diag([2000.0, 50.0]), 1e8 * np.eye(2)
     if last_stage_terminal_weight:
         Q = np.repeat(Q[None], horizon, axis=0)
         Q[-1] = P
     cost = QuadraticCost(Q=Q, R=jnp.array([[0.1]]), P=P, x_ref=target)
-    return TrajectoryProblem(double_integrator(dt), cost, ControlGrid(-5.0, 5.0, bits),
-                             horizon, jnp.asarray(x0, dtype=jnp.float64))
+    return TrajectoryProblem(double_integrator(dt), cost, ControlGrid(-5.0, 5.0, bits), horizon, x0)
 
 
 CART_POLE_TERMINAL = (3000.0, 0.01, 1.0, 0.01)
@@ -57,13 +59,23 @@ def cart_pole_problem(horizon: int = 60, dt: float = 0.05, bits: int = 7,
     ``state_box=False``) ``|q| ≤ 2``, ``|θ| ≤ 2π``, ``|q̇| ≤ 10``, ``|θ̇| ≤ 4π``;
     ``u ∈ [−10, 10]``.
     """
+    horizon = check_int("horizon", horizon, 1)
+    x0 = as_real_array("x0", x0, ndim=1)
+    terminal = as_real_array("terminal", terminal, ndim=1)
+    check_shape("terminal", terminal, ((4,),))
+    _check_flag("state_box", state_box)
     R = np.full((horizon, 1, 1), 0.001)
     R[-1] = 1e-4
-    quadratic = QuadraticCost(Q=np.diag([10.0, 0.001, 1.0, 0.001]), R=R, P=np.diag(np.asarray(terminal, float)))
+    quadratic = QuadraticCost(Q=np.diag([10.0, 0.001, 1.0, 0.001]), R=R, P=np.diag(np.asarray(terminal)))
     cost = quadratic + AngleCost(weight=100.0, terminal_weight=10000.0, index=1)
     box = np.array([2.0, 2 * np.pi, 10.0, 4 * np.pi])
     return TrajectoryProblem(cart_pole(dt, model=model), cost, ControlGrid(-10.0, 10.0, bits), horizon,
-                             jnp.asarray(x0, dtype=jnp.float64), state_bounds=(-box, box) if state_box else None)
+                             x0, state_bounds=(-box, box) if state_box else None)
+
+
+def _check_flag(name: str, value) -> None:
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be True or False, got {value!r}")
 
 
 def cart_pole_bits(horizon: int = 60, control_horizon: int = 2, coarse: int = 5, fine: int = 7):

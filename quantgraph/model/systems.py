@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import jax.scipy.linalg
 import numpy as np
 
-from quantgraph._checks import (SMALLEST_NORMAL, as_float_array, check_int, check_normal, check_pytree, check_shape,
+from quantgraph._checks import (SMALLEST_NORMAL, as_real_array, check_int, check_normal, check_pytree, check_shape,
                                 is_concrete, pytree_dataclass, set_field)
 from quantgraph.model.ops import JAX_OPS, MathOps, check_indexing, trace_user
 
@@ -324,10 +324,10 @@ class LinearSystem:
     B: jax.Array
 
     def __post_init__(self):
-        A = as_float_array("A", self.A, ndim=2)
+        A = as_real_array("A", self.A, ndim=2)
         if A.shape[0] != A.shape[1] or A.shape[0] == 0:
             raise ValueError(f"A must be square and non-empty, got shape {tuple(A.shape)}")
-        B = as_float_array("B", self.B, ndim=(1, 2))
+        B = as_real_array("B", self.B, ndim=(1, 2))
         if B.ndim == 1:
             B = B[:, None]
         if B.shape[0] != A.shape[0] or B.shape[1] == 0:
@@ -354,8 +354,8 @@ class LinearSystem:
     @classmethod
     def from_continuous(cls, Ac, Bc, dt) -> "LinearSystem":
         """Exact zero-order-hold discretisation of ``ẋ = A_c x + B_c u`` with step ``dt``."""
-        Ac = as_float_array("Ac", Ac, ndim=2)
-        Bc = as_float_array("Bc", Bc, ndim=(1, 2))
+        Ac = as_real_array("Ac", Ac, ndim=2)
+        Bc = as_real_array("Bc", Bc, ndim=(1, 2))
         if Bc.ndim == 1:
             Bc = Bc[:, None]
         n, m = Ac.shape[0], Bc.shape[1]
@@ -370,6 +370,8 @@ class LinearSystem:
                                  "larger dt or rescale time")
         block = jnp.zeros((n + m, n + m)).at[:n, :n].set(Ac).at[:n, n:].set(Bc)
         phi = jax.scipy.linalg.expm(block * dt)
+        if all(is_concrete(v) for v in (phi, dt, Ac, Bc)) and not np.all(np.isfinite(np.asarray(phi))):
+            _refuse_overflowing_hold(np.asarray(Ac), np.asarray(Bc), float(dt))
         return cls(phi[:n, :n], phi[:n, n:])
 
 
@@ -477,8 +479,8 @@ def cart_pole(dt: float = 0.05, pole_mass: float = 0.1, cart_mass: float = 1.0,
 
 def rollout(system, x0: jax.Array, us: jax.Array) -> jax.Array:
     """States ``x_0 … x_T`` under controls ``us`` of shape ``(T, n_u)``; returns ``(T+1, n_x)``."""
-    x0 = as_float_array("x0", x0, ndim=1)
-    us = as_float_array("us", us, ndim=(1, 2))
+    x0 = as_real_array("x0", x0, ndim=1)
+    us = as_real_array("us", us, ndim=(1, 2))
     if us.ndim == 1:
         us = us[:, None]
     check_shape("x0", x0, ((system.n_states,),))
@@ -505,19 +507,40 @@ def _largest(gap: np.ndarray) -> float:
 
 
 def _check_step_normal(dt, power: int, what: str, factor: float) -> None:
-    """Refuse a concrete ``dt`` whose ``factor·dt**power`` (``what``) underflows or is subnormal:
+    """Refuse a concrete ``dt`` whose ``factor·dt**power`` (``what``) overflows, underflows or is subnormal:
     computed in JAX, XLA on CPU flushes it to 0, so the model would drop the term silently."""
     if not is_concrete(dt):
         return
-    value = factor * float(dt) ** power
+    try:
+        value = factor * float(dt) ** power
+    except OverflowError:
+        value = np.inf
+    if not np.isfinite(value):
+        largest = float(np.finfo(np.float64).max) ** (1 / power)   # dt**power is formed first
+        raise ValueError(f"dt = {float(dt)!r} makes {what} overflow float64 (past about 1.8e308), "
+                         f"so the model would step to inf or NaN: use a smaller dt (below {largest:.2g}) or rescale "
+                         "time")
     if value < SMALLEST_NORMAL:
         raise ValueError(f"dt = {float(dt)!r} makes {what} = {value!r}, below float64's smallest normal "
                          f"{SMALLEST_NORMAL:.3g}, which XLA flushes to 0 on CPU: use a larger dt "
                          f"(at least {(SMALLEST_NORMAL / factor) ** (1 / power):.2g}) or rescale time")
 
 
+def _refuse_overflowing_hold(Ac: np.ndarray, Bc: np.ndarray, dt: float) -> None:
+    """``from_continuous``'s refusal of a zero-order hold ``exp([[Ac, Bc], [0, 0]]·dt)`` that overflows."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        growth = float(np.max(np.linalg.eigvals(Ac).real)) * dt if np.all(np.isfinite(Ac * dt)) else np.inf
+        scale = float(np.max(np.abs(np.concatenate([Ac, Bc], axis=1)))) * dt
+    raise ValueError(
+        f"LinearSystem.from_continuous: the zero-order hold exp([[Ac, Bc], [0, 0]]·dt) overflows float64 at "
+        f"dt = {dt!r} (the largest |entry| of [Ac, Bc]·dt is {scale:.3g}; max Re λ(Ac)·dt = {growth:.3g}, and "
+        "exp(x) overflows past x ≈ 709, a polynomial term such as dt²/2 past dt ≈ 1e154): the discrete matrices "
+        "A, B would hold inf or NaN. Use a smaller dt, or rescale time (and the state) so that ‖Ac‖·dt stays "
+        "moderate")
+
+
 def _positive(name: str, value) -> jax.Array:
-    arr = as_float_array(name, value, ndim=0)
+    arr = as_real_array(name, value, ndim=0)
     if is_concrete(arr) and not float(arr) > 0:
         raise ValueError(f"{name} must be > 0, got {float(arr)}")
     return arr

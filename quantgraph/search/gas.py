@@ -292,6 +292,10 @@ def grover_min(costs, key, threshold=jnp.inf, config: GasConfig = GasConfig(),
     ``time_budget`` (``search.budgets``), is refused with ``ValueError``; a search that runs past
     its budget is stopped and raises ``search.results.TimeBudgetExceeded``.
     """
+    if isinstance(threshold, GasConfig):
+        raise TypeError("threshold must be a real number, got a GasConfig: the third positional argument of "
+                        "grover_min(costs, key, threshold, config) is the start threshold; pass the settings as "
+                        "config=GasConfig(...)")
     if not isinstance(config, GasConfig):
         raise TypeError(f"config must be a GasConfig, got {type(config).__name__}")
     key = check_key(key)
@@ -460,5 +464,9 @@ def _stream_min(qubo):
 
 
 def durr_hoyer_bound(n_total: int) -> float:
-    """Dürr–Høyer's expected-query bound ``22.5·√N + 1.4·lg²N``."""
+    """Dürr–Høyer's expected-query bound ``22.5·√N + 1.4·lg²N`` for ``N = n_total ≥ 1`` strings (an int)."""
+    try:
+        n_total = check_int("n_total", n_total, 1)
+    except (TypeError, ValueError) as err:
+        raise type(err)(f"durr_hoyer_bound: {err} (N, the number of strings: an integer >= 1)") from None
     return 22.5 * math.sqrt(n_total) + 1.4 * math.log2(n_total) ** 2

@@ -40,7 +40,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from quantgraph._checks import (MEMORY_VARIABLE, check_int, check_normal, check_number, format_bytes, is_concrete,
-                               memory_limit_bytes)
+                               memory_limit_bytes, real_values)
 
 WHOLE_SORT_BITS = 16   # a table of at most 2**16 costs is sorted whole
 SORTED_CAP_BITS = 14   # above that, at most 2**14 costs below the pivot are sorted
@@ -53,11 +53,33 @@ TABLE_BYTES = 40       # bytes per string a simulation holds (the statevector en
 
 
 def marked_probability(marked: jax.Array, total: int, rotations: jax.Array) -> jax.Array:
-    """``sin²((2r+1)θ)`` with ``sin²θ = marked/total``."""
+    """``sin²((2r+1)θ)`` with ``sin²θ = marked/total``: ``total ≥ 1`` strings, ``0 ≤ marked ≤ total``
+    of them marked (checked where concrete, so that it stays usable inside ``jit``; outside that
+    range ``arcsin(√(marked/total))`` is NaN or a division by zero)."""
     if any(jnp.iscomplexobj(v) for v in (marked, total, rotations)):
         raise TypeError("marked_probability takes real counts and rotations, got a complex value")
+    _check_counts(marked, total, rotations)
     theta = jnp.arcsin(jnp.sqrt(marked / total))
     return jnp.sin((2 * rotations + 1) * theta) ** 2
+
+
+def _check_counts(marked, total, rotations) -> None:
+    """``marked_probability``'s arguments, each where concrete: real numbers (no strings or bools),
+    ``total ≥ 1``, ``0 ≤ marked ≤ total`` (neither NaN)."""
+    values = {}
+    for name, value in (("marked", marked), ("total", total), ("rotations", rotations)):
+        if is_concrete(value):
+            values[name] = real_values(f"marked_probability's {name}", value)
+    if "total" in values and not np.all(values["total"] >= 1):
+        raise ValueError(f"marked_probability's total (the number of strings N) must be >= 1, got {total!r}")
+    if "marked" in values:
+        high = values.get("total", np.inf)
+        with np.errstate(invalid="ignore"):
+            bad = ~((values["marked"] >= 0) & (values["marked"] <= high))
+        if np.any(bad):
+            first = float(np.broadcast_to(values["marked"], np.broadcast(values["marked"], high).shape)[bad].flat[0])
+            raise ValueError(f"marked_probability's marked (the count t of marked strings) must lie in [0, total] = "
+                             f"[0, {total!r}], got {first!r}")
 
 
 def _check_rotations(rotations):
@@ -129,18 +151,17 @@ def check_costs(costs, threshold, power_of_two: bool = False, scan_device: bool 
     table of more entries than ``bytes_per_string`` each fit in the memory limit is refused before
     it is copied (a broadcast view holds no memory of its own)."""
     on_host = not isinstance(costs, jax.Array)
-    if costs is None or isinstance(costs, str) or jnp.iscomplexobj(costs):
-        raise TypeError(f"costs must be a real array, got {'None' if costs is None else jnp.asarray(costs).dtype}")
+    if costs is None:
+        raise TypeError("costs must be a real array, got None (the table is required: ints or floats)")
+    if isinstance(costs, (str, bytes)):
+        raise TypeError(f"costs must be a real array (ints or floats), got {_shown_type(costs)}")
     if isinstance(costs, np.ndarray):  # sized before it is copied (a broadcast view holds no memory)
         need, limit = costs.size * bytes_per_string, memory_limit_bytes()
         if need > limit:
             raise ValueError(f"costs has {costs.size} entries (shape {costs.shape}): simulating them needs "
                              f"{format_bytes(need)} ({bytes_per_string} bytes each), more than the memory limit of "
                              f"{format_bytes(limit)} (half the RAM, or {MEMORY_VARIABLE}); use a smaller table")
-    costs = jnp.asarray(costs)
-    if costs.dtype == jnp.bool_:
-        raise TypeError("costs must be real numbers, got a bool array (True/False are no costs): pass "
-                        "floats, e.g. costs.astype(float) if 0/1 costs are meant")
+    costs = _real_costs(costs, on_host)
     n_total = costs.shape[0] if costs.ndim == 1 else 0
     if costs.ndim != 1 or n_total < (2 if power_of_two else 1) or (power_of_two and n_total & (n_total - 1)):
         want = "2**n entries (n >= 1)" if power_of_two else "at least one entry"
@@ -154,10 +175,44 @@ def check_costs(costs, threshold, power_of_two: bool = False, scan_device: bool 
     return costs, check_threshold(threshold)
 
 
+def _shown_type(value) -> str:
+    return "None" if value is None else f"{type(value).__name__} {value!r}"[:120]
+
+
+def _real_costs(costs, on_host: bool) -> jax.Array:
+    """A table as a JAX array of real numbers, by ``_checks.real_values``' rule where it is on the host
+    (lists, numpy: strings, bools, objects refused; float32 kept); integers must be float64 exactly
+    (``|v| ≤ 2**53`` or a float64), which is read back from a 64-bit integer JAX array too."""
+    if on_host:
+        if isinstance(costs, np.ndarray) and costs.dtype == np.float32:
+            return jnp.asarray(costs)
+        if isinstance(costs, np.ndarray) and (costs.dtype == np.bool_ or np.iscomplexobj(costs)):
+            return _real_costs(jnp.asarray(costs), False)   # the messages of a JAX table
+        return jnp.asarray(real_values("costs", costs, exact_integers=True))
+    if jnp.iscomplexobj(costs):
+        raise TypeError(f"costs must be a real array, got {costs.dtype}")
+    if costs.dtype == jnp.bool_:
+        raise TypeError("costs must be real numbers, got a bool array (True/False are no costs): pass "
+                        "floats, e.g. costs.astype(float) if 0/1 costs are meant")
+    if is_concrete(costs) and jnp.issubdtype(costs.dtype, jnp.integer) and costs.dtype.itemsize >= 8:
+        real_values("costs", np.asarray(costs), exact_integers=True)   # an integer table: read back, not a hot path
+    return costs
+
+
 def check_threshold(threshold) -> jax.Array:
-    """``τ`` checked: a real scalar, not NaN, as float64."""
-    if threshold is None or isinstance(threshold, str) or jnp.iscomplexobj(threshold):
-        raise TypeError(f"threshold must be a real number, got {threshold!r}")
+    """``τ`` checked: a real scalar (not a bool, a string or another object; an integer one that a float64
+    holds exactly), not NaN, as float64."""
+    if isinstance(threshold, jax.core.Tracer):
+        if jnp.iscomplexobj(threshold) or threshold.dtype == jnp.bool_:
+            raise TypeError(f"threshold must be a real number, got a traced {threshold.dtype} value")
+    else:
+        if threshold is None or isinstance(threshold, (str, bytes)) or np.iscomplexobj(threshold):
+            raise TypeError(f"threshold must be a real number, got {_shown_type(threshold)}")
+        try:
+            threshold = real_values("threshold", threshold, exact_integers=True)
+        except TypeError:
+            raise TypeError(f"threshold must be a real number (an int or a float; not a bool), got "
+                            f"{_shown_type(threshold)}") from None
     threshold = jnp.asarray(threshold, jnp.float64)
     if threshold.ndim != 0:
         raise ValueError(f"threshold must be a scalar, got shape {tuple(threshold.shape)}")

@@ -28,7 +28,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph._checks import as_float_array, check_qubo_coefficients, check_shape, check_window_size, is_concrete, real_numpy
+from quantgraph._checks import (as_real_array, check_qubo_coefficients, check_qubo_magnitude, check_shape,
+                               check_window_size, is_concrete, real_numpy)
 from quantgraph.model.costs import symmetric_part
 from quantgraph.model.encoding import bits_from_index
 from quantgraph.window.spec import Window, as_window, check_state
@@ -50,16 +51,20 @@ class Qubo(NamedTuple):
 
 
 def make_qubo(Q, q, c=0.0) -> Qubo:
-    """A checked ``Qubo``: finite entries, none nonzero below ``2**-970`` (``check_qubo_coefficients``:
-    then no string's cost is subnormal, which XLA would flush to 0), ``Q`` ``(n, n)`` and ``q`` ``(n,)``, ``n ≥ 1``."""
-    Q = as_float_array("Q", Q, ndim=2)
-    q = as_float_array("q", q, ndim=1)
-    c = as_float_array("c", c, ndim=0)
+    """A checked ``Qubo``: real numbers (ints, floats, Fractions; strings and bools refused, the rule of
+    every graph weight: ``_checks.real_values``), finite, none nonzero below ``2**-970``
+    (``check_qubo_coefficients``: then no string's cost is subnormal, which XLA would flush to 0), magnitudes
+    ``|c| + Σ|q| + Σ|Q|`` below ``1e300`` (``check_qubo_magnitude``: then no cost overflows), ``Q`` ``(n, n)``
+    and ``q`` ``(n,)``, ``n ≥ 1``."""
+    Q = as_real_array("Q", Q, ndim=2)
+    q = as_real_array("q", q, ndim=1)
+    c = as_real_array("c", c, ndim=0)
     for name, part in (("Q", Q), ("q", q), ("c", c)):
         check_qubo_coefficients(name, part)
     if q.shape[0] == 0:
         raise ValueError("q must have at least one entry (a QUBO of at least one bit)")
     check_shape("Q", Q, ((q.shape[0], q.shape[0]),))
+    check_qubo_magnitude(Q, q, c, "make_qubo")
     return Qubo(Q, q, c)
 
 
@@ -228,7 +233,11 @@ def _window_qubo(problem, x, t, window):
 def window_qubo_traced(problem, x, t, window: Window | int) -> Qubo:
     """``window_qubo`` without checks, for use inside ``jit``/``scan`` (``window`` a ``Window``
     or ``N_c``); a traced ``t`` that starts no window gets ``c = +inf``, so that
-    ``all_costs_traced`` gives every string ``+inf`` (the checked ``all_costs`` refuses it)."""
+    ``all_costs_traced`` gives every string ``+inf`` (the checked ``all_costs`` refuses it).
+    The scan runs over the window's longest span, ``Window.longest(T)`` (``min(N_p, T)``) steps,
+    not all ``T``: a window predicts ``e_t − t ≤ min(N_p, T)`` steps, and the steps past its end
+    leave every carry as it is (adding ``0.0`` to sums that start at ``+0.0`` never changes a
+    bit), so the result is the same bit for bit and a closed loop's windows cost ``O(T·N_p)``."""
     window = as_window(window)
     n_c = window.control_horizon
     A, B = problem.system.A, problem.system.B

@@ -211,9 +211,13 @@ def test_streaming_refuses_before_any_work(rng, monkeypatch):
     with pytest.raises(ValueError, match="streaming a window of 20 bits needs .* the memory limit is 65536 bytes"):
         qg.grover_min(qubo, KEYS[0], config=GasConfig(engine="streaming"))
     monkeypatch.delenv("QUANTGRAPH_MAX_BYTES")
-    huge = qg.make_qubo(np.full((20, 20), 1e299), np.zeros(20), 0.0)
+    with pytest.raises(ValueError, match="could overflow"):   # make_qubo refuses it (|.| sum 4e301 >= 1e300)
+        qg.make_qubo(np.full((20, 20), 1e299), np.zeros(20), 0.0)
+    huge = qg.Qubo(jnp.full((20, 20), 1e299), jnp.zeros(20), jnp.asarray(0.0))   # built unchecked
     with pytest.raises(ValueError, match="could overflow"):
         qg.grover_min(huge, KEYS[0], config=GasConfig(engine="streaming"))
+    with pytest.raises(ValueError, match="could overflow"):   # the stream's own check, on the same rule
+        streaming.check_stream(20, Streaming(), "grover_min", qubo=huge)
     with pytest.raises(ValueError, match="more than the streaming engine's 44"):
         streaming.check_stream(45, Streaming(), "grover_min")
     assert Streaming(time_budget=np.int64(3)).time_budget == 3

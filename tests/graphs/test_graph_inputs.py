@@ -485,7 +485,9 @@ def test_huge_inputs_are_sized_before_they_are_copied_or_scanned(kind, name, bui
     start = time.perf_counter()
     with pytest.raises(ValueError, match=match):
         build(kind)
-    assert time.perf_counter() - start < 0.5
+    # scanning or copying any of these views takes hours; a size check takes microseconds (plus scipy's
+    # import on a first call, 0.2 s idle and 0.6 s measured on a loaded machine): 5 s tells them apart
+    assert time.perf_counter() - start < 5.0
 
 
 @pytest.mark.parametrize("kind", [qg.WeightedDigraph, qg.WeightedDAG])

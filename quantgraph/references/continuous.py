@@ -202,6 +202,53 @@ def receding_horizon_optimum(problem, control_horizon: int | Window, prediction_
     return Reference(xs, us, cost, worst)
 
 
+def _draws(name: str, draws, rows: int, n_x: int) -> np.ndarray:
+    """Given noise draws ``(rows, n_x)`` (``None``: zeros), checked."""
+    if draws is None:
+        return np.zeros((rows, n_x))
+    out = np.asarray(draws, dtype=float)
+    if out.shape != (rows, n_x):
+        raise ValueError(f"{name} must be draws of shape ({rows}, {n_x}) (one row per "
+                         f"{'step' if name == 'process' else 'window'}), got shape {out.shape}")
+    if not np.all(np.isfinite(out)):
+        raise ValueError(f"{name} draws must be finite (no NaN or inf)")
+    return out
+
+
+def receding_horizon_closed_loop(problem, control_horizon: int | Window, prediction_horizon: int | None = None,
+                                 terminal: bool = True, plant=None, process=None, measured=None) -> Reference:
+    """``receding_horizon_optimum`` run apart from its model, under given noise draws (the loop of
+    ``solver.feedback`` with IPOPT's continuous windows): window ``t`` plans on ``problem.system``
+    from the measured state ``y_t = x_t + v_t`` (``v_t = measured[t]``, ``(W, n_x)``), its first
+    input (the last window's whole plan) drives ``plant`` (``None``: the model), and
+    ``x_{k+1} = plant.step(x_k, u_k) + w_k`` (``w_k = process[k]``, ``(T, n_x)``); ``None`` draws
+    are zeros.  Returns the true states, the applied inputs, their cost ``J(xs, us)`` and the
+    worst IPOPT status; a window IPOPT fails on raises ``SolveError``."""
+    from quantgraph.model.problem import trajectory_cost
+
+    window = as_window(control_horizon, prediction_horizon, terminal)
+    T, n_x = problem.horizon, problem.n_states
+    window.check(problem, 0)
+    starts = window.starts(T)
+    plant = problem.system if plant is None else plant
+    if (plant.n_states, plant.n_inputs) != (n_x, problem.n_inputs):
+        raise ValueError(f"plant must have the model's sizes (n_states = {n_x}, n_inputs = {problem.n_inputs}), "
+                         f"got n_states = {plant.n_states}, n_inputs = {plant.n_inputs}")
+    w, v = _draws("process", process, T, n_x), _draws("measured", measured, len(starts), n_x)
+    x = np.asarray(problem.x0, dtype=float)
+    xs, applied, statuses = [x], [], []
+    for i, t in enumerate(starts):
+        plan, _, status = _solve_window(problem, x + v[i], t, window)
+        statuses.append(status)
+        for u in (plan if t == starts[-1] else plan[:1]):
+            x = np.asarray(plant.step(x, u), dtype=float) + w[len(applied)]
+            applied.append(u)
+            xs.append(x)
+    xs, us = np.stack(xs), np.stack(applied)
+    worst = "Solve_Succeeded" if all(s == "Solve_Succeeded" for s in statuses) else "Solved_To_Acceptable_Level"
+    return Reference(xs, us, float(trajectory_cost(problem, xs, us)), worst)
+
+
 def continuous_dynamics(system, dt: float | None = None):
     """``ẋ = f(x, u)`` on CasADi symbols: the cart pole's ODE, or ``A_c x + B_c u`` of a
     ``LinearSystem`` recovered from its zero-order hold with step ``dt``:

@@ -16,7 +16,14 @@ the loop without them):
     mass, ±20 % pole length, and on the point-mass model: the swing-up rate over seeds.
 (c) ``noise``: process noise (added to the plant's state every step) and sensor noise (added to
     the state every window plans from), isotropic, ``σ`` at three levels, on both systems, against
-    the noise-free loop: final state, cost, swing-up rate.
+    the noise-free loop: final state, cost, swing-up rate.  On the double integrator also against
+    the CasADi reference re-planned in closed loop (part ``reference``:
+    ``references.continuous.receding_horizon_closed_loop``, continuous inputs, IPOPT's windows)
+    under the same draws as the quantgraph loop of the same seed (``loop_noise`` of its key), and
+    noise-free (one cell, ``kind = "none"``: ``receding_horizon_optimum``'s loop, the precision
+    study's reference).  The cart pole has none: its CasADi receding loop from zero input takes
+    about 30 s a loop here and, noise-free, ends in a local optimum that does not swing up
+    (θ_T ≈ 0.71 rad).
 
 Swung up: ``|wrap(θ_T)| < 0.05`` rad and ``|θ̇_T| < 0.5`` rad/s (``paper.swung_up``); the double
 integrator's final error is ``|x_T − (1, 0)|``.  ``NAME.md`` holds a verdict per feedback claim of
@@ -45,7 +52,7 @@ from quantgraph.search.gas import GasConfig
 from quantgraph.solver.batch import solve_batch
 from quantgraph.solver.config import QuantGraphConfig
 from quantgraph.solver.local import local_stage_traced
-from quantgraph.solver.receding import _segments, solve, window_choice
+from quantgraph.solver.receding import _segments, loop_noise, solve, window_choice
 from quantgraph.solver.results import excess_costs
 from quantgraph.studies.common import Study, markdown_table, seed_keys, window_bytes
 from quantgraph.studies.paper import cart_pole_setup, double_integrator_setup, swung_up, wrap_angle
@@ -84,7 +91,15 @@ def _quick_grid() -> list[dict]:
     cells += [{"part": "plant", "system": "cart-pole", "quick": True, "plant": label, "pole_mass_factor": mass,
                "length_factor": length, "model": model, "seed": s}
               for label, mass, length, model in QUICK_PLANTS for s in seeds]
+    cells += _reference_cells(system, True, [("sensor", NOISE_LEVELS[1])], seeds)
     return cells
+
+
+def _reference_cells(system: str, quick: bool, noises, seeds) -> list[dict]:
+    """The CasADi closed loop's cells: noise-free (one seed: it draws nothing) and per ``(kind, level)``."""
+    cells = [{"part": "reference", "system": system, "quick": quick, "kind": "none", "level": 0.0, "seed": 0}]
+    return cells + [{"part": "reference", "system": system, "quick": quick, "kind": kind, "level": level, "seed": s}
+                    for kind, level in noises for s in seeds]
 
 
 def _full_grid() -> list[dict]:
@@ -101,6 +116,9 @@ def _full_grid() -> list[dict]:
         for kind in ("process", "sensor"):
             cells += [{"part": "noise", "system": system, "quick": quick, "kind": kind, "level": level, "seed": s}
                       for level in NOISE_LEVELS for s in seeds]
+    # after every earlier cell (a resumed sweep computes only these): the CasADi closed loop where one exists
+    noises = [(kind, level) for kind in ("process", "sensor") for level in NOISE_LEVELS]
+    cells += _reference_cells("double-integrator", quick, noises, range(SEEDS["double-integrator"]))
     return cells
 
 
@@ -134,7 +152,7 @@ def _plant(config: dict, problem):
 def _noises(config: dict, n_x: int):
     """``(process, sensor)`` covariances: ``σ² I`` for the cell's kind, zeros otherwise."""
     zero = np.zeros((n_x, n_x))
-    if config["part"] != "noise":
+    if config["part"] not in ("noise", "reference") or config["kind"] == "none":
         return zero, zero
     sigma = config["level"] ** 2 * np.eye(n_x)
     return (sigma, zero) if config["kind"] == "process" else (zero, sigma)
@@ -198,7 +216,46 @@ def _excess_mean(excess) -> float | None:
     return float(finite.mean()) if finite.size else None
 
 
+def reference_draws(config: dict, seed: int):
+    """``(process (T, n_x), measured (W, n_x))``: the draws the quantgraph loop of ``seed`` under the
+    cell's noise (``_noises``) makes (``solver.receding.loop_noise`` of its key)."""
+    problem, solver_config = _setup(config["system"], config["quick"])
+    n_windows = len(solver_config.window.starts(problem.horizon))
+    process, sensor = _noises(config, problem.n_states)
+    _, w, v = loop_noise(problem, jax.random.key(int(seed)), n_windows, None, process, sensor)
+    return np.asarray(w), np.asarray(v)
+
+
+def _reference_evaluate(config: dict, seeds: list) -> list[dict]:
+    """The CasADi receding-horizon loop, continuous inputs, re-planned in closed loop under each
+    seed's draws (``reference_draws``; none for ``kind = "none"``) on the model."""
+    from quantgraph.references.continuous import receding_horizon_closed_loop
+    from quantgraph.search.results import SolveError
+
+    system = config["system"]
+    problem, solver_config = _setup(system, config["quick"])
+    out = []
+    for seed in seeds:
+        w, v = reference_draws(config, seed) if config["kind"] != "none" else (None, None)
+        start = time.perf_counter()
+        try:
+            ref = receding_horizon_closed_loop(problem, solver_config.window, process=w, measured=v)
+        except SolveError as err:
+            out.append({"cost": None, "final_state": [], "final_error": None, "status": str(err),
+                        "seconds": time.perf_counter() - start})
+            continue
+        final = ref.xs[-1]
+        record = {"cost": ref.cost, "final_state": final.tolist(), "final_error": _final_error(system, final),
+                  "status": ref.status, "seconds": time.perf_counter() - start}
+        if system == "cart-pole":
+            record["swung_up"] = bool(swung_up(final))
+        out.append(record)
+    return out
+
+
 def _evaluate(config: dict, seeds: list) -> list[dict]:
+    if config["part"] == "reference":
+        return _reference_evaluate(config, seeds)
     system, quick = config["system"], config["quick"]
     problem, solver_config = _setup(system, quick)
     if config["part"] == "search" or quick:
@@ -240,9 +297,17 @@ FIELDS = {"cost": "number", "reference_cost?": "number", "final_state": "numbers
           "miss_rate": "number", "excess_mean": "number", "window_missed": "numbers", "feasible": "bool",
           "seconds": "number", "swung_up?": "bool", "open_cost?": "number", "open_final_state?": "numbers",
           "open_final_error?": "number", "open_miss_rate?": "number", "open_swung_up?": "bool"}
+REFERENCE_FIELDS = {"cost": "number", "final_state": "numbers", "final_error": "number", "status": "text",
+                    "seconds": "number", "swung_up?": "bool"}
+
+
+def _fields(cell: dict) -> dict:
+    return REFERENCE_FIELDS if cell["part"] == "reference" else FIELDS
 
 
 def _memory(config: dict, batch: int) -> int:
+    if config["part"] == "reference":   # IPOPT on one window at a time
+        return 0
     problem, solver_config = _setup(config["system"], config["quick"])
     n_windows = len(solver_config.window.starts(problem.horizon))
     bits = max(solver_config.distinct_bits(n_windows)) * problem.n_inputs * solver_config.control_horizon
@@ -300,20 +365,42 @@ def _plant_rows(rows):
     return out
 
 
+def _reference_columns(rows, system, kind, level, loops: dict) -> dict:
+    """The CasADi closed loop's numbers for a noise row (empty where it has no cells): its mean cost
+    and final error over the seeds IPOPT solved, how many it failed, and the quantgraph loop's cost
+    over it, ``J_qg/J_ref − 1`` per seed (paired: the same draws; noise-free, the one reference
+    against every quantgraph seed), averaged."""
+    refs = {c["seed"]: r for c, r in rows if c["part"] == "reference" and c["system"] == system
+            and c["kind"] == kind and c["level"] == level}
+    if not refs:
+        return {}
+    solved = [r for r in refs.values() if r["cost"] is not None]
+    pairs = [(loops[s]["cost"], (refs[s] if kind != "none" else refs[0])["cost"]) for s in loops
+             if kind == "none" or s in refs]
+    ratios = [j / ref - 1 for j, ref in pairs if ref is not None]
+    return {"reference_seeds": len(refs), "reference_failed": len(refs) - len(solved),
+            "reference_cost": _mean(solved, "cost"), "reference_final_error": _mean(solved, "final_error"),
+            "reference_swung_up": _rate(solved, "swung_up"),
+            "cost_vs_reference": float(np.mean(ratios)) if ratios else None}
+
+
 def _noise_rows(rows):
     out = []
     for system in SYSTEMS:
-        base = [r for c, r in rows if c["part"] == "search" and c["system"] == system and c["miss"] == "ideal"]
+        base = [(c, r) for c, r in rows if c["part"] == "search" and c["system"] == system and c["miss"] == "ideal"]
         if base:
-            out.append({"system": system, "kind": "none", "level": 0.0, "seeds": len(base), "cost": _mean(base, "cost"),
-                        "final_error": _mean(base, "final_error"), "swung_up": _rate(base, "swung_up"),
-                        "feasible": _rate(base, "feasible")})
+            rs = [r for _, r in base]
+            out.append({"system": system, "kind": "none", "level": 0.0, "seeds": len(rs), "cost": _mean(rs, "cost"),
+                        "final_error": _mean(rs, "final_error"), "swung_up": _rate(rs, "swung_up"),
+                        "feasible": _rate(rs, "feasible"),
+                        **_reference_columns(rows, system, "none", 0.0, {c["seed"]: r for c, r in base})})
         cells = [(c, r) for c, r in rows if c["part"] == "noise" and c["system"] == system]
         for kind, level in dict.fromkeys((c["kind"], c["level"]) for c, _ in cells):
-            rs = [r for c, r in cells if c["kind"] == kind and c["level"] == level]
+            loops = {c["seed"]: r for c, r in cells if c["kind"] == kind and c["level"] == level}
+            rs = list(loops.values())
             out.append({"system": system, "kind": kind, "level": level, "seeds": len(rs), "cost": _mean(rs, "cost"),
                         "final_error": _mean(rs, "final_error"), "swung_up": _rate(rs, "swung_up"),
-                        "feasible": _rate(rs, "feasible")})
+                        "feasible": _rate(rs, "feasible"), **_reference_columns(rows, system, kind, level, loops)})
     return out
 
 
@@ -385,21 +472,53 @@ def _verdicts(search, plants, noise) -> list[str]:
                              + f": {what}" + (f" (noise-free {clean['final_error']:.2g})" if clean and system ==
                                               "double-integrator" else f" (noise-free {_pct(clean['swung_up'], 0)})"
                                               if clean else ""))
+        compared = [r for r in noise if r.get("reference_seeds")]
+        reference_part = ""
+        if compared:
+            reference_part = (" Against the CasADi receding-horizon loop (continuous inputs, IPOPT's windows) "
+                              "re-planned in closed loop under the same draws as the quantgraph loop of each seed "
+                              "(quantgraph vs CasADi, mean final error and cost, and quantgraph's cost over CasADi's, "
+                              "seed by seed): "
+                              + "; ".join(_reference_phrase(r) for r in compared) + ".")
         plant_part = ""
         if plants:
             plant_part = (" Model mismatch (cart pole planned on the nominal model): swung up " + "; ".join(
                 f"{r['plant']} {_pct(r['swung_up'], 0)}" for r in plants) + ".")
         lines.append("Claim 3 (future work: robustness to sensor noise and hardware imperfections), measured: "
-                     + "; ".join(parts) + "." + plant_part + " Hardware imperfections are claim 2's f < 1 rows.")
+                     + "; ".join(parts) + "." + reference_part + plant_part
+                     + " Hardware imperfections are claim 2's f < 1 rows.")
     return lines
+
+
+def _reference_phrase(r: dict) -> str:
+    what = "noise-free" if r["kind"] == "none" else f"{r['kind']} σ = {r['level']:g}"
+    failed = (f", IPOPT failed on {r['reference_failed']} of {r['reference_seeds']} loops" if r["reference_failed"]
+              else "")
+    if r["reference_cost"] is None:
+        return f"{r['system']} {what}: IPOPT failed on every loop"
+    return (f"{r['system']} {what}: final error {r['final_error']:.2g} vs {r['reference_final_error']:.2g}, cost "
+            f"{r['cost']:.5g} vs {r['reference_cost']:.5g} ({_signed(r['cost_vs_reference'])}){failed}")
+
+
+def _reference_rows(rows) -> list[dict]:
+    """Every CasADi closed-loop configuration: its seeds, mean cost and final error (of the loops IPOPT solved)."""
+    cells = [(c, r) for c, r in rows if c["part"] == "reference"]
+    out = []
+    for system, kind, level in dict.fromkeys((c["system"], c["kind"], c["level"]) for c, _ in cells):
+        rs = [r for c, r in cells if (c["system"], c["kind"], c["level"]) == (system, kind, level)]
+        solved = [r for r in rs if r["cost"] is not None]
+        out.append({"system": system, "kind": kind, "level": level, "seeds": len(rs), "failed": len(rs) - len(solved),
+                    "cost": _mean(solved, "cost"), "final_error": _mean(solved, "final_error"),
+                    "seconds": _mean(rs, "seconds")})
+    return out
 
 
 def _summarize(rows: list) -> dict:
     search, plants, noise = _search_rows(rows), _plant_rows(rows), _noise_rows(rows)
     verdicts = _verdicts(search, plants, noise)
     conclusion = "Feedback (receding-horizon loop under imperfection): " + " ".join(verdicts)
-    return {"search": search, "plants": plants, "noise": noise, "verdicts": verdicts, "conclusion": conclusion,
-            "cart_pole_dt": CART_POLE_DT}
+    return {"search": search, "plants": plants, "noise": noise, "references": _reference_rows(rows),
+            "verdicts": verdicts, "conclusion": conclusion, "cart_pole_dt": CART_POLE_DT}
 
 
 def _table(summary: dict) -> str:
@@ -415,14 +534,22 @@ def _table(summary: dict) -> str:
                              "|wrap θ_T|", "in box"],
                             [[r["plant"], r["seeds"], _pct(r["swung_up"]), r["cost"], r["final_error"],
                               _pct(r["feasible"])] for r in summary["plants"]])
-    noise = markdown_table(["system", "noise", "σ", "seeds", "cost", "final error", "swung up", "in box"],
+    noise = markdown_table(["system", "noise", "σ", "seeds", "cost", "final error", "swung up", "in box",
+                            "CasADi closed loop: cost", "final error", "quantgraph cost / CasADi − 1"],
                            [[r["system"], r["kind"], r["level"], r["seeds"], r["cost"], r["final_error"],
-                             _pct(r["swung_up"]), _pct(r["feasible"])] for r in summary["noise"]])
+                             _pct(r["swung_up"]), _pct(r["feasible"]), r.get("reference_cost"),
+                             r.get("reference_final_error"), _signed(r.get("cost_vs_reference"))]
+                            for r in summary["noise"]])
     return (f"Cart pole at dt = {summary['cart_pole_dt']} (the paper's setting that swings up). Final error: "
             "|x_T − (1, 0)| (double integrator), |wrap θ_T| (cart pole). Excess: mean cost over the exhaustive "
             "loop's J* − 1; repaired: 1 − excess closed / excess open.\n\n"
             "## (a) Search errors: closed loop vs its open-loop twin\n\n" + search
-            + "\n\n## (b) Model mismatch\n\n" + plants + "\n\n## (c) Process and sensor noise\n\n" + noise
+            + "\n\n## (b) Model mismatch\n\n" + plants + "\n\n## (c) Process and sensor noise\n\n"
+            + "The CasADi closed loop: the continuous-control receding-horizon reference (IPOPT's windows, the "
+            "precision study's), re-planned from each measured state under the same noise draws as the quantgraph "
+            "loop of the same seed, its continuous first input applied (double integrator only: the cart pole's "
+            "CasADi receding loop does not swing up from zero input). quantgraph cost / CasADi − 1: the mean over "
+            "seeds of the paired ratio.\n\n" + noise
             + "\n\n## Verdicts\n\n" + "\n\n".join(f"- {v}" for v in summary["verdicts"]))
 
 
@@ -450,6 +577,11 @@ def _figure(summary: dict, path: Path) -> Path:
             if rs:
                 axes[2].plot([r["level"] for r in rs], [r["final_error"] for r in rs], marker + style,
                              label=f"{system}, {kind}")
+            rs = [r for r in summary["noise"] if r["system"] == system and r["kind"] == kind
+                  and r.get("reference_final_error") is not None]
+            if rs:
+                axes[2].plot([r["level"] for r in rs], [r["reference_final_error"] for r in rs], marker + ":",
+                             mfc="none", color="gray", label=f"{system}, {kind}, CasADi closed loop")
         clean = [r for r in summary["noise"] if r["system"] == system and r["kind"] == "none"]
         if clean and clean[0]["final_error"] > 1e-6:   # the double integrator's noise-free loop ends on target
             axes[2].axhline(clean[0]["final_error"], color="gray", lw=0.6, label=f"{system}, noise-free")
@@ -458,4 +590,4 @@ def _figure(summary: dict, path: Path) -> Path:
     return _save(fig, path)
 
 
-STUDY = Study("feedback", _grid, _evaluate, _summarize, _memory, _table, _figure, lambda cell: FIELDS, batch=10)
+STUDY = Study("feedback", _grid, _evaluate, _summarize, _memory, _table, _figure, _fields, batch=10)

@@ -48,9 +48,10 @@ def _shown(value: Any, limit: int = 80) -> str:
 
 
 def as_float_array(name: str, value: Any, ndim: int | tuple[int, ...] | None = None) -> jax.Array:
-    """``value`` as a float64 JAX array; refuse NaN/inf, complex, non-numbers, wrong ndim."""
+    """``value`` as a float64 JAX array; refuse NaN/inf, complex, non-numbers (strings and bools too:
+    ``real_values``' rule), wrong ndim."""
     if is_concrete(value):
-        arr = real_numpy(name, value)
+        arr = real_values(name, value)
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"{name} must be finite (no NaN or inf), got {arr!r}")
         out = jnp.asarray(arr)

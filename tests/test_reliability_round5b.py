@@ -334,3 +334,20 @@ def test_consistent_closure_still_lowers_a_bound_and_keeps_inf():
                                   [0.5, 1.0, 0.0])
     with pytest.raises(TypeError, match="needs a WeightedDigraph"):
         qg.consistent_closure("graph", [0.0])
+
+
+@pytest.mark.parametrize("build, match", [
+    (lambda: qg.QuadraticCost(Q=[["1", "0"], ["0", "1"]], R=[[1.0]]), r"Q must be real numbers .*strings"),
+    (lambda: qg.QuadraticCost(Q=np.eye(2, dtype=bool), R=[[1.0]]), r"Q must be real numbers, got booleans"),
+    (lambda: qg.TrajectoryProblem(qg.double_integrator(0.1), qg.QuadraticCost(np.eye(2), [[1.0]]),
+                                  qg.ControlGrid(-1.0, 1.0, 2), 4, np.array(["1", "0"])), r"x0 must be real numbers"),
+    (lambda: qg.TrajectoryProblem(qg.double_integrator(0.1), qg.QuadraticCost(np.eye(2), [[1.0]]),
+                                  qg.ControlGrid(-1.0, 1.0, 2), 4, (True, False)), r"x0 must be real numbers, got booleans"),
+    (lambda: qg.TrajectoryProblem(qg.double_integrator(0.1), qg.QuadraticCost(np.eye(2), [[1.0]]),
+                                  qg.ControlGrid(-1.0, 1.0, 2), 4, (0.0, 0.0), state_bounds=(["-1", "-1"], [1, 1])),
+     r"state_bounds lower must be real numbers"),
+])
+def test_costs_and_problems_refuse_strings_and_bools_as_numbers(build, match):
+    """The hostile review's C3 on costs and problems: '1' was read as 1.0 and True as 1.0."""
+    with pytest.raises(TypeError, match=match):
+        build()

@@ -13,7 +13,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph._checks import as_float_array, check_int, check_shape, is_concrete, pytree_dataclass, real_numpy, set_field
+from quantgraph._checks import (as_float_array, check_int, check_shape, is_concrete, pytree_dataclass,
+                               real_values, set_field)
 from quantgraph.model.costs import Scales, check_cost, check_scales
 from quantgraph.model.encoding import ControlGrid
 from quantgraph.model.systems import check_linearity, check_step, check_system, linearity_points
@@ -188,7 +189,7 @@ def _bounds(bounds, n_x: int, x0: jax.Array):
         return out
     out = []
     for name, b in (("lower", lower), ("upper", upper)):
-        arr = real_numpy(f"state_bounds {name}", b)
+        arr = real_values(f"state_bounds {name}", b)
         arr = np.broadcast_to(arr, (n_x,)) if arr.ndim == 0 else arr
         if arr.shape != (n_x,) or np.any(np.isnan(arr)):
             raise ValueError(f"state_bounds {name} must be {n_x} numbers (inf allowed, not NaN), got {b!r}")

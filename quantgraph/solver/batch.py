@@ -27,6 +27,7 @@ BATCH_AXIS = "batch"  # the name of the 1-D device mesh's axis
 
 def _widths(problem: TrajectoryProblem, config: QuantGraphConfig) -> list[int]:
     """Bits of every distinct window searched: the global stage's, then the local stage's."""
+    config = config.for_problem(problem)
     n_windows = len(config.window.starts(problem.horizon))
     widths = [b * problem.n_inputs * config.control_horizon for b in config.distinct_bits(n_windows)]
     if config.local_bits is not None:
@@ -37,6 +38,7 @@ def _widths(problem: TrajectoryProblem, config: QuantGraphConfig) -> list[int]:
 def one_key_at_a_time(problem: TrajectoryProblem, config: QuantGraphConfig, memory_limit: int | None = None) -> bool:
     """Whether a batch runs its keys one after another (``lax.map``): a window is streamed
     (under ``memory_limit``, ``search.gas.streams``) or wider than the engine's ``vmap_bits``."""
+    config = config.for_problem(problem)
     limit = config.gas.search_engine.vmap_bits
     n_windows = len(config.window.starts(problem.horizon))
     streamed = any(streams_window(problem, config, bits * problem.n_inputs * config.control_horizon, memory_limit)
@@ -47,6 +49,7 @@ def one_key_at_a_time(problem: TrajectoryProblem, config: QuantGraphConfig, memo
 def batch_bytes(problem: TrajectoryProblem, config: QuantGraphConfig, n_keys: int, devices: int = 1) -> int:
     """Bytes ``solve_batch`` over ``n_keys`` keys holds at once on ``devices`` devices (an upper
     estimate, checked against XLA's memory analysis in the tests); ``problem`` is one element."""
+    config = config.for_problem(problem)
     n_windows = len(config.window.starts(problem.horizon))
     n_x, n_u, T = problem.n_states, problem.n_inputs, problem.horizon
     rolled = not (problem.is_lti_quadratic and problem.state_bounds is None)
@@ -98,6 +101,7 @@ def solve_batch(problem: TrajectoryProblem, keys, config: QuantGraphConfig = Qua
     n_problems = problem_batch_size(problem)
     element = first_element(problem) if n_problems is not None else problem
     check_config(element, config, search, check)
+    config = config.for_problem(element)   # global_bits=None: the grid's bits
     check_search(search, check, throw, config, element)
     plant = check_plant(plant, element.system, element.x0, element.grid.u_min)
     feedback = (plant, check_noise("process_noise", process_noise, element.n_states),

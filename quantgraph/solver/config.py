@@ -47,7 +47,9 @@ class QuantGraphConfig:
 
     Args:
       local_bits: ``M_loc`` bits per input of the local stage, or ``None`` (no local stage).
-      global_bits: ``M`` of the global stage: one int, or one per window start
+      global_bits: ``M`` of the global stage: ``None`` (default: the problem grid's
+        ``ControlGrid.bits``), one int (overrides the grid's bits: the windows are
+        ``M·n_u·N_c`` bits over the grid's bounds), or one per window start
         ``t = 0 … T − N_c`` (a tuple).
       control_horizon: ``N_c``.
       policy: ``"paper"``, ``"shifted"``, ``"cold"`` or any policy object
@@ -70,7 +72,7 @@ class QuantGraphConfig:
     """
 
     local_bits: int | None = None
-    global_bits: int | tuple[int, ...] = 6
+    global_bits: int | tuple[int, ...] | None = None
     control_horizon: int = 2
     policy: str | object = "shifted"
     gas: GasConfig = GasConfig()
@@ -90,7 +92,7 @@ class QuantGraphConfig:
                 check_int("global_bits entry", b, 1, 31) for b in self.global_bits))
             if not self.global_bits:
                 raise ValueError("global_bits must not be empty")
-        else:
+        elif self.global_bits is not None:
             check_int("global_bits", self.global_bits, 1, 31)
         if not (is_policy(self.policy) or (isinstance(self.policy, str) and self.policy in POLICIES)):
             raise ValueError(f"policy must be one of {POLICIES} or a policy object (solver.policies), "
@@ -118,7 +120,15 @@ class QuantGraphConfig:
         """The policy object (``solver.policies``)."""
         return POLICY_OBJECTS[self.policy] if isinstance(self.policy, str) else self.policy
 
+    def for_problem(self, problem) -> "QuantGraphConfig":
+        """This config with ``global_bits=None`` made the problem grid's bits (itself otherwise)."""
+        if self.global_bits is not None:
+            return self
+        return dataclasses.replace(self, global_bits=problem.grid.bits)
+
     def bits_per_window(self, n_windows: int) -> tuple[int, ...]:
+        """``M`` of each window start."""
+        _check_resolved(self)
         if isinstance(self.global_bits, tuple):
             if len(self.global_bits) != n_windows:
                 raise ValueError(f"global_bits has {len(self.global_bits)} entries; the horizon has "
@@ -128,9 +138,16 @@ class QuantGraphConfig:
 
     def distinct_bits(self, n_windows: int) -> list[int]:
         """The distinct ``M`` of ``bits_per_window(n_windows)``, sorted, without building it."""
+        _check_resolved(self)
         if isinstance(self.global_bits, tuple):
             return sorted(set(self.bits_per_window(n_windows)))
         return [self.global_bits]
+
+
+def _check_resolved(config: QuantGraphConfig) -> None:
+    if config.global_bits is None:
+        raise ValueError("global_bits=None stands for the problem grid's bits: use config.for_problem(problem) "
+                         "(solve, solve_batch and the checks do)")
 
 
 def check_config(problem: TrajectoryProblem, config: QuantGraphConfig, search: str = "gas",
@@ -143,6 +160,7 @@ def check_config(problem: TrajectoryProblem, config: QuantGraphConfig, search: s
         raise TypeError(f"problem must be a TrajectoryProblem, got {type(problem).__name__}")
     if not isinstance(config, QuantGraphConfig):
         raise TypeError(f"config must be a QuantGraphConfig, got {type(config).__name__}")
+    config = config.for_problem(problem)
     if np.ndim(problem.x0) != 1:
         raise ValueError(f"problem is a batch (its x0 has shape {np.shape(problem.x0)}: built under jax.vmap, every "
                          "leaf leads with a batch axis); solve it with quantgraph.solve_batch(problem, keys, ...), "
@@ -187,6 +205,7 @@ def loop_work(problem: TrajectoryProblem, config: QuantGraphConfig, search: str 
     the windows of its width; their costs: a QUBO's scan over the ``T`` steps and one pass over the
     strings, or every string rolled out over the steps its window predicts; and the local stage's
     ``T`` one-step searches and costs."""
+    config = config.for_problem(problem)
     T, window = problem.horizon, config.window
     n_windows = len(window.starts(T))
     qubo = qubo_windows(problem)
@@ -251,6 +270,7 @@ def window_searches(problem: TrajectoryProblem, config: QuantGraphConfig, limit:
     """``(bits, engine, what, streamed)`` of every distinct window a solve searches: the global
     stage's widths (streamed under the memory ``limit``, ``search.gas.streams``: then with the
     streaming engine picked), then the local stage's."""
+    config = config.for_problem(problem)
     n_c = config.control_horizon
     n_windows = len(config.window.starts(problem.horizon))
     out = []

@@ -122,6 +122,7 @@ def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraph
     measurement_noise = check_noise("measurement_noise", measurement_noise, problem.n_states)
     feedback = (plant, process_noise, measurement_noise)
     check_config(problem, config, search, check)
+    config = config.for_problem(problem)   # global_bits=None: the grid's bits
     check_search(search, check, throw, config, problem)
     check_loop_time(problem, config, search, check)
     temperature = check_temperature(search, temperature)
@@ -168,6 +169,7 @@ def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas",
     reads ``_checks.memory_limit_bytes()`` when traced, so a caller under ``jit`` whose limit
     may change should pass it as a static argument.  ``plant`` and the noises as in ``solve``
     (a noise given as an array is factored here, unchecked; ``feedback.check_noise`` checks it)."""
+    config = config.for_problem(problem)
     window = config.window
     n_c = window.control_horizon
     horizon = problem.horizon

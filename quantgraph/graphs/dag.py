@@ -807,14 +807,22 @@ def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasCon
     ``stop="budget"``).  A graph on which a ``source → target`` path's cost overflows to ``inf`` is
     refused (monolithic: any path, as its string would look like no path; receding: the optimum,
     a window's continuation or the walk).  The monolithic window's costs (a walk of every string) are
-    refused before any work past the engine's ``time_budget`` (``search.budgets``), as its search is."""
+    refused before any work past the engine's ``time_budget`` (``search.budgets``), as its search is.
+    A ``networkx.DiGraph`` is taken as it is, through ``WeightedDAG.from_networkx`` (monolithic) or
+    ``WeightedDigraph.from_networkx`` (receding), its edges' ``"weight"`` attributes the weights."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    if _is_networkx(graph):
+        graph = (WeightedDigraph if mode == "receding" else WeightedDAG).from_networkx(graph)
     if mode == "receding":
         return _solve_receding(graph, source, target, key, gas, local, throw, encoding, control_horizon, heuristic)
     if not isinstance(graph, WeightedDAG):
+        made = ("an acyclic one is WeightedDAG.from_edges(graph.edges, nodes=graph.nodes) (it refuses a cycle); "
+                "use mode='receding' for a graph with cycles" if isinstance(graph, WeightedDigraph) else
+                "build one with WeightedDAG(nodes, edges), WeightedDAG.from_networkx, .from_scipy or .from_arrays, "
+                "or pass a networkx.DiGraph")
         raise TypeError(f"graph must be a WeightedDAG for mode='monolithic' (every path in one window), got "
-                        f"{type(graph).__name__}: use mode='receding' for a graph with cycles")
+                        f"{type(graph).__name__}: {made}")
     if encoding not in ENCODINGS:
         raise ValueError(f"encoding must be one of {ENCODINGS}, got {encoding!r}")
     if control_horizon != 2 or heuristic is not None:
@@ -894,6 +902,11 @@ def _local_stage(graph: WeightedDAG, s: int, g: int, steps: int, key) -> tuple[l
         node = edges[int(res.index)][0]
         nodes.append(node)
     return nodes, total, queries, status
+
+
+def _is_networkx(graph) -> bool:
+    """Whether ``graph`` is a networkx graph (checked without importing networkx)."""
+    return type(graph).__module__.split(".")[0] == "networkx"
 
 
 def _solve_receding(graph, source, target, key, gas, local, throw, encoding, control_horizon, heuristic):

@@ -321,7 +321,9 @@ def _cmd_solve_qubo(args) -> int:
     assignment = " ".join(f"{k}={v}" for k, v in summary["best"].items())
     print(f"{args.file}: {n} binary variables, {summary['sense']}")
     print(f"GroverMin ({args.engine}, seed {args.seed}): objective {summary['objective']:g} after "
-          f"{summary['queries']} oracle queries ({summary['rounds']} rounds)")
+          f"{summary['queries']} oracle queries in {summary['rounds']} rounds (a round draws r Grover "
+          "iterations at random, 0 … m−1, and measures once: a round of r = 0 queries nothing, so rounds can "
+          "outnumber queries)")
     print(f"best string: {assignment}")
     if summary["exact_optimum"] is not None:
         print(f"exact optimum by enumerating all 2^{n} strings: {summary['exact_optimum']:g} "

@@ -477,3 +477,14 @@ def test_integers_too_large_for_a_float_are_a_value_error(call):
             program.binary_var("b")
             program.linear_constraint({"a": 1, "b": 1}, "==", 1)
             from_quadratic_program(program, penalty=big)
+
+
+def test_solve_qubo_says_why_rounds_can_outnumber_queries(tmp_path, capsys):
+    """Issue 30: "8 oracle queries (22 rounds)" read as a contradiction."""
+    from quantgraph.cli import main
+
+    path = tmp_path / "small.lp"
+    path.write_text(_lp("x - 2 y + 3 x * y", "Binaries\n x y\nEnd\n").replace("3 x * y", "[ 6 x * y ] / 2"))
+    assert main(["solve-qubo", str(path)]) == 0, capsys.readouterr().err
+    out = capsys.readouterr().out
+    assert "oracle queries in" in out and "rounds can outnumber queries" in out

@@ -287,6 +287,8 @@ def _cmd_study(args) -> int:
     if args.json:
         print(json_text(summary))
     else:
+        if "note" in summary:
+            print(summary["note"] + "\n")
         print(summary["conclusion"])
         print(f"\ncells: {args.out / (stem + '.jsonl')}; summary: {args.out / (stem + '.json')}, "
               f"{args.out / (stem + '.md')}; figure: {summary['figure']}")

@@ -4,7 +4,8 @@ Each study (one module: its grid, evaluation, summary, table and figure) is a
 resumable sweep (``sweeps.run_sweep``); ``run_study`` writes ``<name>.jsonl``
 (the cells), ``<name>.json`` (the summary), ``<name>.md`` (its table and
 one-line conclusion) and ``<name>.png``; ``quick=True`` runs a small grid into
-``<name>-quick.*``.  The studies: ``fidelity`` (the paper's experiments under
+``<name>-quick.*``, whose summary (``note``) and table say it is illustrative only
+(``QUICK_NOTE``).  The studies: ``fidelity`` (the paper's experiments under
 every reading), ``precision`` and ``precision-cart-pole``, ``queries``,
 ``warm-start``, ``noise``, ``cart-pole`` (Fig. 4 over seeds and the
 exhaustive variants), ``gas-schedules`` (GroverMin's growth schedules) and
@@ -41,6 +42,10 @@ STUDIES: dict[str, Study] = {study.name: study for study in (
     learning.STUDY, graph_scaling.STUDY, hardware.STUDY, classical.STUDY, feedback.STUDY)}
 
 
+QUICK_NOTE = ("Quick run: a small grid that shows the study works, illustrative only; its numbers are not the "
+              "study's results (run `quantgraph study {name}` without --quick for those).")
+
+
 def run_study(name: str, out_dir, quick: bool = False, progress: bool | None = None,
               seeds: int | None = None, executor=None) -> dict:
     """Run (or resume) study ``name`` into ``out_dir``; returns its summary.  ``seeds``: the
@@ -66,7 +71,10 @@ def run_study(name: str, out_dir, quick: bool = False, progress: bool | None = N
     rows = run_sweep(stem, cells, study.evaluate, out_dir, study.batch, study.memory, progress, study.fields,
                      executor)
     summary = {"study": name, "quick": quick, "cells": len(rows), **study.summarize(rows)}
+    if quick:
+        summary["note"] = QUICK_NOTE.format(name=name)
+    note = f"**{summary['note']}**\n\n" if quick else ""
     write_text_atomic(out_dir / f"{stem}.json", json_text(summary, indent=2))
-    write_text_atomic(out_dir / f"{stem}.md", f"{summary['conclusion']}\n\n{study.table(summary)}\n")
+    write_text_atomic(out_dir / f"{stem}.md", f"{note}{summary['conclusion']}\n\n{study.table(summary)}\n")
     summary["figure"] = str(study.figure(summary, out_dir / f"{stem}.png"))
     return summary

@@ -28,5 +28,14 @@ def run_quick_study(name, out, *extra, fresh_process=False):
     stem = out / f"{name}-quick"
     for suffix in (".jsonl", ".json", ".md", ".png"):
         assert (stem.parent / (stem.name + suffix)).stat().st_size > 0
-    assert summary["conclusion"] in (stem.parent / (stem.name + ".md")).read_text()
+    md = (stem.parent / (stem.name + ".md")).read_text()
+    assert summary["conclusion"] in md
+    assert summary["note"].startswith("Quick run") and "illustrative only" in md.splitlines()[0]   # issue 30
     return summary
+
+
+def quick_md(path) -> str:
+    """A quick study's table file without its first paragraph, the note that it is illustrative (checked)."""
+    note, _, rest = path.read_text().partition("\n\n")
+    assert "illustrative only" in note, note
+    return rest

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from quick_study import quick_md  # noqa: E402
 from quick_study import run_quick_study
 
 from quantgraph.search.gas import GasConfig
@@ -29,7 +30,7 @@ def test_feedback_study_quick(tmp_path):
     assert [r["plant"] for r in s["plants"]] == ["nominal", "pole mass +20 %"]
     assert [(r["kind"], r["level"]) for r in s["noise"]] == [("sensor", 0.01)]
     assert len(s["verdicts"]) == 3 and s["verdicts"][0].startswith("Claim 1")
-    md = (tmp_path / "feedback-quick.md").read_text()
+    md = quick_md(tmp_path / "feedback-quick.md")
     for heading in ("(a) Search errors", "(b) Model mismatch", "(c) Process and sensor noise", "Verdicts"):
         assert heading in md
 

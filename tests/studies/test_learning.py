@@ -12,6 +12,7 @@ import pytest
 pytest.importorskip("optax")
 
 from quantgraph.studies import learning, run_study  # noqa: E402
+from quick_study import quick_md  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -76,7 +77,7 @@ def test_quick_study(quick):
     assert mass["gas_matches_observation"]
     for suffix in (".jsonl", ".json", ".md", ".png"):
         assert (tmp_path / f"learning-quick{suffix}").stat().st_size > 0
-    md = (tmp_path / "learning-quick.md").read_text()
+    md = quick_md(tmp_path / "learning-quick.md")
     assert s["conclusion"] in md and f"{ratio['estimate']:.4g}" in s["conclusion"]
     stored = json.loads((tmp_path / "learning-quick.json").read_text())
     assert stored["fits"]["pole-mass"]["estimate"] == mass["estimate"]

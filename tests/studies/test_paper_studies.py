@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from quantgraph.studies import run_study
+from quick_study import quick_md  # noqa: E402
 from quick_study import run_quick_study as _study
 
 
@@ -107,7 +108,7 @@ def test_cart_pole_study(tmp_path):
                 assert rec["cost"] == pytest.approx(cost, rel=1e-10)
         assert run["swung_up_fraction"] == sum(r["swung_up"] for r in run["per_seed"]) / 2
         assert run["queries_mean"] == np.mean([r["queries"] for r in run["per_seed"]])
-    md = (tmp_path / "cart-pole-quick.md").read_text()
+    md = quick_md(tmp_path / "cart-pole-quick.md")
     assert md.count("QuantGraph, paper config on eq. cart_pole, dt=") == 2
     assert "| paper at dt=0.1 (the figure's 6 s) | -0.019 | +0.002 | +1.496 | +0.386 | 13921 | yes | yes |" in md
 
@@ -138,7 +139,7 @@ def test_gas_schedules_study_and_its_script(tmp_path):
             assert row["keys"] == len(mine) == keys
             assert row["success"] == np.mean([abs(r["cost"] - best) <= 1e-9 * abs(best) for r in mine])
             assert row["queries_per_sqrt_N"] == pytest.approx(np.mean([r["queries"] for r in mine]) / 2 ** (n / 2))
-    md = (tmp_path / "gas-schedules-quick.md").read_text().splitlines()
+    md = quick_md(tmp_path / "gas-schedules-quick.md").splitlines()
     assert md[0] == "Stagnation stop, patience 4·√N; 12 keys per window."
     assert md[2] == "| schedule | " + " | ".join(f"n={n}: success, queries/√N" for n in s["sizes"]) + " |"
     assert [line.split(" | ")[0] for line in md[4:]] == ["| λ = 2 (paper)", "| λ = 6/5 (BBHT, default)",

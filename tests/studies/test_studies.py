@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from quantgraph.studies import run_study
+from quick_study import quick_md  # noqa: E402
 from quick_study import run_quick_study as _study
 
 
@@ -110,7 +111,7 @@ def test_resources_study(tmp_path):
             assert low <= iq.costs().min() - tau and iq.costs().max() - tau <= high
     # one key qubit, a diagonal gate and H·Z·H: no two-qubit gate; the README's rows are reproduced
     assert s["rows"][4]["two_qubit_gates"] == 0
-    md = (tmp_path / "resources-quick.md").read_text()
+    md = quick_md(tmp_path / "resources-quick.md")
     assert md.startswith("One Grover iteration (oracle + diffusion), transpiled to cx, rz, sx, x")
     assert "| double integrator | arithmetic | 2 | 2 | 4 | 9 | 1365 | 1126 |" in md
     assert len(s["fits"]) == 3 and md.endswith(f"- {s['fits'][-1]}\n")
@@ -158,7 +159,7 @@ def test_static_graph_study(tmp_path):
     assert s["optimal_fraction"] == np.mean([r["cost"] == 18 for r in records])
     assert s["best_cost"] == min(r["cost"] for r in records)
     assert s["queries_mean"] == np.mean([r["queries"] for r in records])
-    md = (tmp_path / "static-graph-quick.md").read_text()
+    md = quick_md(tmp_path / "static-graph-quick.md")
     assert md.startswith("Local stage: a-b-c-f-g-h (τ₀ = 22), pruning 60% of paths. QuantGraph over 2 seeds")
     assert "Exact (DP): a-d-e-f-g-h = 18." in md
     for path, cost in by_hand.items():
@@ -211,7 +212,7 @@ def test_double_integrator_study(tmp_path):
     assert set(s["casadi"]) == {"receding_horizon", "open_loop", "continuous_time"}
     # the open-loop optimum over continuous controls in the same box bounds every closed loop on the same dynamics
     assert s["casadi"]["open_loop"] <= min(s["casadi"]["receding_horizon"], cost) * (1 + 1e-9)
-    md = (tmp_path / "double-integrator-quick.md").read_text()
+    md = quick_md(tmp_path / "double-integrator-quick.md")
     assert f"| receding horizon, exhaustive window search (M = 6) | {cost:.6g} | – |" in md
     assert np.shape(s["trajectories"]["GS"][0]) == (2, 13, 2) and np.shape(s["trajectories"]["LS"][1]) == (2, 12, 1)
 

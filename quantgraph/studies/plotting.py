@@ -20,31 +20,69 @@ from quantgraph._extras import require
 require("matplotlib", "plot", "quantgraph's figures")
 
 
+AGREE = 0.1   # seeds agree when their σ stays within this fraction of the mean trajectory's scale
+
+
 def plot_closed_loops(batches: dict, state_names, dt: float, path, title: str = "",
                       input_name: str = "u") -> Path:
-    """Write a figure of mean ± σ bands; ``batches`` maps a label to ``(xs, us)``
-    with ``xs`` ``(seeds, T+1, n_x)`` and ``us`` ``(seeds, T, n_u)``; ``dt`` is one
-    step for all or a mapping label → step.  Returns the path."""
+    """Write a figure of closed loops over seeds; ``batches`` maps a label to ``(xs, us)`` with
+    ``xs`` ``(seeds, T+1, n_x)`` and ``us`` ``(seeds, T, n_u)``; ``dt`` is one step for all or a
+    mapping label → step.  A batch whose seeds agree (``seeds_agree``: every series' σ within
+    ``AGREE`` of its mean's scale) is drawn as its mean ± σ; one whose seeds split (mirror-image
+    swing-ups, a seed that misses) as its median seed, with every other seed faint, since a mean
+    ± σ band would describe none of them.  Returns the path."""
     names = list(state_names) + [input_name]
     fig, axes = _subplots(len(names), 1, figsize=(7, 1.9 * len(names)), sharex=True)
     for label, (xs, us) in batches.items():
         xs, us = np.asarray(xs), np.asarray(us)
         held = np.concatenate([us[:, :, 0], us[:, -1:, 0]], axis=1)  # the last input spans to T
         series = [xs[:, :, i] for i in range(xs.shape[2])] + [held]
+        agree = seeds_agree(series)
+        middle = median_seed(series)
+        shown = label if agree or xs.shape[0] == 1 else f"{label}: median of {xs.shape[0]} seeds, the others faint"
         for ax, values, name in zip(axes, series, names):
             step = dt[label] if isinstance(dt, dict) else dt
             time = step * np.arange(values.shape[1])
-            mean, std = values.mean(axis=0), values.std(axis=0)
             drawstyle = "steps-post" if name == input_name else "default"
-            (line,) = ax.plot(time, mean, label=label, drawstyle=drawstyle)
-            ax.fill_between(time, mean - std, mean + std, alpha=0.25, color=line.get_color(),
-                            step="post" if name == input_name else None)
+            if agree:
+                mean, std = values.mean(axis=0), values.std(axis=0)
+                (line,) = ax.plot(time, mean, label=shown, drawstyle=drawstyle)
+                ax.fill_between(time, mean - std, mean + std, alpha=0.25, color=line.get_color(),
+                                step="post" if name == input_name else None)
+            else:
+                (line,) = ax.plot(time, values[middle], label=shown, drawstyle=drawstyle, linewidth=1.8)
+                for seed in range(values.shape[0]):
+                    if seed != middle:
+                        ax.plot(time, values[seed], drawstyle=drawstyle, color=line.get_color(), alpha=0.3,
+                                linewidth=0.8)
             ax.set_ylabel(name)
-    axes[0].legend(loc="best")
+    axes[0].legend(loc="best", fontsize="small")
     axes[-1].set_xlabel("time [s]")
     if title:
         axes[0].set_title(title)
     return _save(fig, path)
+
+
+def seeds_agree(series) -> bool:
+    """Whether mean ± σ describes the seeds of every series (``(seeds, steps)`` arrays): at every
+    step σ ≤ ``AGREE``·(the largest |mean| over the steps, or 1e-12)."""
+    for values in series:
+        values = np.asarray(values, dtype=float)
+        scale = max(float(np.max(np.abs(values.mean(axis=0)))), 1e-12)
+        if float(np.max(values.std(axis=0))) > AGREE * scale:
+            return False
+    return True
+
+
+def median_seed(series) -> int:
+    """The seed closest (summed squared distance, every series scaled by its spread) to the
+    step-by-step median of the seeds."""
+    total = 0.0
+    for values in series:
+        values = np.asarray(values, dtype=float)
+        spread = max(float(np.ptp(values)), 1e-12)
+        total = total + np.sum(((values - np.median(values, axis=0)) / spread) ** 2, axis=1)
+    return int(np.argmin(total))
 
 
 def plot_message(message: str, path) -> Path:

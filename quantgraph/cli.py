@@ -172,9 +172,19 @@ def _cmd_demo(args) -> int:
     check_output_folder(args.out, ("double-integrator.json", "double-integrator.png"))
     summary = _run("double-integrator", args.seeds, "shifted", args.out, sys.stderr.isatty())
     print(f"QuantGraph on the paper's double integrator ({args.seeds} seeds): local stage M=10, "
-          f"global stage M=6, N_c=2, policy 'shifted'\n")
+          f"global stage M=6, N_c=2, policy 'shifted', the text's local stage (terminal P)\n")
     _print_table(summary)
+    _print_verdicts(summary)
     return 0
+
+
+def _print_verdicts(summary: dict) -> None:
+    """The run's verdict lines: each of the paper's claims it covers, the paper's value, ours, match."""
+    from quantgraph.studies.paper import verdict_lines
+
+    print("\nAgainst the paper:")
+    for line in verdict_lines(summary):
+        print("  " + line)
 
 
 def _cmd_run(args) -> int:
@@ -236,14 +246,18 @@ def _cmd_run(args) -> int:
     else:
         summary = _run(args.problem, args.seeds, args.policy, args.out, progress, **options)
     if args.json:
-        print(json_text(summary))
+        from quantgraph.studies.paper import paper_verdicts
+
+        print(json_text({**summary, "paper_verdicts": paper_verdicts(summary)}))
     elif "runs" in summary:
         for label, run in zip(("the script file's step", "the figure's step"), summary["runs"]):
             print(f"cart pole, dt = {run['dt']} ({label}): swung up in {run['swung_up_fraction']:.0%} of seeds\n")
             _print_table(run)
             print()
+        _print_verdicts(summary)
     else:
         _print_table(summary)
+        _print_verdicts(summary)
     return 0
 
 

@@ -325,3 +325,55 @@ def static_graph_summary(records: list[dict]) -> dict:
         "queries_mean": float(np.mean([r["queries"] for r in records])),
         "local_queries_mean": float(np.mean([r["local_queries"] for r in records])),
     }
+
+
+# --- verdicts: what a run reproduced of the paper --------------------------------------------------
+
+FIG3_LOCAL_Q = 0.87      # Fig. 3: the local stage's final position (the script's reading reaches it)
+FIG3_TARGET = (1.0, 0.0)  # Fig. 3: the global stage's final state
+VERDICT_TOLERANCE = 0.02  # |ours − paper| on a final position or velocity that counts as a match
+
+
+def paper_verdicts(summary: dict) -> list[dict]:
+    """What a ``quantgraph run`` summary reproduced of the paper: one row per claim its problem
+    makes, ``{"figure", "paper", "ours", "match"}`` (strings and a bool), the reading used named in
+    ``ours``.  Table I: the optimal path and cost, and the local threshold pruning 60 % of the paths;
+    Fig. 3: the local stage's ``q_T ≈ 0.87`` and the global stage's ``(1, 0)``, each within
+    ``VERDICT_TOLERANCE``; Fig. 4: every seed swung up (``swung_up``) at each step ``dt`` run."""
+    problem = summary.get("problem")
+    if problem == "static-graph":
+        return [
+            {"figure": "Table I, optimum", "paper": "a-d-e-f-g-h, cost 18",
+             "ours": f"{summary['best_path']}, cost {summary['best_cost']:g} "
+                     f"(found by {summary['optimal_fraction']:.0%} of seeds)",
+             "match": summary["best_path"] == "a-d-e-f-g-h" and summary["best_cost"] == 18.0},
+            {"figure": "Table I, local threshold", "paper": "prunes 3 of 5 paths (60 %)",
+             "ours": f"τ₀ = {summary['local_cost']:g} prunes {summary['pruned_fraction']:.0%}",
+             "match": summary["pruned_fraction"] == 0.6}]
+    if problem == "double-integrator":
+        reading = "the script's (next-stage)" if summary.get("local_lookahead") == "next-stage" else "the text's (terminal P)"
+        local_q = summary["local_final_state_mean"][0]
+        final = summary["final_state_mean"]
+        window = "the text's window" if summary.get("window_terminal", True) else "the scripts' window"
+        return [
+            {"figure": "Fig. 3, local stage", "paper": f"q_T ≈ {FIG3_LOCAL_Q}",
+             "ours": f"q_T = {local_q:.3f} under {reading} local stage"
+                     + ("" if summary.get("local_lookahead") == "next-stage" else
+                        "; --local-lookahead next-stage is the script's, Fig. 3's curve"),
+             "match": abs(local_q - FIG3_LOCAL_Q) < VERDICT_TOLERANCE},
+            {"figure": "Fig. 3, global stage", "paper": "reaches (1, 0)",
+             "ours": f"({final[0]:.3f}, {final[1]:.3f}) with {window}",
+             "match": all(abs(a - b) < VERDICT_TOLERANCE for a, b in zip(final, FIG3_TARGET))}]
+    if problem == "cart-pole":
+        runs = summary.get("runs", [summary])
+        return [{"figure": f"Fig. 4, swing-up at dt = {run['dt']}", "paper": "upright at the end",
+                 "ours": f"swung up in {run['swung_up_fraction']:.0%} of {run['seeds']} seeds "
+                         f"(model {run['model']}, window {'text' if run.get('window_terminal', True) else 'script'})",
+                 "match": run["swung_up_fraction"] == 1.0} for run in runs]
+    raise ValueError(f"no paper verdicts for problem {problem!r}")
+
+
+def verdict_lines(summary: dict) -> list[str]:
+    """``paper_verdicts`` as lines for the terminal."""
+    return [f"{'match' if row['match'] else 'NO MATCH'}: {row['figure']}: paper {row['paper']}; ours {row['ours']}"
+            for row in paper_verdicts(summary)]

@@ -926,7 +926,7 @@ def _solve_receding(graph, source, target, key, gas, local, throw, encoding, con
 
 
 def paper_static_graph() -> WeightedDAG:
-    """The static graph of the paper's Table I (DESIGN.md §3): source ``a``, target ``h``."""
+    """The static graph of the paper's Table I (docs/paper.md): source ``a``, target ``h``."""
     return WeightedDAG.from_edges([
         ("a", "b", 2), ("a", "d", 8), ("b", "c", 9), ("c", "f", 7), ("c", "d", 8),
         ("d", "e", 5), ("e", "h", 10), ("e", "f", 1), ("f", "g", 2), ("g", "h", 2)])

@@ -1,4 +1,4 @@
-"""The paper's benchmark problems, configured as in the authors' scripts (DESIGN.md §3).
+"""The paper's benchmark problems, configured as in the authors' scripts (docs/paper.md).
 
 Double integrator: ``dt = 0.1``, ``T = 12``, ``x0 = (0, 0)``, target ``(1, 0)``,
 ``u ∈ [−5, 5]``, running ``Q = diag(2000, 50)``, ``R = 0.1``, terminal
@@ -49,7 +49,7 @@ CART_POLE_TERMINAL = (3000.0, 0.01, 1.0, 0.01)
 def cart_pole_problem(horizon: int = 60, dt: float = 0.05, bits: int = 7,
                       x0=(0.0, float(np.pi), 0.0, 0.0), terminal=CART_POLE_TERMINAL,
                       state_box: bool = True, model: str = "paper") -> TrajectoryProblem:
-    """The paper's cart-pole swing-up (DESIGN.md §3) on cart-pole ``model``
+    """The paper's cart-pole swing-up (docs/paper.md) on cart-pole ``model``
     (``"paper"``: eq. cart_pole as printed; ``"point-mass"``; ``"rod"``).
 
     Running cost ``xᵀ diag(10, 0.001, 1, 0.001) x + 0.001 u² + 100·angle(θ)``;

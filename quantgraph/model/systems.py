@@ -471,7 +471,7 @@ class CartPole:
 
 def cart_pole(dt: float = 0.05, pole_mass: float = 0.1, cart_mass: float = 1.0,
               length: float = 0.5, gravity: float = 9.81, model: str = "paper") -> CartPole:
-    """The paper's cart pole (DESIGN.md §3): ``m = 0.1``, ``M = 1``, ``l = 0.5``, ``g = 9.81``;
+    """The paper's cart pole (docs/paper.md): ``m = 0.1``, ``M = 1``, ``l = 0.5``, ``g = 9.81``;
     ``model`` ``"paper"`` (eq. cart_pole as printed), ``"point-mass"`` or ``"rod"``
     (see ``cart_pole_accelerations``)."""
     return CartPole(dt, pole_mass, cart_mass, length, gravity, model)

@@ -6,7 +6,7 @@ the marked and the unmarked set, so after ``r`` iterations
 
     P(marked) = sin²((2r + 1) θ),   sin²θ = t / N,
 
-and within each set the outcome is uniform (DESIGN.md §2).  Two engines:
+and within each set the outcome is uniform.  Two engines:
 
 * ``"analytic"``: a table of the costs prepared once; each measurement costs
   ``O(log N)`` (count ``t`` by binary search, draw the set, draw a uniform

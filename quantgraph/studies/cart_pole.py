@@ -1,7 +1,7 @@
 """Study ``cart-pole``: the swing-up of Fig. 4 on eq. cart_pole as printed, over seeds at the
 script file's ``dt`` and the figure's, and nearby variants searched exhaustively.
 
-1. The paper configuration (DESIGN.md §3, ``model="paper"``, ``paper.cart_pole_setup``)
+1. The paper configuration (docs/paper.md, ``model="paper"``, ``paper.cart_pole_setup``)
    solved by QuantGraph at ``dt = 0.05`` (the script file) and ``dt = 0.1``
    (the figure's time axis); a cell is one seed (key ``i`` of
    ``paper.paper_keys``, as ``quantgraph run cart-pole``), ``--seeds N`` sets

@@ -1,7 +1,7 @@
 """Study ``double-integrator``: paper Fig. 3, the paper configuration over seeds, local (LS) and
 global (GS) stages, beside the exact receding-horizon loop and the CasADi references.
 
-1. The paper configuration (DESIGN.md §3, ``paper.double_integrator_setup``: local stage
+1. The paper configuration (docs/paper.md, ``paper.double_integrator_setup``: local stage
    ``M = 10``, global stage ``M = 6``, ``N_c = 2``, policy ``shifted``); a cell is one seed
    (key ``i`` of ``paper.paper_keys``, as ``quantgraph run double-integrator``), ``--seeds N``
    sets their number (default 10).  The summary is ``paper.run_double_integrator``'s.

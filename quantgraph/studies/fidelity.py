@@ -1,6 +1,6 @@
 """The fidelity study: the paper's experiments under every reading of its text and scripts.
 
-DESIGN.md §3a lists where the paper's text and the authors' scripts differ; the
+docs/paper.md lists where the paper's text and the authors' scripts differ; the
 figures were made by the scripts.  This sweep runs each paper experiment under
 every combination of the readings, ten GroverMin seeds (one ``solve_batch``)
 and one exhaustive-window run per combination:
@@ -200,7 +200,7 @@ def _conclusion(di: list, cp: list) -> str:
     paper = [r for r in cp if r["model"] == "paper" and r["schedule"] == "5/7" and r["window"] == "text"]
     text = "; ".join(f"dt={r['dt']}: {r['swung_up_seeds']}/{r['seeds']} seeds swing up, exhaustive "
                      f"{'yes' if r['exhaustive_swung_up'] else 'no'}" for r in paper)
-    return (f"Fidelity (DESIGN.md §3a): Fig. 3's local stage (q_T ≈ {LS_TARGET}) is reproduced by "
+    return (f"Fidelity (the readings: docs/paper.md): Fig. 3's local stage (q_T ≈ {LS_TARGET}) is reproduced by "
             f"[{names(ls)}]; its global stage reaching (1, 0) by [{names(gs)}]; both by [{names(both)}]. "
             f"Fig. 4 (swung up in every seed and exhaustively) is reproduced by [{names(fig4)}] of {len(cp)} "
             f"cart-pole settings. The paper's configuration as printed (eq. cart_pole, text window, M 5/7): {text}.")

@@ -6,7 +6,7 @@
 * ``cart_pole``: paper config (no local stage, ``M = 5`` then 7, ``N_c = 2``) on
   eq. cart_pole as printed, over seeds (paper Fig. 4).
 
-Where the paper's text and the authors' scripts differ (DESIGN.md §3a), each
+Where the paper's text and the authors' scripts differ (the readings: docs/paper.md), each
 reading is an option: ``local_lookahead`` (``"terminal"``, the text, or
 ``"next-stage"``, the script), ``window_terminal`` (``True``, the text: a
 window charges ``φ`` at its end; ``False``, the scripts: running costs only),
@@ -191,7 +191,7 @@ def double_integrator_setup(dt: float = 0.1, horizon: int = 12, policy: str = "s
                             prediction_horizon=None, local_lookahead: str = "terminal",
                             window_terminal: bool = True, last_stage_terminal_weight: bool = False,
                             global_bits: int = 6, time_budget=LOOP_BUDGET):
-    """The paper's double-integrator problem and solver config (DESIGN.md §3), with the readings
+    """The paper's double-integrator problem and solver config (docs/paper.md), with the readings
     (``global_bits``: the global stage's ``M``, the paper's 6; windows of ``2·M`` bits;
     ``time_budget``: ``QuantGraphConfig.time_budget``, seconds the closed loops may be expected to take)."""
     dt, horizon = check_dt(dt), check_horizons(horizon, 2, prediction_horizon)
@@ -207,7 +207,7 @@ def run_double_integrator(seeds: int = 10, policy: str = "shifted", progress=Non
                           prediction_horizon=None, local_lookahead: str = "terminal", window_terminal: bool = True,
                           dt: float = 0.1, horizon: int = 12, last_stage_terminal_weight: bool = False,
                           global_bits: int = 6, time_budget=LOOP_BUDGET):
-    """Paper config (DESIGN.md §3) over ``seeds`` keys: summary and LS/GS trajectories."""
+    """Paper config (docs/paper.md) over ``seeds`` keys: summary and LS/GS trajectories."""
     check_int("seeds", seeds, 1)
     problem, config = double_integrator_setup(dt, horizon, policy, gas, prediction_horizon, local_lookahead,
                                               window_terminal, last_stage_terminal_weight, global_bits, time_budget)
@@ -238,7 +238,7 @@ def double_integrator_summary(sol, config, dt: float = 0.1, horizon: int = 12, l
 
 CART_POLE_PAPER = dict(horizon=60, dt=0.05, control_horizon=2, coarse=5, fine=7)
 CART_POLE_STATE_NAMES = ("q [m]", "θ [rad]", "q̇ [m/s]", "θ̇ [rad/s]")
-# The figure's time axis: ≈ 6 s with control steps of 0.1 s (DESIGN.md §3).
+# The figure's time axis: ≈ 6 s with control steps of 0.1 s (docs/paper.md).
 CART_POLE_FIGURE_DT = 0.1
 
 
@@ -247,7 +247,7 @@ def cart_pole_setup(horizon=CART_POLE_PAPER["horizon"], dt=CART_POLE_PAPER["dt"]
                     fine=CART_POLE_PAPER["fine"], policy: str = "shifted", gas=GasConfig(), prediction_horizon=None,
                     window_terminal: bool = True, model: str = "paper", local_lookahead: str = "terminal",
                     time_budget=LOOP_BUDGET):
-    """The paper's cart-pole problem and solver config (DESIGN.md §3; no local stage)."""
+    """The paper's cart-pole problem and solver config (docs/paper.md; no local stage)."""
     control_horizon = check_int("control_horizon", control_horizon, 1)
     dt, horizon = check_dt(dt), check_horizons(horizon, control_horizon, prediction_horizon)
     problem = cart_pole_problem(horizon=horizon, dt=dt, bits=fine, model=model)

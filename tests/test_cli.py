@@ -7,6 +7,8 @@ import sys
 
 import pytest
 
+from quantgraph.studies.paper import undocumented_json_keys
+
 
 def _cli(*args, timeout=600):
     return subprocess.run([sys.executable, "-m", "quantgraph.cli", *args], capture_output=True, text=True,
@@ -22,6 +24,7 @@ def test_static_graph_json_reproduces_table_one():
     assert out["best_cost"] == 18 and out["best_path"] == "a-d-e-f-g-h"
     for key in ("problem", "seeds", "cost_mean", "cost_std", "queries_mean"):
         assert key in out
+    assert not undocumented_json_keys(out)   # every key is described in studies.paper.RUN_JSON_KEYS
 
 
 def test_double_integrator_json_and_figure(tmp_path):
@@ -32,6 +35,7 @@ def test_double_integrator_json_and_figure(tmp_path):
                 "window_optimal_fraction"):
         assert key in out, key
     assert out["seeds"] == 2 and out["policy"] == "paper" and len(out["final_state_mean"]) == 2
+    assert not undocumented_json_keys(out)
     assert (tmp_path / "double-integrator.png").stat().st_size > 10_000
     assert json.loads((tmp_path / "double-integrator.json").read_text())["cost_mean"] == out["cost_mean"]
 
@@ -92,6 +96,7 @@ def test_cart_pole_default_reports_the_script_s_and_the_figure_s_dt(tmp_path):
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
     assert [r["dt"] for r in out["runs"]] == [0.05, 0.1] and all(r["model"] == "paper" for r in out["runs"])
+    assert not undocumented_json_keys(out)
     assert out["swung_up_fraction_by_dt"] == {str(r["dt"]): r["swung_up_fraction"] for r in out["runs"]}
     for dt in ("0.05", "0.1"):
         assert (tmp_path / f"cart-pole-dt{dt}.png").stat().st_size > 10_000

@@ -377,3 +377,74 @@ def verdict_lines(summary: dict) -> list[str]:
     """``paper_verdicts`` as lines for the terminal."""
     return [f"{'match' if row['match'] else 'NO MATCH'}: {row['figure']}: paper {row['paper']}; ours {row['ours']}"
             for row in paper_verdicts(summary)]
+
+
+RUN_JSON_KEYS = {
+    # every problem
+    "problem": "static-graph, double-integrator or cart-pole",
+    "seeds": "the number of seeds (PRNG keys 0 … seeds − 1)",
+    "cost_mean": "the closed loop's true cost (the path's, for the graph), mean over seeds",
+    "cost_std": "its standard deviation over seeds",
+    "queries_mean": "GroverMin's oracle queries per seed, all windows (global stage), mean",
+    "paper_verdicts": "rows {figure, paper, ours, match}: what the run reproduced of the paper (paper_verdicts)",
+    "per_seed": "one record per seed (PER_SEED_JSON_KEYS)",
+    # the static graph
+    "paths": "every source → target path of Table I with its cost, rows {path, cost}",
+    "local_path": "the greedy local stage's path", "local_cost": "its cost τ₀, the global stage's threshold",
+    "pruned_fraction": "the fraction of paths costing more than τ₀ (the paper: 60 %)",
+    "best_path": "the cheapest path any seed found", "best_cost": "its cost",
+    "optimal_fraction": "the fraction of seeds that found the optimum",
+    "local_queries_mean": "the local stage's oracle queries per seed, mean",
+    # the closed loops
+    "policy": "the threshold policy: shifted, paper or cold",
+    "prediction_horizon": "the paper's N_p (null: every window predicts to T)",
+    "window_terminal": "whether a window charges the terminal cost (the text: true; the scripts: false)",
+    "final_state_mean": "x_T, mean over seeds", "final_state_std": "its standard deviation over seeds",
+    "queries_per_window_mean": "oracle queries per window, mean over seeds and windows",
+    "window_optimal_fraction": "the fraction of windows whose chosen string is the window's exact optimum",
+    "fallback_fraction": "the fraction of windows where nothing beat the start threshold, so the incumbent "
+                         "(policy shifted) or the best measured string (paper) was kept",
+    "feasible_fraction": "the fraction of seeds whose closed loop is finite and stays in the state box",
+    "window_status": "windows per result code (search.results.RESULTS: successful, budget_spent, ...)",
+    "engine": "GroverMin's engine", "streamed_windows": "windows whose costs were streamed from their QUBO",
+    "failed_windows": "windows whose search did not succeed (a spent budget counts unless stop='budget')",
+    "dt": "the control step", "horizon": "T",
+    # the double integrator
+    "local_lookahead": "the local stage's reading: terminal (the text) or next-stage (the script)",
+    "last_stage_terminal_weight": "whether the last stage carries P as its state weight (the script)",
+    "local_cost_mean": "the local stage's true cost, mean", "local_cost_std": "its standard deviation",
+    "local_final_state_mean": "the local stage's x_T, mean (Fig. 3's LS: q_T ≈ 0.87)",
+    "final_position_error_mean": "|q_T − 1|, mean over seeds", "final_position_error_std": "its standard deviation",
+    "global_le_local_all_seeds": "whether the global stage's cost is at most the local stage's in every seed",
+    # the cart pole
+    "model": "the cart-pole equations: paper (eq. cart_pole as printed), point-mass or rod",
+    "control_horizon": "N_c", "bits": "M per window: [coarse, fine] (the paper's 5 then 7)",
+    "local_stage": "whether a local stage ran (the cart pole's paper configuration has none)",
+    "final_angle_wrapped_mean": "wrap(θ_T) into (−π, π], mean", "final_angle_wrapped_abs_max": "its largest |·|",
+    "final_rate_abs_max": "the largest |θ̇_T| over seeds",
+    "swung_up_fraction": "the fraction of seeds with |wrap(θ_T)| < 0.05 rad and |θ̇_T| < 0.5 rad/s",
+    "runs": "without --dt, one summary per step: the script file's dt = 0.05 and the figure's 0.1",
+    "swung_up_fraction_by_dt": "swung_up_fraction of each run, by dt",
+}
+"""What each key of ``quantgraph run --json`` means (``tests/test_cli.py`` checks every key is here)."""
+
+PER_SEED_JSON_KEYS = {
+    "cost": "the seed's true closed-loop cost", "queries": "its oracle queries, every window",
+    "final_state": "its x_T", "window_optimal_fraction": "its fraction of windows at their optimum",
+    "feasible": "its closed loop is finite and in the box", "window_status": "its windows per result code",
+    "local_cost": "its local stage's cost", "local_final_state": "its local stage's x_T",
+    "local_queries": "its local stage's queries", "final_angle_wrapped": "wrap(θ_T)",
+    "swung_up": "|wrap(θ_T)| < 0.05 and |θ̇_T| < 0.5",
+}
+"""What each key of a ``per_seed`` record of ``quantgraph run --json`` means."""
+
+
+def undocumented_json_keys(report: dict) -> set[str]:
+    """The keys of a ``quantgraph run --json`` report (its runs and per-seed records included) that
+    ``RUN_JSON_KEYS`` / ``PER_SEED_JSON_KEYS`` do not describe."""
+    missing = set(report) - set(RUN_JSON_KEYS)
+    for run in report.get("runs", [report]):
+        missing |= set(run) - set(RUN_JSON_KEYS)
+        for seed in run.get("per_seed", []):
+            missing |= set(seed) - set(PER_SEED_JSON_KEYS)
+    return missing

@@ -388,6 +388,7 @@ RUN_JSON_KEYS = {
     "queries_mean": "GroverMin's oracle queries per seed, all windows (global stage), mean",
     "paper_verdicts": "rows {figure, paper, ours, match}: what the run reproduced of the paper (paper_verdicts)",
     "per_seed": "one record per seed (PER_SEED_JSON_KEYS)",
+    "figure": "the figure's path, with --out",
     # the static graph
     "paths": "every source → target path of Table I with its cost, rows {path, cost}",
     "local_path": "the greedy local stage's path", "local_cost": "its cost τ₀, the global stage's threshold",

@@ -169,11 +169,13 @@ def _real_entry(subject: str, v: Any, exact_integers: bool) -> float:
     return out
 
 
-def as_real_array(name: str, value: Any, ndim: int | tuple[int, ...] | None = None) -> jax.Array:
+def as_real_array(name: str, value: Any, ndim: int | tuple[int, ...] | None = None,
+                  exact_integers: bool = False) -> jax.Array:
     """``as_float_array`` by ``real_values``' rule: strings, bools and other non-numbers refused (a traced
-    ``value``: complex and bool dtypes), then NaN/inf and a wrong ``ndim``."""
+    ``value``: complex and bool dtypes), then NaN/inf and a wrong ``ndim``; ``exact_integers`` as in
+    ``real_values``."""
     if value is None or all(is_concrete(part) for part in jax.tree_util.tree_leaves(value)):
-        value = real_values(name, value)
+        value = real_values(name, value, exact_integers)
     else:
         value = jnp.asarray(value)   # a tracer, or a tuple holding one
         if value.dtype == jnp.bool_:

@@ -192,7 +192,8 @@ def anneal_table(costs, key, reads: int = 100, sweeps: int = 1000, beta_range=No
 
     Each of ``reads`` runs starts from a uniform random string; a sweep tries bits
     ``j = 0 … n − 1`` in turn, ``s → s ⊕ 2ʲ`` accepted with probability ``min(1, e^{−β Δ})``
-    (from ``+inf`` any string is accepted, into ``+inf`` none from a finite one); ``β`` runs from
+    (from ``+inf`` any string is accepted, into ``+inf`` none from a finite one; a ``−inf`` string is
+    always entered and never left); ``β`` runs from
     ``β_hot`` to ``β_cold`` over the sweeps (``numpy.geomspace``/``linspace``, as the sampler);
     the default is the sampler's rule on the table: ``β_hot = ln 2 / max|Δ|``,
     ``β_cold = ln 100 / min|Δ|`` over all single flips with finite ``Δ ≠ 0``.  The answer is the
@@ -283,7 +284,11 @@ def _anneal_table(costs, key, betas, reads, n):
             state, cost = carry
             candidate = state ^ (jnp.int64(1) << j)
             new = costs[candidate]
-            delta = jnp.where(jnp.isinf(cost), jnp.where(jnp.isinf(new), 0.0, -jnp.inf), new - cost)
+            # ±inf: from +inf every string but +inf is better, from −inf every string but −inf worse
+            same = new == cost
+            delta = jnp.where(same, 0.0, jnp.where(jnp.isposinf(cost) | jnp.isneginf(new), -jnp.inf,
+                                                   jnp.where(jnp.isneginf(cost) | jnp.isposinf(new), jnp.inf,
+                                                             new - cost)))
             accept = (delta <= 0) | (uniforms[j] < jnp.exp(-betas[s] * delta))
             return jnp.where(accept, candidate, state), jnp.where(accept, new, cost)
 
@@ -293,7 +298,10 @@ def _anneal_table(costs, key, betas, reads, n):
     return state
 
 
-def miqp(qubo, time_limit: float = 60.0, gap: float = 0.0, constraints=None) -> ClassicalResult:
+MAX_RECHECKS = 16   # SCIP solutions a miqp may reject (a constraint met only to tolerance, or accept's no)
+
+
+def miqp(qubo, time_limit: float = 60.0, gap: float = 0.0, constraints=None, accept=None) -> ClassicalResult:
     """The window's minimum by SCIP (``pyscipopt``), linearised exactly and solved about an
     incumbent (module docstring).
 
@@ -303,7 +311,13 @@ def miqp(qubo, time_limit: float = 60.0, gap: float = 0.0, constraints=None) -> 
       gap: SCIP's relative gap limit ``limits/gap``, ``≥ 0`` (0: prove the optimum).
       constraints: ``None`` or ``(C, d)``: only strings with ``C b ≤ d`` (a window's state box,
         ``window.box.box_constraints``), held to SCIP's feasibility tolerance, set to ``1e-9``;
-        ``status == "infeasible"`` when SCIP proves no string meets them.
+        ``status == "infeasible"`` when SCIP proves no string meets them.  Each row is scaled to
+        ``max |C_i| = 1`` (SCIP's tolerances are absolute), and SCIP's answer is checked exactly in
+        float64: one that meets a row only to tolerance is cut off (a no-good constraint) and SCIP
+        solves again, up to ``MAX_RECHECKS`` times.
+      accept: ``None`` or ``bits -> bool``: a further check of SCIP's answer, cut off the same way
+        when it says no (the loop passes "the window's cost table has it finite": a string exactly
+        on a state bound may be in the box by one rounding and out by the other).
     Returns:
       ``ClassicalResult``; ``status == "optimal"`` only when SCIP proves it; ``dual_bound`` is
       SCIP's lower bound on ``L``; ``gap`` is ``(cost − dual_bound)/max(|cost|, 1)``, measured
@@ -313,10 +327,16 @@ def miqp(qubo, time_limit: float = 60.0, gap: float = 0.0, constraints=None) -> 
                        "window_costs) and the MIQP needs one")
     time_limit = check_number("time_limit", time_limit, 0, low_open=True)
     gap = check_number("gap", gap, 0)
-    C, d = _check_constraints(constraints, qubo.n_bits)
+    C0, d0 = _check_constraints(constraints, qubo.n_bits)
+    C, d = _scaled_rows(C0, d0)
+    if accept is not None and not callable(accept):
+        raise TypeError(f"accept must be a function bits -> bool or None, got {type(accept).__name__}")
     scip = require("pyscipopt", "classical", "miqp")
     start = time.perf_counter()
     b0 = _descend(qubo)
+    if np.any(~np.any(C0 != 0, axis=1) & (d0 < 0)):   # a row 0 ≤ d_i < 0: no string meets it
+        return ClassicalResult(_index(b0), b0.astype(np.int8), math.inf, 0.0, "nodes", time.perf_counter() - start,
+                               "infeasible", nodes=0, dual_bound=math.inf)
     shift = _flipped(qubo, b0)          # L(b0 ⊕ z) − L(b0) as (W, w): zᵀ W z (upper) + wᵀ z
     model = scip.Model("window")
     model.hideOutput()
@@ -345,17 +365,28 @@ def miqp(qubo, time_limit: float = 60.0, gap: float = 0.0, constraints=None) -> 
         for var in z:
             model.setSolVal(start_solution, var, 0.0)
         model.addSol(start_solution)
-    model.optimize()
+    nodes = 0
+    for _ in range(MAX_RECHECKS + 1):
+        model.optimize()
+        nodes += int(model.getNTotalNodes())
+        if model.getStatus() == "infeasible" or model.getNSols() == 0:
+            seconds = time.perf_counter() - start
+            return ClassicalResult(_index(b0), b0.astype(np.int8), math.inf, float(nodes), "nodes", seconds,
+                                   "infeasible", gap=None, nodes=nodes, dual_bound=math.inf)
+        flips = np.array([round(model.getVal(var)) for var in z], dtype=np.int64)
+        bits = (b0 ^ flips).astype(np.int8)
+        if np.all(C0 @ bits <= d0) and (accept is None or bool(accept(bits))):   # exactly, as given
+            break
+        model.freeTransform()     # cut this string off: at least one z differs from its value
+        model.addCons(scip.quicksum((1 - z[i]) if flips[i] else z[i] for i in range(n)) >= 1)
+    else:
+        seconds = time.perf_counter() - start
+        return ClassicalResult(_index(bits), bits, math.inf, float(nodes), "nodes", seconds, "rechecks-spent",
+                               gap=None, nodes=nodes, dual_bound=None)
     seconds = time.perf_counter() - start
-    if model.getStatus() == "infeasible":
-        return ClassicalResult(_index(b0), b0.astype(np.int8), math.inf, float(model.getNTotalNodes()), "nodes",
-                               seconds, "infeasible", gap=None, nodes=int(model.getNTotalNodes()), dual_bound=math.inf)
-    flips = np.array([round(model.getVal(var)) for var in z], dtype=np.int64)
-    bits = (b0 ^ flips).astype(np.int8)
     cost = float(cost_of(qubo, bits))
     base = float(cost_of(qubo, b0))
     dual = min(base + float(model.getDualbound()), cost)
-    nodes = int(model.getNTotalNodes())
     return ClassicalResult(_index(bits), bits, cost, float(nodes), "nodes", seconds,
                            _status(model.getStatus()), gap=(cost - dual) / max(abs(cost), 1.0),
                            nodes=nodes, dual_bound=dual)
@@ -474,6 +505,14 @@ def _check_constraints(constraints, n: int) -> tuple[np.ndarray, np.ndarray]:
     return C.astype(np.float64), d.astype(np.float64)
 
 
+def _scaled_rows(C: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of ``C b ≤ d`` scaled to ``max |C_i| = 1``; a row without a coefficient is dropped (its
+    ``0 ≤ d_i`` is checked on SCIP's answer with the rows as given, and makes every string fail)."""
+    scale = np.max(np.abs(C), axis=1) if C.size else np.zeros(C.shape[0])
+    keep = scale > 0
+    return C[keep] / scale[keep, None], d[keep] / scale[keep]
+
+
 def _check_beta_range(beta_range) -> tuple[float, float]:
     if not isinstance(beta_range, (tuple, list)) or len(beta_range) != 2:
         raise ValueError(f"beta_range must be a pair (beta_hot, beta_cold), got {beta_range!r}")
@@ -489,8 +528,12 @@ def _check_probability(name: str, value) -> float:
     return value
 
 
-def _index(bits) -> int:
+def index_of(bits) -> int:
+    """The string index of ``bits`` (``bits[j]`` its bit ``j``, least significant first)."""
     return int(sum(int(b) << j for j, b in enumerate(bits)))
+
+
+_index = index_of
 
 
 def _all_bits(n: int) -> np.ndarray:

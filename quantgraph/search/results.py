@@ -22,6 +22,7 @@ class RESULTS(enum.IntEnum):
     reference_failed = 5
     nan_costs = 6
     time_limit = 7
+    search_failed = 8
 
     @property
     def message(self) -> str:
@@ -41,6 +42,8 @@ _MESSAGES = {
                        "must never be marked)",
     RESULTS.time_limit: "the MIQP's time limit ran out before SCIP proved the window's optimum (raise "
                         "MiqpConfig.time_limit, or accept its best string)",
+    RESULTS.search_failed: "the window's classical search ended on no feasible string, though the window has one "
+                           "(give annealing more reads or sweeps: AnnealConfig)",
 }
 
 

@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph._checks import is_concrete, pytree_dataclass, real_numpy
+from quantgraph._checks import is_concrete, pytree_dataclass, real_values
 from quantgraph.model.systems import check_step, check_system
 
 NOISE_STREAM = 0x6E6F6973  # "nois": the folded-in constant of the noise streams
@@ -90,7 +90,7 @@ def check_noise(name: str, noise, n_x: int) -> Noise | None:
             raise ValueError(f"{name} must be a covariance matrix of shape ({n_x}, {n_x}) (n_x = {n_x}), "
                              f"got shape {tuple(jnp.shape(noise))}")
         return Noise(factor=covariance_factor(noise))  # traced: shape only
-    sigma = real_numpy(name, noise)
+    sigma = real_values(name, noise)   # strings and bools are no covariance
     if sigma.shape != (n_x, n_x):
         raise ValueError(f"{name} must be a covariance matrix of shape ({n_x}, {n_x}) (n_x = {n_x}) or a function "
                          f"(key, t) -> noise vector of shape ({n_x},); got an array of shape {sigma.shape}")

@@ -24,6 +24,7 @@ from functools import partial
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from quantgraph.model.problem import trajectory_cost
 from quantgraph.search import classical
@@ -38,7 +39,8 @@ from quantgraph.solver.results import Solution, excess_costs
 from quantgraph.window.box import box_constraints
 from quantgraph.window.qubo import Qubo, window_qubo_traced
 
-MIQP_STATUS = {"optimal": RESULTS.successful, "gap-limit": RESULTS.successful, "infeasible": RESULTS.infeasible}
+MIQP_STATUS = {"optimal": RESULTS.successful, "gap-limit": RESULTS.successful, "infeasible": RESULTS.infeasible,
+               "rechecks-spent": RESULTS.search_failed}
 
 
 def solve_host(problem, key, config: QuantGraphConfig, search: str, check: bool = True,
@@ -93,6 +95,8 @@ def _window(problem, config, search, check, steps, memory_limit, carry, t, key):
                            else RESULTS.successful))
     carry, out = _decide(problem, config, costs, qubo, x, tau, jnp.int64(found.index), improved, status,
                          incumbent_index, has_incumbent)
+    if check and not np.isfinite(float(out["cost"])) and np.isfinite(float(window_min)):
+        out["status"] = jnp.int32(int(RESULTS.search_failed))   # not "infeasible": the window has a string
     out.update(min=window_min, threshold=start, streamed=jnp.bool_(costs is None),
                work=jnp.float64(found.work), seconds=jnp.float64(found.seconds))
     return carry, out
@@ -100,8 +104,12 @@ def _window(problem, config, search, check, steps, memory_limit, carry, t, key):
 
 def _search(problem, config, search, costs, qubo, x, t, key) -> classical.ClassicalResult:
     if search == "miqp":
-        constraints = box_constraints(problem, x, t, config.window) if problem.state_bounds is not None else None
-        return classical.miqp(qubo, config.miqp.time_limit, config.miqp.gap, constraints)
+        constraints, accept = None, None
+        if problem.state_bounds is not None:   # the box as rows; the window's table has the last word
+            constraints = box_constraints(problem, x, t, config.window)
+            table = None if costs is None else np.asarray(costs)
+            accept = None if table is None else (lambda bits: bool(np.isfinite(table[classical.index_of(bits)])))
+        return classical.miqp(qubo, config.miqp.time_limit, config.miqp.gap, constraints, accept)
     settings = config.anneal
     if qubo_windows(problem):
         return classical.anneal(qubo, key, settings.reads, settings.sweeps, settings.beta_range,

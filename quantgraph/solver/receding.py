@@ -36,7 +36,7 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from quantgraph._checks import check_key, memory_limit_bytes
+from quantgraph._checks import check_key, is_concrete, memory_limit_bytes
 from quantgraph.model.problem import TrajectoryProblem, trajectory_cost, trajectory_feasible
 from quantgraph.model.systems import check_linear_loop, rollout
 from quantgraph.search.engines.counting import CostTable
@@ -128,6 +128,9 @@ def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraph
     temperature = check_temperature(search, temperature)
     key, limit = check_key(key), memory_limit_bytes()
     if search in CLASSICAL_SEARCHES:
+        if not all(is_concrete(leaf) for leaf in jax.tree.leaves((problem, key))):
+            raise TypeError(f"search={search!r} calls its solver on the host window by window, so solve cannot be "
+                            "jit-ted, vmap-ped or differentiated with it: call solve outside the transformation")
         from quantgraph.solver.host import solve_host   # host imports this module
         solution = solve_host(problem, key, config, search, check, limit, *feedback)
     else:
@@ -169,6 +172,9 @@ def solve_traced(problem, key, config: QuantGraphConfig, search: str = "gas",
     reads ``_checks.memory_limit_bytes()`` when traced, so a caller under ``jit`` whose limit
     may change should pass it as a static argument.  ``plant`` and the noises as in ``solve``
     (a noise given as an array is factored here, unchecked; ``feedback.check_noise`` checks it)."""
+    if search in CLASSICAL_SEARCHES:
+        raise ValueError(f"search={search!r} is a host call window by window (solver.host) and cannot run traced: "
+                         "use solve, outside jit/vmap/grad")
     config = config.for_problem(problem)
     window = config.window
     n_c = window.control_horizon

@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph.window.spec import Window, as_window
+from quantgraph.window.spec import Window, as_window, check_state
 
 
 def box_constraints(problem, x, t, window: Window | int) -> tuple[np.ndarray, np.ndarray]:
@@ -25,11 +25,19 @@ def box_constraints(problem, x, t, window: Window | int) -> tuple[np.ndarray, np
     state box iff ``C b ≤ d`` (``b`` its bits, ``C`` ``(2·K·n_x, n)`` for ``K`` predicted steps);
     no rows without a box.  ``problem`` must have a ``LinearSystem``."""
     window = as_window(window)
+    system = problem.system
+    if not (hasattr(system, "A") and hasattr(system, "B")) or not getattr(system, "is_linear", True):
+        raise ValueError(f"box_constraints needs a linear system (x⁺ = A x + B u), got {type(system).__name__}: "
+                         "a nonlinear window's states are no linear function of its bits")
+    window.check(problem, t)   # an integer start of a window: 0 ≤ t ≤ T − N_c
+    x = check_state(problem, x)
+    if not bool(np.all(np.isfinite(np.asarray(x)))):
+        raise ValueError(f"x must be finite, got {np.asarray(x)!r}")
     n = window.bits(problem.grid)
     if problem.state_bounds is None:
         return np.zeros((0, n)), np.zeros(0)
     steps = int(window.end(int(t), problem.horizon)) - int(t)
-    C, d = _box_rows(problem, jnp.asarray(x), jnp.asarray(t), window, steps)
+    C, d = _box_rows(problem, x, jnp.asarray(t), window, steps)
     C, d = np.asarray(C, dtype=np.float64), np.asarray(d, dtype=np.float64)
     keep = np.isfinite(d)          # an infinite bound constrains nothing
     return C[keep], d[keep]

@@ -56,9 +56,9 @@ def make_qubo(Q, q, c=0.0) -> Qubo:
     (``check_qubo_coefficients``: then no string's cost is subnormal, which XLA would flush to 0), magnitudes
     ``|c| + Σ|q| + Σ|Q|`` below ``1e300`` (``check_qubo_magnitude``: then no cost overflows), ``Q`` ``(n, n)``
     and ``q`` ``(n,)``, ``n ≥ 1``."""
-    Q = as_real_array("Q", Q, ndim=2)
-    q = as_real_array("q", q, ndim=1)
-    c = as_real_array("c", c, ndim=0)
+    Q = as_real_array("Q", Q, ndim=2, exact_integers=True)   # an int float64 would round: refused
+    q = as_real_array("q", q, ndim=1, exact_integers=True)
+    c = as_real_array("c", c, ndim=0, exact_integers=True)
     for name, part in (("Q", Q), ("q", q), ("c", c)):
         check_qubo_coefficients(name, part)
     if q.shape[0] == 0:

@@ -96,3 +96,25 @@ def test_noise_covariances_of_strings_or_bools_are_refused(noise):
     problem = double_integrator_problem(bits=3, horizon=4)
     with pytest.raises(TypeError, match="process_noise"):
         qg.solve(problem, jax.random.key(0), qg.QuantGraphConfig(), process_noise=noise)
+
+
+def test_work_to_target_refuses_a_table_of_another_window():
+    """An 8-entry table scored a 64-entry window's reads: success 1.0, silently."""
+    from quantgraph.search.classical import anneal_work_to_target
+
+    found = anneal_table(np.arange(64.0), jax.random.key(0), reads=10, sweeps=10)
+    with pytest.raises(ValueError, match="the window has 3 bits but result's strings have 6"):
+        anneal_work_to_target(np.arange(8.0), found)
+
+
+def test_evaluate_holds_a_raw_qubo_to_the_magnitude_bound():
+    raw = qg.Qubo(np.array([[0.0, 1e308], [0.0, 0.0]]), np.array([1e308, 1e308]), np.float64(0.0))
+    with pytest.raises(ValueError, match="evaluate"):
+        qg.evaluate(raw, np.array([1, 1]))
+
+
+def test_a_batched_plant_is_refused_with_its_shapes():
+    problem = double_integrator_problem(bits=3, horizon=4)
+    plants = jax.vmap(qg.double_integrator)(np.array([0.1, 0.2]))
+    with pytest.raises(ValueError, match=r"plant must be one system, not a batch \(its A has shape \(2, 2, 2\)"):
+        qg.solve_batch(problem, jax.random.split(jax.random.key(0), 2), qg.QuantGraphConfig(), plant=plants)

@@ -406,6 +406,7 @@ def anneal_work_to_target(qubo, result: ClassicalResult, optimum: float | None =
     """
     if result.read_costs is None:
         raise ValueError("result must come from anneal or anneal_table (it carries read_costs)")
+    width = len(result.bits)
     p = _check_probability("p", p)
     confidence = _check_probability("confidence", confidence)
     if isinstance(qubo, Qubo) or (isinstance(qubo, tuple) and len(qubo) == 3):
@@ -420,6 +421,9 @@ def anneal_work_to_target(qubo, result: ClassicalResult, optimum: float | None =
         table, _ = check_costs(qubo, jnp.inf, power_of_two=True)
         n, slack = table.shape[0].bit_length() - 1, 0.0
         optimum = float(jnp.min(table)) if optimum is None else optimum
+    if n != width:
+        raise ValueError(f"the window has {n} bits but result's strings have {width}: pass the QUBO or table "
+                         "the result was annealed on")
     optimum = check_number("optimum", optimum)
     runs = result.read_costs.shape[0]
     hits = int(np.sum(result.read_costs <= optimum + slack))

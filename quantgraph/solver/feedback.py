@@ -136,6 +136,11 @@ def check_plant(plant, model, x0, u):
     the model's state and input sizes; an ``is_linear`` plant is still stepped by its ``step``."""
     if plant is None:
         return None
+    batched = {name: np.shape(getattr(plant, name)) for name in ("A", "B") if hasattr(plant, name)
+               and np.ndim(getattr(plant, name)) > 2}
+    if batched:
+        raise ValueError(f"plant must be one system, not a batch (its {', '.join(f'{k} has shape {v}' for k, v in batched.items())}): "
+                         "one plant serves every element of solve_batch")
     check_system(plant)
     if (plant.n_states, plant.n_inputs) != (model.n_states, model.n_inputs):
         raise ValueError(f"plant must have the model's sizes: the model ({type(model).__name__}) has "

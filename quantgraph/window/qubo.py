@@ -69,7 +69,10 @@ def make_qubo(Q, q, c=0.0) -> Qubo:
 
 
 def evaluate(qubo: Qubo, bits: jax.Array) -> jax.Array:
-    """``L(b)`` for bits ``(..., n)`` of 0/1; returns ``(...)``."""
+    """``L(b)`` for bits ``(..., n)`` of 0/1; returns ``(...)``.  A concrete ``qubo`` is held to
+    ``make_qubo``'s magnitude bound (``check_qubo_magnitude``), as ``all_costs`` and ``grover_min`` hold it."""
+    if all(is_concrete(part) for part in qubo):
+        check_qubo_magnitude(*qubo, "evaluate")
     if is_concrete(bits):
         raw = real_numpy("bits", bits)
         if raw.ndim == 0 or raw.shape[-1] != qubo.q.shape[0] or not np.all((raw == 0) | (raw == 1)):

@@ -14,7 +14,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from quantgraph._checks import as_real_array, check_int, check_shape
+from quantgraph._checks import as_real_array, check_int, check_shape, is_concrete, real_values
 from quantgraph.model.costs import AngleCost, QuadraticCost
 from quantgraph.model.encoding import ControlGrid
 from quantgraph.model.problem import TrajectoryProblem
@@ -61,12 +61,16 @@ def cart_pole_problem(horizon: int = 60, dt: float = 0.05, bits: int = 7,
     """
     horizon = check_int("horizon", horizon, 1)
     x0 = as_real_array("x0", x0, ndim=1)
-    terminal = as_real_array("terminal", terminal, ndim=1)
+    if is_concrete(terminal):   # numpy, so that P is a constant inside jit too
+        terminal = real_values("terminal", terminal)
+        if not np.all(np.isfinite(terminal)):
+            raise ValueError(f"terminal must be finite (no NaN or inf), got {terminal!r}")
     check_shape("terminal", terminal, ((4,),))
     _check_flag("state_box", state_box)
     R = np.full((horizon, 1, 1), 0.001)
     R[-1] = 1e-4
-    quadratic = QuadraticCost(Q=np.diag([10.0, 0.001, 1.0, 0.001]), R=R, P=np.diag(np.asarray(terminal)))
+    quadratic = QuadraticCost(Q=np.diag([10.0, 0.001, 1.0, 0.001]), R=R,
+                              P=np.diag(terminal) if isinstance(terminal, np.ndarray) else jnp.diag(terminal))
     cost = quadratic + AngleCost(weight=100.0, terminal_weight=10000.0, index=1)
     box = np.array([2.0, 2 * np.pi, 10.0, 4 * np.pi])
     return TrajectoryProblem(cart_pole(dt, model=model), cost, ControlGrid(-10.0, 10.0, bits), horizon,

@@ -90,10 +90,9 @@ def _window(problem, config, search, check, steps, memory_limit, carry, t, key):
     costs, qubo, window_min, incumbent_index, start = _open(problem, config, steps, memory_limit, check, x,
                                                             jnp.int64(t), tau, incumbent, has_incumbent)
     found = _search(problem, config, search, costs, qubo, x, t, key)
-    improved = jnp.bool_(found.cost < float(start))
     status = jnp.int32(int(MIQP_STATUS.get(found.status, RESULTS.time_limit) if search == "miqp"
                            else RESULTS.successful))
-    carry, out = _decide(problem, config, costs, qubo, x, tau, jnp.int64(found.index), improved, status,
+    carry, out = _decide(problem, config, costs, qubo, x, tau, jnp.int64(found.index), start, status,
                          incumbent_index, has_incumbent)
     if check and not np.isfinite(float(out["cost"])) and np.isfinite(float(window_min)):
         out["status"] = jnp.int32(int(RESULTS.search_failed))   # not "infeasible": the window has a string
@@ -130,9 +129,13 @@ def _open(problem, config, steps, memory_limit, check, x, t, tau, incumbent, has
 
 
 @partial(jax.jit, static_argnums=(1,))
-def _decide(problem, config, costs, qubo: Qubo | None, x, tau, index, improved, status, incumbent_index,
+def _decide(problem, config, costs, qubo: Qubo | None, x, tau, index, start, status, incumbent_index,
             has_incumbent):
+    """``window_decision`` for the string the classical search found; whether it beat the start
+    threshold is judged on the window's own cost of it (the table or stream every other record reads),
+    not on the solver's recomputed cost, which may round differently."""
     source = QuboStream.of(qubo) if costs is None else CostTable(costs)
+    improved = source.costs_at(index) < start
     return window_decision(problem, config, source, x, tau, index, improved, status, incumbent_index,
                            has_incumbent)
 

@@ -25,6 +25,7 @@ ROOMS = {
     "studies": "Studies: the resumable sweeps behind the results pages",
     "interop": "Interoperability: LP files and qiskit-optimization",
     "cli": "The command line",
+    "cache": "The persistent compilation cache that the command line and the tutorials turn on",
 }
 
 

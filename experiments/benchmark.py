@@ -745,6 +745,43 @@ def bench_gate_level(runs: int = 3, peer_runs: int = 3, noise=(None, (1e-4, 1e-3
     return rows
 
 
+def bench_second_run(warm_runs: int = 3) -> list[str]:
+    """``quantgraph run double-integrator --seeds 10`` in fresh processes: with the compilation cache
+    off, into an empty cache folder (the first run), and again (``warm_runs`` times, median): the
+    processes' wall time (Python's start and imports included) and the runs' own wall and compile
+    time (their JSON).  Target: a second run takes at most half the first's wall time."""
+    import json
+    import tempfile
+
+    command = [sys.executable, "-m", "quantgraph.cli", "run", "double-integrator", "--seeds", "10", "--json"]
+
+    def run(cache) -> tuple[float, dict]:
+        start = time.perf_counter()
+        done = subprocess.run(command, check=True, capture_output=True, text=True,
+                              env={**os.environ, "QUANTGRAPH_CACHE_DIR": str(cache)})
+        return time.perf_counter() - start, json.loads(done.stdout)
+
+    with tempfile.TemporaryDirectory() as folder:
+        cases = [("cache off (`QUANTGRAPH_CACHE_DIR=off`)", [run("off")]),
+                 ("first run, empty cache folder", [run(Path(folder) / "jax")]),
+                 (f"second run, same folder (median of {warm_runs})", [run(Path(folder) / "jax")
+                                                                       for _ in range(warm_runs)])]
+    rows = ["| process | wall, whole process (s) | the run's wall (s) | of which compiling (s) |", "|---|---|---|---|"]
+    medians = {}
+    for name, runs in cases:
+        wall = float(np.median([r[0] for r in runs]))
+        inner = float(np.median([r[1]["wall_seconds"] for r in runs]))
+        compiling = float(np.median([r[1]["compile_seconds"] for r in runs]))
+        medians[name] = wall
+        rows.append(f"| {name} | {wall:.1f} | {inner:.1f} | {compiling:.1f} |")
+    first, second = list(medians.values())[1:]
+    rows += ["", f"Second run / first run, whole process: **{second / first:.2f}** (target ≤ 0.5). "
+             "`quantgraph` keeps compiled programs in the user's cache folder (`quantgraph.cache`); what is left "
+             "of a second run is Python's start, the imports, JAX tracing and lowering the programs (which no "
+             "cache skips) and the searches themselves."]
+    return rows
+
+
 def bench_studies() -> list[str]:
     """Wall time of every full study, run from an empty folder in a fresh process."""
     import tempfile
@@ -791,7 +828,7 @@ def bench_graph_study() -> list[str]:
 
 SECTION_KEYS = ("all_costs", "write_path", "iteration", "gas", "statistics", "closed_loops", "batch_x0", "batched_search",
                 "streaming", "rollout", "soft", "verify", "gate_level",
-                "peer", "studies", "graph_study")
+                "peer", "second_run", "studies", "graph_study")
 
 
 def sections_to_run(bandwidth: float, fresh: float):
@@ -813,6 +850,8 @@ def sections_to_run(bandwidth: float, fresh: float):
             ("gate_level", "Gate-level GroverMin (Aer, lazy) vs qiskit-optimization's GroverOptimizer, 8-bit windows",
              bench_gate_level),
             ("peer", "GroverMin vs qiskit-optimization's GroverOptimizer on integer QUBOs (10 runs each)", bench_peer),
+            ("second_run", "A second `quantgraph run` with the compilation cache (target ≤ ½ the first's wall time)",
+             bench_second_run),
             ("studies", "Full studies from an empty folder (target < 30 min each)", bench_studies),
             ("graph_study", "Graph study: random graphs to 10⁶ nodes (target < 30 min)", bench_graph_study))
 

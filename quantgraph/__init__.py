@@ -39,6 +39,7 @@ from quantgraph.solver.batch import solve_batch  # noqa: E402
 from quantgraph.graphs.dag import (GraphSolution, WeightedDAG, WeightedDigraph, dag_shortest_path,  # noqa: E402
                                    paper_static_graph, solve_graph)
 from quantgraph.graphs.receding import GraphWalk, consistent_closure, dijkstra, landmark_heuristic  # noqa: E402
+from quantgraph.cache import enable_compilation_cache  # noqa: E402
 
 # circuits/ (Qiskit, Aer), references/continuous (CasADi) and studies/plotting (matplotlib)
 # import their libraries themselves: `from quantgraph import circuits`.
@@ -60,4 +61,5 @@ __all__ = [
     "WeightedDAG", "WeightedDigraph", "GraphSolution", "GraphWalk", "solve_graph", "dag_shortest_path",
     "dijkstra", "landmark_heuristic", "consistent_closure", "paper_static_graph",
     "double_integrator_problem", "cart_pole_problem", "cart_pole_bits",
+    "enable_compilation_cache",
 ]

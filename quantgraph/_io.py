@@ -57,6 +57,19 @@ def file_path(path, what: str = "file") -> Path:
     return path
 
 
+def unwritable(folder: Path) -> str | None:
+    """Why ``folder`` cannot be written in (``None``: it can): make it with its parents, then create
+    and remove a probe file in it."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".quantgraph-write-test-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        return err.strerror or str(err)
+    return None
+
+
 @contextlib.contextmanager
 def atomic_path(path):
     """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically

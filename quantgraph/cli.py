@@ -28,12 +28,10 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
-import tempfile
 from pathlib import Path
 
-from quantgraph._io import file_path, folder_path, given_path, json_text, write_text_atomic
+from quantgraph._io import file_path, folder_path, given_path, json_text, unwritable, write_text_atomic
 from quantgraph.solver.config import LOOKAHEADS, POLICIES
 from quantgraph.model.systems import CART_POLE_MODELS as MODELS
 
@@ -101,32 +99,62 @@ def _run(problem: str, seeds: int, policy: str, out: Path | None, show_progress:
          **options):
     """One paper experiment; ``options`` are the readings (``dt``, ``horizon``, ``model``,
     ``local_lookahead``, ``window_terminal``, ``prediction_horizon``; ``None``: the default);
-    with ``out``, ``<stem>.json`` and ``<stem>.png`` (``stem`` defaults to ``problem``)."""
-    from quantgraph.studies import paper
+    with ``out``, ``<stem>.json`` and ``<stem>.png`` (``stem`` defaults to ``problem``).  The
+    summary carries ``wall_seconds``, ``compile_seconds`` and ``compilation_cache``."""
+    from quantgraph.cache import timed_compilation
 
     options = {k: v for k, v in options.items() if v is not None}
-    update, close = _progress(seeds, show_progress, problem)
-    try:
-        if problem == "static-graph":
-            summary, arrays = paper.run_static_graph(seeds, progress=update,
-                                                     **{k: v for k, v in options.items() if k == "gas"})
-        elif problem == "double-integrator":
-            summary, arrays = paper.run_double_integrator(seeds, policy, progress=update, **options)
-        else:
-            summary, arrays = paper.run_cart_pole(seeds, policy, progress=update, **options)
-    finally:
-        close()
+    with timed_compilation() as spent:
+        summary, arrays = _run_paper(problem, seeds, policy, show_progress, options)
+    summary.update(spent, compilation_cache=_cache_in_use())
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         stem = stem or problem
         if arrays:
+            from quantgraph.studies.paper import FIG3_TARGET
             from quantgraph.studies.plotting import plot_closed_loops
 
             figure = plot_closed_loops(arrays, STATE_NAMES[problem], summary["dt"], out / f"{stem}.png",
-                                       title=f"{problem}, dt={summary['dt']}: mean ± σ over {seeds} seeds")
+                                       title=_figure_title(summary, arrays),
+                                       targets=dict(enumerate(FIG3_TARGET)) if problem == "double-integrator" else None)
             summary["figure"] = str(figure)
         _write_json(out / f"{stem}.json", summary)
     return summary
+
+
+def _figure_title(summary: dict, arrays: dict) -> str:
+    """A run's figure title: the problem, its step and seeds, and the readings of the paper it used."""
+    head = f"{summary['problem']}, dt = {summary['dt']}, {summary['seeds']} seeds"
+    if summary["problem"] == "cart-pole":
+        return f"{head}; model {summary['model']}"
+    if len(arrays) > 2:
+        return f"{head}\nLS under both readings of the local stage; GS after the text's"
+    reading = "the script's (next-stage)" if summary.get("local_lookahead") == "next-stage" else "the text's (terminal P)"
+    return f"{head}\nLS under {reading} reading of the local stage"
+
+
+def _run_paper(problem: str, seeds: int, policy: str, show_progress: bool, options: dict):
+    """``studies.paper``'s run of ``problem``: ``(summary, {label: (xs, us)})``."""
+    from quantgraph.studies import paper
+
+    update, close = _progress(seeds, show_progress, problem)
+    try:
+        if problem == "static-graph":
+            return paper.run_static_graph(seeds, progress=update, **{k: v for k, v in options.items() if k == "gas"})
+        if problem == "double-integrator" and options.pop("both_local_readings", False):
+            return paper.run_double_integrator_both_readings(seeds, progress=update, policy=policy, **options)
+        if problem == "double-integrator":
+            return paper.run_double_integrator(seeds, policy, progress=update, **options)
+        return paper.run_cart_pole(seeds, policy, progress=update, **options)
+    finally:
+        close()
+
+
+def _cache_in_use() -> str | None:
+    """The persistent compilation cache's folder, or None when it is off."""
+    import jax
+
+    return jax.config.jax_compilation_cache_dir or None
 
 
 def _write_json(path: Path, data) -> None:
@@ -141,19 +169,15 @@ def check_output_folder(out: Path | None, files: tuple[str, ...] = ()) -> None:
     out = folder_path(out, "--out")
     for name in files:
         file_path(out / name, "output file")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(dir=out, prefix=".quantgraph-write-test-")
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as err:
-        raise ValueError(f"--out {out} cannot be written: {err.strerror or err}") from None
+    problem = unwritable(out)
+    if problem is not None:
+        raise ValueError(f"--out {out} cannot be written: {problem}")
 
 
 def _print_table(summary: dict) -> None:
     width = max(len(k) for k in summary)
     for key, value in summary.items():
-        if key == "per_seed":
+        if key in ("per_seed", "wall_seconds", "compile_seconds", "compilation_cache"):   # _print_timing's
             continue
         if key == "paths":
             for row in value:
@@ -170,12 +194,23 @@ def _print_table(summary: dict) -> None:
 
 def _cmd_demo(args) -> int:
     check_output_folder(args.out, ("double-integrator.json", "double-integrator.png"))
-    summary = _run("double-integrator", args.seeds, "shifted", args.out, sys.stderr.isatty())
+    summary = _run("double-integrator", args.seeds, "shifted", args.out, sys.stderr.isatty(), both_local_readings=True)
     print(f"QuantGraph on the paper's double integrator ({args.seeds} seeds): local stage M=10, "
-          f"global stage M=6, N_c=2, policy 'shifted', the text's local stage (terminal P)\n")
+          f"global stage M=6, N_c=2, policy 'shifted'. The summary is the text's reading of the local stage "
+          f"(terminal P); the local stage is also run under the script's (next-stage), Fig. 3's curve, and the "
+          f"figure shows both.\n")
     _print_table(summary)
     _print_verdicts(summary)
+    _print_timing(summary)
     return 0
+
+
+def _print_timing(summary: dict) -> None:
+    """How long the run took and how much of it was compiling, and where compiled programs are kept."""
+    cache = summary.get("compilation_cache")
+    print(f"\n{summary['wall_seconds']:.1f} s, of which {summary['compile_seconds']:.1f} s compiling "
+          + (f"(compiled programs are kept in {cache}; QUANTGRAPH_CACHE_DIR=off turns that off)" if cache
+             else "(the compilation cache is off)"))
 
 
 def _print_verdicts(summary: dict) -> None:
@@ -240,7 +275,9 @@ def _cmd_run(args) -> int:
         runs = [_run(args.problem, args.seeds, args.policy, args.out, progress, f"cart-pole-dt{dt}",
                      **{**options, "dt": dt}) for dt in (CART_POLE_PAPER["dt"], CART_POLE_FIGURE_DT)]
         summary = {"problem": "cart-pole", "runs": runs,
-                   "swung_up_fraction_by_dt": {str(r["dt"]): r["swung_up_fraction"] for r in runs}}
+                   "swung_up_fraction_by_dt": {str(r["dt"]): r["swung_up_fraction"] for r in runs},
+                   **{k: sum(r[k] for r in runs) for k in ("wall_seconds", "compile_seconds")},
+                   "compilation_cache": _cache_in_use()}
         if args.out is not None:
             _write_json(args.out / "cart-pole.json", summary)
     else:
@@ -255,9 +292,11 @@ def _cmd_run(args) -> int:
             _print_table(run)
             print()
         _print_verdicts(summary)
+        _print_timing(summary)
     else:
         _print_table(summary)
         _print_verdicts(summary)
+        _print_timing(summary)
     return 0
 
 
@@ -475,6 +514,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         check_output_folder(getattr(args, "out", None))
+        from quantgraph.cache import enable_compilation_cache
+
+        enable_compilation_cache()   # QUANTGRAPH_CACHE_DIR=off turns it off
         return args.run(args)
     except (ValueError, TypeError, SweepBusy, MissingExtra) as err:
         print(f"quantgraph: error: {err}", file=sys.stderr)

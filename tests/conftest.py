@@ -9,6 +9,9 @@ import pytest
 # qdk (the [hardware] extra's resource estimator) starts a telemetry thread that posts usage over the
 # network; the tests make no network calls, so it is off here (a user's own setting is kept)
 os.environ.setdefault("QDK_PYTHON_TELEMETRY", "none")
+# no persistent compilation cache in the suite (the CLI and notebooks turn one on by default): the tests
+# would fill the user's cache folder, and tests/test_cache.py checks the cache in processes of its own
+os.environ["QUANTGRAPH_CACHE_DIR"] = "off"
 
 import quantgraph  # noqa: F401  (enables float64)
 

@@ -61,13 +61,35 @@ def test_bad_model_exits_2_and_names_the_models():
     assert all(name in proc.stderr for name in ("'paper'", "'point-mass'", "'rod'"))
 
 
-def test_double_integrator_script_lookahead_reaches_fig_3_local_curve():
-    proc = _cli("run", "double-integrator", "--json", "--seeds", "2", "--local-lookahead", "next-stage")
+def test_demo_runs_both_local_stage_readings_and_says_which_matched(tmp_path):
+    """The demo's summary is the text's reading; it also runs the local stage under the script's
+    (next-stage, Fig. 3's LS curve ≈ 0.87) from the same keys, prints a verdict for each, draws
+    both with the target, and reports its wall and compile time."""
+    proc = _cli("demo", "--seeds", "2", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
-    out = json.loads(proc.stdout)
-    assert out["local_lookahead"] == "next-stage" and len(out["per_seed"]) == 2
-    assert out["local_final_state_mean"][0] == pytest.approx(0.869, abs=2e-3)   # Fig. 3's LS: ≈ 0.87
+    lines = proc.stdout.splitlines()
+    assert any(l.startswith("  NO MATCH: Fig. 3, local stage") and "the text's (terminal P)" in l for l in lines)
+    assert any(l.startswith("  match: Fig. 3, local stage") and "the script's (next-stage)" in l for l in lines)
+    assert any(l.startswith("  match: Fig. 3, global stage") for l in lines)
+    assert lines[-1].endswith("s compiling (the compilation cache is off)"), lines[-1]
+    out = json.loads((tmp_path / "double-integrator.json").read_text())
+    assert out["local_lookahead"] == "terminal" and out["local_final_state_mean"][0] == pytest.approx(0.056, abs=2e-3)
+    assert out["script_local_final_state_mean"][0] == pytest.approx(0.869, abs=2e-3)   # Fig. 3's LS: ≈ 0.87
     assert out["final_state_mean"][0] == pytest.approx(1.0, abs=1e-6)
+    assert out["wall_seconds"] > 0 and out["compile_seconds"] >= 0 and out["compilation_cache"] is None
+    assert not undocumented_json_keys(out)
+    assert (tmp_path / "double-integrator.png").stat().st_size > 10_000
+
+
+def test_figure_titles_name_the_reading():
+    from quantgraph.cli import _figure_title
+
+    base = {"problem": "double-integrator", "dt": 0.1, "seeds": 3}
+    assert "the text's (terminal P) reading" in _figure_title({**base, "local_lookahead": "terminal"}, {"LS": 0, "GS": 0})
+    assert "the script's (next-stage) reading" in _figure_title({**base, "local_lookahead": "next-stage"},
+                                                                {"LS": 0, "GS": 0})
+    assert "both readings" in _figure_title(base, {"a": 0, "b": 0, "GS": 0})
+    assert "model rod" in _figure_title({**base, "problem": "cart-pole", "model": "rod"}, {"GS": 0})
 
 
 def test_cart_pole_readings_and_the_per_seed_report():

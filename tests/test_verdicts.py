@@ -23,6 +23,15 @@ def test_double_integrator_verdicts_name_the_reading():
     assert not paper_verdicts(_double_integrator(0.869, [0.9, 0.0], "next-stage"))[1]["match"]
 
 
+def test_the_demo_s_two_local_readings_each_get_a_verdict():
+    summary = {**_double_integrator(0.056, [1.0, 0.0]), "script_local_final_state_mean": [0.869, 0.007]}
+    rows = paper_verdicts(summary)
+    assert [(r["figure"], r["match"]) for r in rows] == [("Fig. 3, local stage", False), ("Fig. 3, local stage", True),
+                                                         ("Fig. 3, global stage", True)]
+    assert "the text's" in rows[0]["ours"] and "--local-lookahead" not in rows[0]["ours"]
+    assert "q_T = 0.869 under the script's (next-stage)" in rows[1]["ours"]
+
+
 def test_cart_pole_verdicts_cover_each_step():
     runs = [{"dt": dt, "swung_up_fraction": f, "seeds": 10, "model": "paper", "window_terminal": True}
             for dt, f in ((0.05, 0.0), (0.1, 1.0))]

@@ -43,6 +43,7 @@ from quantgraph.graphs.dag import paper_static_graph, solve_graph
 from quantgraph.search.results import RESULTS
 from quantgraph.solver.batch import solve_batch
 from quantgraph.solver.config import LOOP_BUDGET, QuantGraphConfig
+from quantgraph.solver.local import local_stage
 from quantgraph.solver.results import failed_windows
 
 PROBLEMS = ("static-graph", "double-integrator", "cart-pole")
@@ -218,6 +219,28 @@ def run_double_integrator(seeds: int = 10, policy: str = "shifted", progress=Non
     return summary, arrays
 
 
+def run_double_integrator_both_readings(seeds: int = 10, progress=None, **options):
+    """``run_double_integrator`` under the text's local stage (terminal P), and the local stage
+    again under the script's reading (``local_lookahead="next-stage"``, Fig. 3's curve) from the
+    same keys, so one figure shows both: the summary gains ``script_local_final_state_mean`` and
+    ``script_local_cost_mean``; the arrays, ``"LS, the script's reading"``.  ``options``: those of
+    ``run_double_integrator`` but ``local_lookahead``."""
+    if "local_lookahead" in options:
+        raise ValueError("run_double_integrator_both_readings runs both local-stage readings; local_lookahead "
+                         "is not an option of it")
+    summary, arrays = run_double_integrator(seeds, progress=progress, **options)
+    problem, config = double_integrator_setup(**options, local_lookahead="next-stage")
+    # solve's local stage draws from the first half of each seed's key (solver.receding)
+    local = [jax.device_get(local_stage(problem, jax.random.split(key)[0], config))
+             for key in paper_keys(range(seeds))]
+    xs, us = np.stack([r.xs for r in local]), np.stack([r.us for r in local])
+    summary["script_local_final_state_mean"] = xs[:, -1].mean(axis=0).tolist()
+    summary["script_local_cost_mean"] = float(np.mean([r.cost for r in local]))
+    labelled = {"LS, the text's reading (terminal P)": arrays["LS"], "LS, the script's reading (next-stage)": (xs, us),
+                "GS": arrays["GS"]}
+    return summary, labelled
+
+
 def double_integrator_summary(sol, config, dt: float = 0.1, horizon: int = 12, local_lookahead: str = "terminal",
                               last_stage_terminal_weight: bool = False) -> dict:
     """``run_double_integrator``'s summary of a batched ``Solution`` solved under ``config`` (or any
@@ -355,12 +378,19 @@ def paper_verdicts(summary: dict) -> list[dict]:
         local_q = summary["local_final_state_mean"][0]
         final = summary["final_state_mean"]
         window = "the text's window" if summary.get("window_terminal", True) else "the scripts' window"
-        return [
+        rows = [
             {"figure": "Fig. 3, local stage", "paper": f"q_T ≈ {FIG3_LOCAL_Q}",
              "ours": f"q_T = {local_q:.3f} under {reading} local stage"
                      + ("" if summary.get("local_lookahead") == "next-stage" else
                         "; --local-lookahead next-stage is the script's, Fig. 3's curve"),
-             "match": abs(local_q - FIG3_LOCAL_Q) < VERDICT_TOLERANCE},
+             "match": abs(local_q - FIG3_LOCAL_Q) < VERDICT_TOLERANCE}]
+        if "script_local_final_state_mean" in summary:
+            script_q = summary["script_local_final_state_mean"][0]
+            rows[0]["ours"] = f"q_T = {local_q:.3f} under the text's (terminal P) local stage"
+            rows.append({"figure": "Fig. 3, local stage", "paper": f"q_T ≈ {FIG3_LOCAL_Q}",
+                         "ours": f"q_T = {script_q:.3f} under the script's (next-stage) local stage",
+                         "match": abs(script_q - FIG3_LOCAL_Q) < VERDICT_TOLERANCE})
+        return rows + [
             {"figure": "Fig. 3, global stage", "paper": "reaches (1, 0)",
              "ours": f"({final[0]:.3f}, {final[1]:.3f}) with {window}",
              "match": all(abs(a - b) < VERDICT_TOLERANCE for a, b in zip(final, FIG3_TARGET))}]
@@ -389,6 +419,9 @@ RUN_JSON_KEYS = {
     "paper_verdicts": "rows {figure, paper, ours, match}: what the run reproduced of the paper (paper_verdicts)",
     "per_seed": "one record per seed (PER_SEED_JSON_KEYS)",
     "figure": "the figure's path, with --out",
+    "wall_seconds": "the run's wall time in seconds (without starting Python and importing the package)",
+    "compile_seconds": "the part of it JAX spent tracing, lowering and compiling (or loading compiled programs)",
+    "compilation_cache": "the persistent compilation cache's folder, or null when it is off (QUANTGRAPH_CACHE_DIR)",
     # the static graph
     "paths": "every source → target path of Table I with its cost, rows {path, cost}",
     "local_path": "the greedy local stage's path", "local_cost": "its cost τ₀, the global stage's threshold",
@@ -415,6 +448,8 @@ RUN_JSON_KEYS = {
     "last_stage_terminal_weight": "whether the last stage carries P as its state weight (the script)",
     "local_cost_mean": "the local stage's true cost, mean", "local_cost_std": "its standard deviation",
     "local_final_state_mean": "the local stage's x_T, mean (Fig. 3's LS: q_T ≈ 0.87)",
+    "script_local_final_state_mean": "quantgraph demo: the local stage's x_T under the script's reading (next-stage)",
+    "script_local_cost_mean": "quantgraph demo: that local stage's true cost, mean",
     "final_position_error_mean": "|q_T − 1|, mean over seeds", "final_position_error_std": "its standard deviation",
     "global_le_local_all_seeds": "whether the global stage's cost is at most the local stage's in every seed",
     # the cart pole

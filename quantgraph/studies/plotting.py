@@ -24,13 +24,14 @@ AGREE = 0.1   # seeds agree when their σ stays within this fraction of the mean
 
 
 def plot_closed_loops(batches: dict, state_names, dt: float, path, title: str = "",
-                      input_name: str = "u") -> Path:
+                      input_name: str = "u", targets: dict | None = None) -> Path:
     """Write a figure of closed loops over seeds; ``batches`` maps a label to ``(xs, us)`` with
     ``xs`` ``(seeds, T+1, n_x)`` and ``us`` ``(seeds, T, n_u)``; ``dt`` is one step for all or a
     mapping label → step.  A batch whose seeds agree (``seeds_agree``: every series' σ within
     ``AGREE`` of its mean's scale) is drawn as its mean ± σ; one whose seeds split (mirror-image
     swing-ups, a seed that misses) as its median seed, with every other seed faint, since a mean
-    ± σ band would describe none of them.  Returns the path."""
+    ± σ band would describe none of them.  ``targets`` maps a state's index to its target value,
+    drawn as a dashed line.  Returns the path."""
     names = list(state_names) + [input_name]
     fig, axes = _subplots(len(names), 1, figsize=(7, 1.9 * len(names)), sharex=True)
     for label, (xs, us) in batches.items():
@@ -56,6 +57,8 @@ def plot_closed_loops(batches: dict, state_names, dt: float, path, title: str = 
                         ax.plot(time, values[seed], drawstyle=drawstyle, color=line.get_color(), alpha=0.3,
                                 linewidth=0.8)
             ax.set_ylabel(name)
+    for i, value in (targets or {}).items():
+        axes[i].axhline(value, color="black", linestyle="--", linewidth=0.9, label="target")
     axes[0].legend(loc="best", fontsize="small")
     axes[-1].set_xlabel("time [s]")
     if title:

@@ -1,12 +1,8 @@
-"""Every Python block of the README runs, in a fresh process in an empty folder (so its example cannot
-drift from the library)."""
+"""The README leads with a quickstart (its Python blocks, and the docs', run as tests through Sybil:
+the repository's conftest.py)."""
 
 import re
-import subprocess
-import sys
 from pathlib import Path
-
-import pytest
 
 README = Path(__file__).resolve().parent.parent / "README.md"
 BLOCKS = re.findall(r"```python\n(.*?)```", README.read_text(), re.S)
@@ -16,10 +12,10 @@ def test_the_readme_has_a_quickstart():
     assert BLOCKS and "qg.solve(" in BLOCKS[0]
 
 
-@pytest.mark.parametrize("index", range(len(BLOCKS)))
-def test_readme_block_runs(index, tmp_path):
-    done = subprocess.run([sys.executable, "-c", BLOCKS[index]], cwd=tmp_path, capture_output=True, text=True,
-                          timeout=600, env={"MPLBACKEND": "Agg", "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)})
-    assert done.returncode == 0, done.stderr[-3000:]
-    if "savefig" in BLOCKS[index]:
-        assert any(tmp_path.glob("*.png"))
+def test_the_python_blocks_of_the_readme_and_docs_are_collected():
+    """pytest collects README.md and docs/ (testpaths) and Sybil runs their Python blocks."""
+    import tomllib
+
+    settings = tomllib.loads((README.parent / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
+    assert {"README.md", "docs"} <= set(settings["testpaths"])
+    assert "PythonCodeBlockParser" in (README.parent / "conftest.py").read_text()

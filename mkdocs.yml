@@ -59,13 +59,20 @@ nav:
       - Your own system: tutorials/07_your_own_system.ipynb
       - About the notebooks: notebooks.md
   - How-to guides:
-      - Use quantgraph: use.md
-      - Circuits, hardware and noise: circuits.md
-      - Run the studies: studies.md
+      - Solve your own system: howto/own-system.md
+      - QUBOs from LP files and qiskit: howto/qubo-files.md
+      - Shortest paths on graphs: howto/graphs.md
+      - Gradients and learning: howto/gradients.md
+      - Large windows, batches, budgets: howto/large-windows.md
+      - Gate level and noise: howto/circuits-noise.md
+      - Sweeps, studies, clusters: howto/cluster-sweeps.md
+      - Classical searches and feedback: howto/classical-and-feedback.md
   - Explanation:
+      - The algorithm: algorithm.md
+      - Why the simulation is cheap: simulation.md
       - The paper and its readings: paper.md
-      - Architecture: architecture.md
       - What is verified: verification.md
+      - Architecture: architecture.md
   - Reference:
       - quantgraph: reference/index.md
       - model: reference/model.md
@@ -78,6 +85,7 @@ nav:
       - studies: reference/studies.md
       - interop: reference/interop.md
       - cli: reference/cli.md
+      - cache: reference/cache.md
   - Results:
       - Benchmarks: benchmarks.md
       - Fidelity: results/fidelity.md

@@ -4,12 +4,12 @@ naming a parameter the signature lacks fails it)."""
 
 import importlib
 import inspect
+import re
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 
 import quantgraph
 
@@ -54,3 +54,28 @@ def test_the_site_builds_strictly(tmp_path):
                                                                               "PATH": "/usr/bin:/bin",
                                                                               "HOME": str(tmp_path)})
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    broken = broken_tutorial_links(tmp_path / "site")
+    assert not broken, broken
+
+
+def broken_tutorial_links(site: Path) -> list[str]:
+    """The relative links of the tutorials (notebooks) that lead nowhere in the built ``site``: a
+    page that is not there, or an anchor that is not an id on it.  mkdocs checks the Markdown pages'
+    links; the notebooks' cells reach the site through nbconvert, unchecked."""
+    from urllib.parse import urljoin, urlparse
+
+    broken = []
+    for page in sorted((site / "tutorials").glob("*/index.html")):
+        html = page.read_text()
+        cells = "".join(re.findall(r'<div class="jp-RenderedHTMLCommon jp-RenderedMarkdown[^"]*"[^>]*>(.*?)</div>',
+                                   html, re.S))
+        assert cells, f"{page}: no Markdown cells found (has mkdocs-jupyter's HTML changed?)"
+        for href in sorted(set(re.findall(r'href="([^"]+)"', cells))):
+            if href.startswith(("http://", "https://", "mailto:", "#")):
+                continue
+            url = urlparse(urljoin(f"/tutorials/{page.parent.name}/", href))
+            target = site / url.path.lstrip("/")
+            target = target / "index.html" if url.path.endswith("/") else target
+            if not target.is_file() or (url.fragment and f'id="{url.fragment}"' not in target.read_text()):
+                broken.append(f"{page.parent.name}: {href}")
+    return broken

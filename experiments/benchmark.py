@@ -862,7 +862,7 @@ def previous_sections(report: Path) -> dict[str, list[str]]:
     if not report.exists():
         return {}
     lines = report.read_text().splitlines()
-    commit = next((line.split("(commit ", 1)[1].split(")")[0].split(" ")[0] for line in lines
+    commit = next((line.split("(commit ", 1)[1].split(")")[0].split(" ")[0].rstrip(";,") for line in lines
                    if line.startswith("Command:") and "(commit " in line), "unknown")
     out, title = {}, None
     for line in lines:

@@ -59,9 +59,26 @@ def top_level_page() -> str:
 
 def room_page(room: str, modules: list[str]) -> str:
     lines = [f"# `quantgraph.{room}`", "", ROOMS[room] + ".", ""]
+    if room == "cli":
+        lines += json_keys_section()
     for module in modules:
         lines += [f"::: {module}", ""]
     return "\n".join(lines)
+
+
+def json_keys_section() -> list[str]:
+    """The keys of ``quantgraph run --json`` and of its per-seed records, as tables
+    (``studies.paper.RUN_JSON_KEYS`` and ``PER_SEED_JSON_KEYS``, which ``tests/test_cli.py`` holds
+    every run's output to)."""
+    from quantgraph.studies.paper import PER_SEED_JSON_KEYS, RUN_JSON_KEYS
+
+    lines = []
+    for title, keys in (("`quantgraph run --json` (and `--out`'s JSON)", RUN_JSON_KEYS),
+                        ("A record of `per_seed`", PER_SEED_JSON_KEYS)):
+        lines += [f"## The keys of {title}", "", "| key | meaning |", "|---|---|"]
+        lines += ["| `" + key + "` | " + text.replace("|", "\\|") + " |" for key, text in keys.items()]
+        lines.append("")
+    return lines
 
 
 def pages() -> dict[str, str]:

@@ -71,7 +71,7 @@ def enable_compilation_cache(folder: str | os.PathLike | None = None) -> Path | 
     folder asked for (``folder`` or ``QUANTGRAPH_CACHE_DIR``) cannot be written; when the default
     folder cannot (a read-only home), the cache stays off with a warning on stderr.
 
-    Example:
+    Examples:
         >>> import quantgraph as qg
         >>> folder = qg.enable_compilation_cache()   # before the first compile
     """

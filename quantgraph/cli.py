@@ -1,7 +1,8 @@
 """The ``quantgraph`` command.
 
-  quantgraph demo                      the double integrator, paper config, 10 seeds:
-                                       a summary table and a mean ± σ figure (LS and GS)
+  quantgraph demo                      the double integrator, paper config, 10 seeds: a summary
+                                       table, verdicts against Fig. 3 under both readings of the
+                                       local stage, and a figure of both with the target
   quantgraph run PROBLEM [options]     static-graph | double-integrator | cart-pole; the
                                        paper's readings: --model, --dt, --horizon,
                                        --local-lookahead, --no-window-terminal,
@@ -11,7 +12,8 @@
   quantgraph study NAME [--quick]      fidelity | precision | precision-cart-pole | queries |
                                        warm-start | noise | cart-pole | gas-schedules |
                                        resources | static-graph | double-integrator |
-                                       learning | graphs | hardware | classical: a resumable sweep into --out
+                                       learning | graphs | hardware | classical | feedback: a resumable
+                                       sweep into --out
                                        (NAME.jsonl, .json, .md, .png); --seeds N for cart-pole, gas-schedules,
                                        static-graph and double-integrator; --scheduler
                                        local:N | tcp://HOST:PORT runs the cells on Dask
@@ -21,7 +23,9 @@ that is a folder, a value outside an option's range, a count of seeds or cells t
 in memory, a --scheduler address where no Dask scheduler answers or whose scheduler has no
 workers, all checked before any work) and a results file another sweep is writing (or another
 study wrote) exit with code 2 and one line on stderr; a failed write (a full disk) exits with
-code 1 and one line.  JSON output is strict (NaN is null).
+code 1 and one line.  JSON output is strict (NaN is null).  Compiled programs are kept in the
+user's cache folder (quantgraph.cache; QUANTGRAPH_CACHE_DIR moves it, QUANTGRAPH_CACHE_DIR=off turns
+it off), and every run reports its wall and compile time.
 """
 
 from __future__ import annotations

@@ -246,7 +246,41 @@ def lp_name_problem(name: str) -> str | None:
 def read_lp(path) -> ProgramQubo:
     """The ``ProgramQubo`` of an LP file (see the module docstring); ``LpError`` names the line
     (and column, and byte offset) of what does not parse and says why a program that is not a QUBO
-    is refused."""
+    is refused.
+
+    Examples:
+        ``3 x y − x − 2 y + 0.5`` over binaries ``x`` (bit 0) and ``y`` (bit 1):
+
+        >>> from pathlib import Path
+        >>> import quantgraph as qg
+        >>> from quantgraph.interop import read_lp
+        >>> _ = Path("tiny.lp").write_text('''Minimize
+        ...  obj: - x - 2 y + [ 6 x * y ]/2 + 0.5
+        ... Binaries
+        ...  x y
+        ... End
+        ... ''')
+        >>> program = read_lp("tiny.lp")
+        >>> program.names, program.qubo.Q.tolist(), program.qubo.q.tolist(), float(program.qubo.c)
+        (['x', 'y'], [[0.0, 3.0], [0.0, 0.0]], [-1.0, -2.0], 0.5)
+        >>> costs = qg.all_costs(program.qubo)
+        >>> program.assignment(int(costs.argmin())), program.objective(costs.min())
+        ({'x': 0, 'y': 1}, -1.5)
+
+        A ``Maximize`` program becomes the minimisation of its negation, and ``objective`` turns
+        a cost back:
+
+        >>> _ = Path("max.lp").write_text('''Maximize
+        ...  obj: x + 2 y - [ 6 x * y ]/2
+        ... Binaries
+        ...  x y
+        ... End
+        ... ''')
+        >>> program = read_lp("max.lp")
+        >>> costs = qg.all_costs(program.qubo)
+        >>> program.maximize, program.assignment(int(costs.argmin())), program.objective(costs.min())
+        (True, {'x': 0, 'y': 1}, 2.0)
+    """
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"path must be a file path (str or os.PathLike), got {type(path).__name__} {path!r}")
     path = Path(path)

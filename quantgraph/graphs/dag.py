@@ -297,7 +297,25 @@ class WeightedDigraph:
 class WeightedDAG(WeightedDigraph):
     """A directed acyclic graph: ``nodes`` in topological order (Kahn's, first in first out; built
     directly, any topological order, checked), ``edges`` in the order given.  The monolithic search
-    (every path in one window), ``dag_shortest_path`` and the encodings need one."""
+    (every path in one window), ``dag_shortest_path`` and the encodings need one.
+
+    Examples:
+        Nodes are put in topological order; edges keep the order given, as
+        ``(tail index, head index, weight)``; a node's out-edges, in that order, are its choices:
+
+        >>> import quantgraph as qg
+        >>> dag = qg.WeightedDAG.from_edges([("a", "t", 1.0), ("s", "a", 1.0), ("s", "t", 3.0)])
+        >>> dag.nodes
+        ('s', 'a', 't')
+        >>> dag.edges
+        ((1, 2, 1.0), (0, 1, 1.0), (0, 2, 3.0))
+        >>> dag.out_edges(dag.index("s"))   # (head index, weight)
+        [(1, 1.0), (2, 3.0)]
+        >>> qg.WeightedDAG.from_edges([("a", "b", 1.0), ("b", "a", 1.0)])
+        Traceback (most recent call last):
+        ...
+        ValueError: the edges contain a cycle; a WeightedDAG must be acyclic (a WeightedDigraph takes cycles, with solve_graph(..., mode='receding'))
+    """
 
     def __post_init__(self):
         super().__post_init__()
@@ -611,7 +629,17 @@ def dag_shortest_path(graph: WeightedDAG, source, target) -> tuple[list, float]:
     """Exact minimum-cost path by DP in topological order: ``(node names, cost)``.  The cost is the
     path's weights added one by one from the source (``((0 + w₁) + w₂) + …``), the sum every path cost
     of this package is, so that a path found by search equals it exactly when it is a cheapest one.
-    Raises ``ValueError`` when there is no path, or when every path's cost overflows to ``inf``."""
+    Raises ``ValueError`` when there is no path, or when every path's cost overflows to ``inf``.
+
+    Examples:
+        >>> import quantgraph as qg
+        >>> qg.dag_shortest_path(qg.paper_static_graph(), "a", "h")
+        (['a', 'd', 'e', 'f', 'g', 'h'], 18.0)
+        >>> qg.dag_shortest_path(qg.paper_static_graph(), "h", "a")
+        Traceback (most recent call last):
+        ...
+        ValueError: there is no path from 'h' to 'a'
+    """
     _check_dag(graph, "dag_shortest_path")
     s, g = graph.index(source), graph.index(target)
     best = [math.inf] * len(graph.nodes)
@@ -809,7 +837,22 @@ def solve_graph(graph: WeightedDAG, source, target, key, gas: GasConfig = GasCon
     a window's continuation or the walk).  The monolithic window's costs (a walk of every string) are
     refused before any work past the engine's ``time_budget`` (``search.budgets``), as its search is.
     A ``networkx.DiGraph`` is taken as it is, through ``WeightedDAG.from_networkx`` (monolithic) or
-    ``WeightedDigraph.from_networkx`` (receding), its edges' ``"weight"`` attributes the weights."""
+    ``WeightedDigraph.from_networkx`` (receding), its edges' ``"weight"`` attributes the weights.
+
+    Examples:
+        The paper's static graph: the greedy local stage's path sets the threshold, and one
+        GroverMin over the table of every path finds the cheapest:
+
+        >>> import jax
+        >>> import quantgraph as qg
+        >>> solution = qg.solve_graph(qg.paper_static_graph(), "a", "h", jax.random.key(0))
+        >>> solution.local_path, solution.local_cost   # greedy: the cheapest edge at each node
+        (['a', 'b', 'c', 'f', 'g', 'h'], 22.0)
+        >>> solution.path, solution.cost, solution.optimal   # optimal: equals dag_shortest_path's cost
+        (['a', 'd', 'e', 'f', 'g', 'h'], 18.0, True)
+        >>> len(solution.paths)   # every a → h path, with its cost
+        5
+    """
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     if _is_networkx(graph):
@@ -926,7 +969,16 @@ def _solve_receding(graph, source, target, key, gas, local, throw, encoding, con
 
 
 def paper_static_graph() -> WeightedDAG:
-    """The static graph of the paper's Table I (docs/paper.md): source ``a``, target ``h``."""
+    """The static graph of the paper's Table I (docs/paper.md): source ``a``, target ``h``.
+
+    Examples:
+        >>> import quantgraph as qg
+        >>> graph = qg.paper_static_graph()
+        >>> graph.nodes, len(graph.edges)
+        (('a', 'b', 'c', 'd', 'e', 'f', 'g', 'h'), 10)
+        >>> [(graph.nodes[head], weight) for head, weight in graph.out_edges(graph.index("c"))]
+        [('f', 7.0), ('d', 8.0)]
+    """
     return WeightedDAG.from_edges([
         ("a", "b", 2), ("a", "d", 8), ("b", "c", 9), ("c", "f", 7), ("c", "d", 8),
         ("d", "e", 5), ("e", "h", 10), ("e", "f", 1), ("f", "g", 2), ("g", "h", 2)])

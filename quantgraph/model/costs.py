@@ -62,7 +62,20 @@ class QuadraticCost(_Addable):
     ``(n_x, n_x)`` (default 0); ``x_ref`` ``(n_x,)`` or ``(T + 1, n_x)`` (default 0);
     ``u_ref`` ``(n_u,)`` or ``(T, n_u)`` (default 0).  ``Q``, ``R``, ``P`` are stored as
     their symmetric parts ``(W + Wᵀ)/2``: the cost is the same, and the window QUBO's
-    linear terms ``2 Γᵀ W d`` hold only for a symmetric ``W``."""
+    linear terms ``2 Γᵀ W d`` hold only for a symmetric ``W``.
+
+    Examples:
+        >>> import jax.numpy as jnp
+        >>> import quantgraph as qg
+        >>> cost = qg.QuadraticCost(Q=jnp.eye(2), R=0.1, P=10 * jnp.eye(2), x_ref=[1.0, 0.0])
+        >>> x, u = jnp.array([0.0, 0.0]), jnp.array([2.0])
+        >>> print(f"{float(cost.stage(x, u, 0)):.6g}")   # |x − x_ref|² + 0.1·u² at stage k = 0
+        1.4
+        >>> float(cost.terminal(jnp.array([1.0, 1.0])))   # 10·|x − x_ref|²
+        10.0
+        >>> qg.QuadraticCost(Q=[[1.0, 2.0], [0.0, 1.0]], R=1.0).Q.tolist()   # stored as (Q + Qᵀ)/2
+        [[1.0, 1.0], [1.0, 1.0]]
+    """
 
     Q: jax.Array
     R: jax.Array
@@ -154,7 +167,22 @@ def symmetric_part(W: jax.Array) -> jax.Array:
 @pytree_dataclass(meta=("index",))
 class AngleCost(_Addable):
     """``w·((sin θ_ref − sin θ)² + (cos θ_ref − cos θ)²)`` on state component ``index``;
-    ``weight`` per stage, ``terminal_weight`` on ``x_T``."""
+    ``weight`` per stage, ``terminal_weight`` on ``x_T``.
+
+    Examples:
+        The penalty is ``2 − 2 cos(θ − θ_ref)``: a full turn costs nothing.  Costs add into a ``SumCost``:
+
+        >>> import numpy as np
+        >>> import jax.numpy as jnp
+        >>> import quantgraph as qg
+        >>> angle = qg.AngleCost(weight=1.0, terminal_weight=100.0, index=1)   # θ is x[1], θ_ref = 0
+        >>> [round(float(angle.stage(jnp.array([0.0, theta]), jnp.zeros(1), 0)), 6)
+        ...  for theta in (0.0, np.pi / 2, np.pi, 2 * np.pi)]
+        [0.0, 2.0, 4.0, 0.0]
+        >>> both = qg.QuadraticCost(Q=jnp.eye(2), R=0.1) + angle
+        >>> type(both).__name__, len(both.terms)
+        ('SumCost', 2)
+    """
 
     weight: jax.Array
     terminal_weight: jax.Array

@@ -37,6 +37,29 @@ class ControlGrid:
         and then only its shape is checked.
       u_max: the upper bound, as ``u_min``.
       bits: ``M``, bits per control component, 1..31 (static).
+
+    Examples:
+        Two bits on ``[−1, 1]`` give the levels ``−1, −1/3, 1/3, 1``.  A window of two steps is a
+        4-bit string whose low bits are step 0, least significant first:
+
+        >>> import quantgraph as qg
+        >>> grid = qg.ControlGrid(u_min=-1.0, u_max=1.0, bits=2)
+        >>> grid.levels, grid.window_bits(steps=2)
+        (4, 4)
+        >>> print(f"{float(grid.step_size[0]):.6f}")   # Δ = 2/3
+        0.666667
+        >>> grid.levels_from_index(0b0111, steps=2).tolist()   # step 0: 0b11 = 3, step 1: 0b01 = 1
+        [[3], [1]]
+        >>> [round(float(u), 6) for u in grid.controls_from_index(0b0111, steps=2)[:, 0]]
+        [1.0, -0.333333]
+        >>> int(grid.index_from_levels(grid.levels_from_index(0b0111, steps=2)))   # the inverse
+        7
+
+        With two inputs, each step holds input 0's bits, then input 1's:
+
+        >>> two = qg.ControlGrid(u_min=[-1.0, 0.0], u_max=[1.0, 3.0], bits=2)
+        >>> two.n_inputs, two.levels_from_index(0b1101, steps=1).tolist()   # input 0: 0b01, input 1: 0b11
+        (2, [[1, 3]])
     """
 
     u_min: jax.Array
@@ -137,9 +160,10 @@ class ControlGrid:
         string at most 62 bits."""
         if is_concrete(levels):
             _check_index(levels, self.bits, "levels")
-        if jnp.size(levels) * self.bits > MAX_INDEX_BITS:
-            raise ValueError(f"levels of {jnp.size(levels)} fields of {self.bits} bits make a string of "
-                             f"{jnp.size(levels) * self.bits} bits, more than the {MAX_INDEX_BITS} an index holds")
+        fields = int(np.size(levels)) if isinstance(levels, (list, tuple)) else jnp.size(levels)
+        if fields * self.bits > MAX_INDEX_BITS:
+            raise ValueError(f"levels of {fields} fields of {self.bits} bits make a string of "
+                             f"{fields * self.bits} bits, more than the {MAX_INDEX_BITS} an index holds")
         flat = jnp.asarray(levels, dtype=jnp.int64).reshape(-1)
         shifts = self.bits * jnp.arange(flat.shape[0], dtype=jnp.int64)
         return jnp.sum(flat << shifts)
@@ -177,7 +201,19 @@ def bits_from_index(index: jax.Array, n_bits: int) -> jax.Array:
     """String index ``s`` (an integer, or an array of them) -> its ``n_bits`` bits, least significant
     first (int8), ``0 ≤ n_bits ≤ 62``.  A concrete ``index`` must hold integers (ints, or floats of
     integer value; not bools) in ``[0, 2**n_bits)``: outside it the bits would wrap silently.  A traced
-    one is not checked (inside ``jit``)."""
+    one is not checked (inside ``jit``).
+
+    Examples:
+        >>> import quantgraph as qg
+        >>> qg.bits_from_index(6, n_bits=4).tolist()   # 6 = 0b0110, least significant bit first
+        [0, 1, 1, 0]
+        >>> qg.bits_from_index([1, 2, 3], n_bits=2).tolist()
+        [[1, 0], [0, 1], [1, 1]]
+        >>> qg.bits_from_index(16, n_bits=4)
+        Traceback (most recent call last):
+        ...
+        ValueError: index must be integers in [0, 2**4) = [0, 16) (strings of 4 bits), got 16 (the entry 16 is outside)
+    """
     n_bits = check_int("n_bits", n_bits, 0, MAX_INDEX_BITS)
     if is_concrete(index):
         _check_index(index, n_bits)
@@ -187,7 +223,15 @@ def bits_from_index(index: jax.Array, n_bits: int) -> jax.Array:
 def index_from_bits(bits: jax.Array) -> jax.Array:
     """Bits ``(..., n)`` (least significant first, ``1 ≤ n ≤ 62``) -> string index ``Σ_j b_j 2^j``.
     Concrete bits must be 0/1 (ints, floats or bools; ``2`` would carry into the next bit silently);
-    traced ones are not checked (inside ``jit``), but their ``n`` is (``2**63`` wraps an int64)."""
+    traced ones are not checked (inside ``jit``), but their ``n`` is (``2**63`` wraps an int64).
+
+    Examples:
+        >>> import quantgraph as qg
+        >>> int(qg.index_from_bits([0, 1, 1, 0]))   # 0·1 + 1·2 + 1·4 + 0·8
+        6
+        >>> qg.index_from_bits([[1, 0], [0, 1], [1, 1]]).tolist()   # one index per row
+        [1, 2, 3]
+    """
     if is_concrete(bits):
         _check_bits(bits)
     bits = jnp.asarray(bits, dtype=jnp.int64)

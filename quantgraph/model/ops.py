@@ -21,10 +21,30 @@ import numpy as np
 
 class MathOps(NamedTuple):
     """The elementary operations an equation may use besides ``+ − * / **`` and indexing:
-    elementwise ``sin``, ``cos``, ``exp``, ``tanh``, ``sqrt``, ``abs``, ``atan2(y, x)`` and
-    ``clip(x, low, high)``; ``stack`` (a list of scalars to a vector), ``matvec(M, v) = M v``
+    elementwise ``sin``, ``cos``, ``exp``, ``tanh``, ``sqrt``, ``abs``, ``atan2(y, x)``,
+    ``clip(x, low, high)`` and ``where(condition, a, b)`` (the choice an ``if`` on a state would make,
+    which a traced equation cannot); ``stack`` (a list of scalars to a vector), ``matvec(M, v) = M v``
     and ``quad(d, W) = dᵀ W d``.  ``JAX_OPS`` (``quantgraph.JAX_OPS``) holds JAX's; the CasADi
-    reference passes CasADi's, so an equation written on ``ops`` serves both."""
+    reference passes CasADi's, so an equation written on ``ops`` serves both.
+
+    Examples:
+        An equation written on ``ops`` runs on JAX's operations by default and, unchanged, on
+        any other set, here NumPy's:
+
+        >>> import numpy as np
+        >>> import quantgraph as qg
+        >>> def swing(x, ops=qg.JAX_OPS):
+        ...     return ops.stack([x[0] + 0.1 * x[1], x[1] - 0.1 * ops.sin(x[0])])
+        >>> numpy_ops = qg.MathOps(sin=np.sin, cos=np.cos, stack=np.stack, matvec=np.matmul,
+        ...                        quad=lambda d, W: d @ W @ d, exp=np.exp, tanh=np.tanh, sqrt=np.sqrt,
+        ...                        abs=np.abs, atan2=np.arctan2, clip=np.clip, where=np.where)
+        >>> [round(float(v), 6) for v in swing(np.array([0.5, 1.0]))]
+        [0.6, 0.952057]
+        >>> [round(float(v), 6) for v in swing(np.array([0.5, 1.0]), ops=numpy_ops)]
+        [0.6, 0.952057]
+        >>> float(qg.JAX_OPS.quad(np.array([1.0, 2.0]), np.eye(2)))   # dᵀ W d
+        5.0
+    """
 
     sin: Callable
     cos: Callable
@@ -37,10 +57,11 @@ class MathOps(NamedTuple):
     abs: Callable
     atan2: Callable   # (y, x) -> the angle of (x, y)
     clip: Callable    # (x, low, high) -> min(max(x, low), high)
+    where: Callable   # (condition, a, b) -> a where condition holds, else b
 
 
 JAX_OPS = MathOps(jnp.sin, jnp.cos, jnp.stack, jnp.matmul, lambda d, W: d @ W @ d,
-                  jnp.exp, jnp.tanh, jnp.sqrt, jnp.abs, jnp.arctan2, jnp.clip)
+                  jnp.exp, jnp.tanh, jnp.sqrt, jnp.abs, jnp.arctan2, jnp.clip, jnp.where)
 """JAX's operations: the default ``ops`` of every ``step`` and cost (``def step(self, x, u, ops=qg.JAX_OPS)``)."""
 
 
@@ -64,7 +85,7 @@ def trace_user(where: str, fn: Callable, args: tuple, inputs: str):
     traces it.  What it raises is re-raised naming ``where`` and its ``inputs`` (words),
     chained ``from`` the original: a Python ``if``/``bool()``/``float()``/numpy call on a
     traced value (JAX's ``TracerBoolConversionError``, ``ConcretizationTypeError``, …) as a
-    ``TypeError`` with the advice to use ``jnp.where``; anything else as a ``ValueError``
+    ``TypeError`` with the advice to use ``ops.where``; anything else as a ``ValueError``
     (from a ``ValueError``, ``IndexError``/``KeyError`` or ``ArithmeticError``) or a ``TypeError``."""
     key = _abstract_key(fn, args)
     if key is not None and key in _TRACED:
@@ -75,8 +96,9 @@ def trace_user(where: str, fn: Callable, args: tuple, inputs: str):
         raise TypeError(
             f"{where} uses the value of a traced array in Python (an if, while, and/or, bool(), int(), "
             "float(), or a numpy/math function on it): the solver compiles it with jax.jit, where "
-            f"{inputs} and the fields are traced and have no value. Choose with jnp.where(condition, a, b) "
-            "(or jax.lax.cond) instead of an if, and compute with ops / jax.numpy instead of numpy or math; "
+            f"{inputs} and the fields are traced and have no value. Choose with ops.where(condition, a, b) "
+            "(jnp.where in JAX, if_else in CasADi) instead of an if, and compute with ops instead of numpy or "
+            "math; "
             f"JAX said: {_first_line(err)}") from err
     except Exception as err:  # whatever the user's code raises while traced
         kind = ValueError if isinstance(err, (ValueError, LookupError, ArithmeticError)) else TypeError

@@ -22,7 +22,11 @@ from quantgraph.model.systems import check_linearity, check_step, check_system, 
 
 @pytree_dataclass(meta=("horizon",))
 class TrajectoryProblem:
-    """Args:
+    """A system, a cost, a control grid, a horizon ``T``, an initial state ``x0`` and an optional state box.
+
+    The problem: minimise ``Σ_{k<T} ℓ_k(x_k, u_k) + φ(x_T)`` over controls on the grid.
+
+    Attributes:
       system: ``LinearSystem``, ``CartPole`` or your own class decorated with
         ``@quantgraph.system`` (``n_states``, ``n_inputs``, ``step(x, u, ops)``; ``systems.system``);
         its ``step`` is traced once here (``check_step``), and an ``is_linear`` one, whose windows
@@ -35,6 +39,24 @@ class TrajectoryProblem:
       x0: ``(n_x,)`` initial state.
       state_bounds: ``None`` or ``(lower, upper)``, each ``(n_x,)``; use
         ``±inf`` for unbounded components.
+
+    Examples:
+        The double integrator from rest towards ``x = (1, 0)`` in four steps, on a 2-bit grid:
+
+        >>> import jax.numpy as jnp
+        >>> import quantgraph as qg
+        >>> problem = qg.TrajectoryProblem(
+        ...     system=qg.double_integrator(dt=0.1),
+        ...     cost=qg.QuadraticCost(Q=jnp.eye(2), R=0.1, P=10 * jnp.eye(2), x_ref=[1.0, 0.0]),
+        ...     grid=qg.ControlGrid(-1.0, 1.0, bits=2), horizon=4, x0=[0.0, 0.0])
+        >>> problem.n_states, problem.n_inputs, problem.window_bits(control_horizon=2)   # n = M·n_u·N_c
+        (2, 1, 4)
+        >>> problem.is_lti_quadratic   # so its windows are exact QUBOs (window_qubo)
+        True
+        >>> boxed = qg.TrajectoryProblem(problem.system, problem.cost, problem.grid, 4, [0.0, 0.0],
+        ...                              state_bounds=([-jnp.inf, -0.5], [jnp.inf, 0.5]))   # |v| ≤ 0.5
+        >>> bool(boxed.inside(jnp.array([2.0, 0.4]))), bool(boxed.inside(jnp.array([2.0, 0.6])))
+        (True, False)
     """
 
     system: object

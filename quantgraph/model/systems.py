@@ -43,7 +43,34 @@ def system(cls=None, *, static: tuple[str, ...] = ()):
     ``atan2``, ``clip``, ``stack``, ``matvec``, ``quad``)
     so that the CasADi references trace the same equations.  ``is_linear`` defaults to ``False``;
     ``is_linear = True`` needs fields (or attributes) ``A`` and ``B``, the discrete-time matrices of
-    ``step`` (``x⁺ = A x + B u``), which the windows use instead of ``step``."""
+    ``step`` (``x⁺ = A x + B u``), which the windows use instead of ``step``.
+
+    Examples:
+        A pendulum ``(θ, ω)`` under a torque, its length a parameter that ``jax.grad`` reaches:
+
+        >>> import jax
+        >>> import jax.numpy as jnp
+        >>> import quantgraph as qg
+        >>> @qg.system
+        ... class Pendulum:
+        ...     dt: float
+        ...     length: float
+        ...     n_states = 2   # plain class attributes, not fields
+        ...     n_inputs = 1
+        ...     def step(self, x, u, ops=qg.JAX_OPS):
+        ...         acc = -9.81 / self.length * ops.sin(x[0]) + u[0]
+        ...         return ops.stack([x[0] + self.dt * x[1], x[1] + self.dt * acc])
+        >>> pendulum = Pendulum(dt=0.1, length=1.0)
+        >>> pendulum.is_linear   # the default: its windows are rolled out
+        False
+        >>> xs = qg.rollout(pendulum, jnp.array([0.5, 0.0]), jnp.zeros((3, 1)))   # (T + 1, n_x)
+        >>> [round(float(theta), 4) for theta in xs[:, 0]]
+        [0.5, 0.5, 0.453, 0.3589]
+        >>> def final_angle(length):
+        ...     return qg.rollout(Pendulum(0.1, length), jnp.array([0.5, 0.0]), jnp.zeros((3, 1)))[-1, 0]
+        >>> print(f"{float(jax.grad(final_angle)(1.0)):.6f}")   # a longer pendulum falls more slowly
+        0.141095
+    """
     if isinstance(static, str) or not all(isinstance(v, str) for v in static):
         raise TypeError(f"static must be a tuple of field names, got {static!r}")
 
@@ -318,7 +345,17 @@ def check_linear_loop(system, xs, us, plans, batched: bool = False, rtol: float 
 
 @pytree_dataclass
 class LinearSystem:
-    """``x_{k+1} = A x + B u``. ``A``: ``(n_x, n_x)``; ``B``: ``(n_x, n_u)`` (or ``(n_x,)``)."""
+    """``x_{k+1} = A x + B u``. ``A``: ``(n_x, n_x)``; ``B``: ``(n_x, n_u)`` (or ``(n_x,)``).
+
+    Examples:
+        >>> import jax.numpy as jnp
+        >>> import quantgraph as qg
+        >>> plant = qg.LinearSystem(A=[[0.9]], B=[0.5])   # x⁺ = 0.9 x + 0.5 u; B of shape (n_x,) is one input
+        >>> plant.n_states, plant.n_inputs, plant.B.shape
+        (1, 1, (1, 1))
+        >>> print(f"{float(plant.step(jnp.array([1.0]), jnp.array([2.0]))[0]):.6g}")
+        1.9
+    """
 
     A: jax.Array
     B: jax.Array
@@ -353,7 +390,19 @@ class LinearSystem:
 
     @classmethod
     def from_continuous(cls, Ac, Bc, dt) -> "LinearSystem":
-        """Exact zero-order-hold discretisation of ``ẋ = A_c x + B_c u`` with step ``dt``."""
+        """Exact zero-order-hold discretisation of ``ẋ = A_c x + B_c u`` with step ``dt``.
+
+        Examples:
+            The double integrator ``ẋ = (v, u)`` held for ``dt = 0.1``, which is
+            ``double_integrator(0.1)``:
+
+            >>> import quantgraph as qg
+            >>> plant = qg.LinearSystem.from_continuous([[0.0, 1.0], [0.0, 0.0]], [0.0, 1.0], dt=0.1)
+            >>> [[round(float(a), 6) for a in row] for row in plant.A]
+            [[1.0, 0.1], [0.0, 1.0]]
+            >>> [round(float(b), 6) for b in plant.B[:, 0]]   # dt²/2 and dt
+            [0.005, 0.1]
+        """
         Ac = as_real_array("Ac", Ac, ndim=2)
         Bc = as_real_array("Bc", Bc, ndim=(1, 2))
         if Bc.ndim == 1:
@@ -473,7 +522,19 @@ def cart_pole(dt: float = 0.05, pole_mass: float = 0.1, cart_mass: float = 1.0,
               length: float = 0.5, gravity: float = 9.81, model: str = "paper") -> CartPole:
     """The paper's cart pole (docs/paper.md): ``m = 0.1``, ``M = 1``, ``l = 0.5``, ``g = 9.81``;
     ``model`` ``"paper"`` (eq. cart_pole as printed), ``"point-mass"`` or ``"rod"``
-    (see ``cart_pole_accelerations``)."""
+    (see ``cart_pole_accelerations``).
+
+    Examples:
+        The state is ``(q, θ, q̇, θ̇)`` with ``θ = 0`` upright; one step of 1 N on the cart at rest:
+
+        >>> import jax.numpy as jnp
+        >>> import quantgraph as qg
+        >>> pole = qg.cart_pole()   # dt = 0.05
+        >>> pole.n_states, pole.n_inputs, pole.model
+        (4, 1, 'paper')
+        >>> [round(float(v), 6) for v in pole.step(jnp.zeros(4), jnp.array([1.0]))]   # q̈ = 1, θ̈ = 2
+        [0.0025, 0.005, 0.05, 0.1]
+    """
     return CartPole(dt, pole_mass, cart_mass, length, gravity, model)
 
 

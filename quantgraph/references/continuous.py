@@ -51,7 +51,7 @@ def _casadi_ops() -> MathOps:
 
     return MathOps(ca.sin, ca.cos, lambda parts: ca.vertcat(*parts), ca.mtimes,
                    lambda d, W: ca.mtimes([d.T, W, d]), ca.exp, ca.tanh, ca.sqrt, ca.fabs, ca.atan2,
-                   lambda x, low, high: ca.fmin(ca.fmax(x, low), high))
+                   lambda x, low, high: ca.fmin(ca.fmax(x, low), high), ca.if_else)
 
 
 class _Twin(NamedTuple):

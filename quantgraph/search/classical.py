@@ -145,6 +145,17 @@ def anneal(qubo, key, reads: int = 100, sweeps: int = 1000, beta_range=None,
       time_budget: seconds the reads may take (``None``: no limit): refused before any work when
         ``sweeps·n·reads`` spin updates are expected to take longer (``check_work``), and stopped
         between reads (``TimeBudgetExceeded``) when they do.
+
+    Examples:
+        >>> import jax
+        >>> import quantgraph as qg
+        >>> from quantgraph.search.classical import anneal
+        >>> qubo = qg.make_qubo(Q=[[0.0, 3.0], [0.0, 0.0]], q=[-1.0, -2.0], c=0.5)   # minimum −1.5 at s = 2
+        >>> result = anneal(qubo, jax.random.key(0), reads=10, sweeps=100)
+        >>> result.index, result.bits.tolist(), result.cost, result.status
+        (2, [0, 1], -1.5, 'best-of-reads')
+        >>> result.work, result.work_unit   # sweeps·n·reads
+        (2000.0, 'spin updates')
     """
     qubo = _check_qubo(qubo, "anneal", "annealing needs its couplings (Q, q, c); a table of costs already "
                        "gives the exact minimum as its argmin")
@@ -322,6 +333,20 @@ def miqp(qubo, time_limit: float = 60.0, gap: float = 0.0, constraints=None, acc
       ``ClassicalResult``; ``status == "optimal"`` only when SCIP proves it; ``dual_bound`` is
       SCIP's lower bound on ``L``; ``gap`` is ``(cost − dual_bound)/max(|cost|, 1)``, measured
       on ``L`` itself, so SCIP's gap about the incumbent is not what it shows.
+
+    Examples:
+        The optimum, proved; then with the constraint ``b₁ ≤ 0`` (a row of ``C b ≤ d``):
+
+        >>> import numpy as np
+        >>> import quantgraph as qg
+        >>> from quantgraph.search.classical import miqp
+        >>> qubo = qg.make_qubo(Q=[[0.0, 3.0], [0.0, 0.0]], q=[-1.0, -2.0], c=0.5)
+        >>> result = miqp(qubo)
+        >>> result.index, result.cost, result.status, result.dual_bound
+        (2, -1.5, 'optimal', -1.5)
+        >>> result = miqp(qubo, constraints=(np.array([[0.0, 1.0]]), np.array([0.0])))
+        >>> result.index, result.bits.tolist(), result.cost
+        (1, [1, 0], -0.5)
     """
     qubo = _check_qubo(qubo, "miqp", "the window has no QUBO (nonlinear dynamics or a state box: "
                        "window_costs) and the MIQP needs one")

@@ -81,6 +81,18 @@ class GasConfig:
         bound the other rules practically never reach (capped at ``MAX_ROUNDS``).
       fidelity: ``f`` of the global depolarizing model, ``0 < f ≤ 1`` (1: the ideal
         device); ``f < 1`` wraps the engine in ``engines.Depolarized``.
+
+    Examples:
+        >>> import quantgraph as qg
+        >>> config = qg.GasConfig(growth="paper", patience=2.0)   # λ = 2
+        >>> config.growth, config.stop, config.engine
+        (2.0, 'stagnation', 'analytic')
+        >>> config.query_budget(1024)   # max_queries=None: Dürr–Høyer's 22.5·√N + 1.4·lg²N
+        860.0
+        >>> qg.GasConfig(growth=0.5)
+        Traceback (most recent call last):
+        ...
+        ValueError: growth must be a finite number >= 1.01, got 0.5
     """
 
     engine: str | Engine = "analytic"
@@ -291,6 +303,24 @@ def grover_min(costs, key, threshold=jnp.inf, config: GasConfig = GasConfig(),
     past the memory limit, or whose search the engine expects to take longer than its
     ``time_budget`` (``search.budgets``), is refused with ``ValueError``; a search that runs past
     its budget is stopped and raises ``search.results.TimeBudgetExceeded``.
+
+    Examples:
+        The minimum of 16 costs (a permutation of 0 … 15), from a cold start and from a
+        threshold nothing beats:
+
+        >>> import jax
+        >>> import jax.numpy as jnp
+        >>> import quantgraph as qg
+        >>> costs = jnp.array([float((5 * s + 3) % 16) for s in range(16)])   # the minimum is at s = 9
+        >>> result = qg.grover_min(costs, jax.random.key(0))
+        >>> int(result.index), float(result.cost), result.bits.tolist()   # bits least significant first
+        (9, 0.0, [1, 0, 0, 1])
+        >>> bool(result.improved), int(result.status)   # beat τ₀ = +inf; 0: the stopping rule ended it
+        (True, 0)
+        >>> int(result.queries) <= qg.durr_hoyer_bound(16)   # Grover iterations, within the default budget
+        True
+        >>> bool(qg.grover_min(costs, jax.random.key(0), threshold=0.0).improved)   # nothing costs < 0
+        False
     """
     if isinstance(threshold, GasConfig):
         raise TypeError("threshold must be a real number, got a GasConfig: the third positional argument of "
@@ -464,7 +494,15 @@ def _stream_min(qubo):
 
 
 def durr_hoyer_bound(n_total: int) -> float:
-    """Dürr–Høyer's expected-query bound ``22.5·√N + 1.4·lg²N`` for ``N = n_total ≥ 1`` strings (an int)."""
+    """Dürr–Høyer's expected-query bound ``22.5·√N + 1.4·lg²N`` for ``N = n_total ≥ 1`` strings (an int).
+
+    Examples:
+        >>> import quantgraph as qg
+        >>> qg.durr_hoyer_bound(1024)   # 22.5·32 + 1.4·10²: GasConfig's default max_queries for 10 bits
+        860.0
+        >>> round(qg.durr_hoyer_bound(2**12), 1)
+        1641.6
+    """
     try:
         n_total = check_int("n_total", n_total, 1)
     except (TypeError, ValueError) as err:

@@ -55,7 +55,18 @@ TABLE_BYTES = 40       # bytes per string a simulation holds (the statevector en
 def marked_probability(marked: jax.Array, total: int, rotations: jax.Array) -> jax.Array:
     """``sin²((2r+1)θ)`` with ``sin²θ = marked/total``: ``total ≥ 1`` strings, ``0 ≤ marked ≤ total``
     of them marked (checked where concrete, so that it stays usable inside ``jit``; outside that
-    range ``arcsin(√(marked/total))`` is NaN or a division by zero)."""
+    range ``arcsin(√(marked/total))`` is NaN or a division by zero).
+
+    Examples:
+        One iteration finds the single marked string of four surely (``θ = π/6``, ``3θ = π/2``);
+        with 1 of 64 the probability climbs to ``r ≈ (π/4)·√64 − 1/2 ≈ 6`` and falls after:
+
+        >>> import quantgraph as qg
+        >>> round(float(qg.marked_probability(marked=1, total=4, rotations=1)), 6)
+        1.0
+        >>> [round(float(qg.marked_probability(1, 64, r)), 3) for r in range(8)]
+        [0.016, 0.135, 0.344, 0.591, 0.816, 0.964, 0.997, 0.907]
+    """
     if any(jnp.iscomplexobj(v) for v in (marked, total, rotations)):
         raise TypeError("marked_probability takes real counts and rotations, got a complex value")
     _check_counts(marked, total, rotations)
@@ -129,6 +140,23 @@ def outcome_probabilities(costs: jax.Array, threshold, rotations, engine: str = 
     ``p = f^r p_ideal + (1 − f^r)/N`` (marked mass ``f^r sin²((2r+1)θ) + (1 − f^r) t/N``).
     ``rotations`` ``r ≥ 0`` an int, ``0 < f ≤ 1``, ``engine`` ``"analytic"`` or ``"statevector"``;
     ``time_budget`` the statevector's (``statevector``).
+
+    Examples:
+        The oracle marks the strings below the threshold.  One marked string of four is measured
+        surely after one iteration; with half of them marked, an iteration changes nothing; noise
+        mixes in the uniform distribution:
+
+        >>> import jax.numpy as jnp
+        >>> import quantgraph as qg
+        >>> costs = jnp.array([3.0, 1.0, 2.0, 0.0])
+        >>> [round(float(p), 6) for p in qg.outcome_probabilities(costs, threshold=0.5, rotations=1)]
+        [0.0, 0.0, 0.0, 1.0]
+        >>> [round(float(p), 6) for p in qg.outcome_probabilities(costs, threshold=1.5, rotations=1)]
+        [0.25, 0.25, 0.25, 0.25]
+        >>> [round(float(p), 6) for p in qg.outcome_probabilities(costs, 0.5, 1, fidelity=0.9)]   # 0.9·p + 0.1/4
+        [0.025, 0.025, 0.025, 0.925]
+        >>> [round(float(p), 6) for p in qg.outcome_probabilities(costs, 0.5, 1, engine="statevector")]
+        [0.0, 0.0, 0.0, 1.0]
     """
     costs, threshold = check_costs(costs, threshold)
     if engine not in ENGINES[:2]:

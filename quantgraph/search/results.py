@@ -13,7 +13,19 @@ import enum
 
 
 class RESULTS(enum.IntEnum):
-    """Why a search, a window or a reference solve ended; ``RESULTS(code).message`` says it in words."""
+    """Why a search, a window or a reference solve ended; ``RESULTS(code).message`` says it in words.
+
+    Examples:
+        ``GasResult.status`` and ``Solution.status`` hold these codes as integers:
+
+        >>> from quantgraph.search.results import RESULTS
+        >>> RESULTS(1).name
+        'budget_spent'
+        >>> print(RESULTS(1).message)
+        the query budget ran out before the stopping rule fired (raise GasConfig.max_queries, or use stop='budget' if a fixed budget is meant)
+        >>> int(RESULTS.infeasible), RESULTS(0) == RESULTS.successful
+        (3, True)
+    """
     successful = 0
     budget_spent = 1
     rounds_spent = 2

@@ -69,6 +69,22 @@ class QuantGraphConfig:
         element) may be expected to take, ``None``: no limit; checked before any work
         (``check_loop_time``; each search has its engine's own ``time_budget`` too).  Not part
         of the compiled program: configs that differ only in it compare equal.
+
+    Examples:
+        >>> import quantgraph as qg
+        >>> config = qg.QuantGraphConfig(control_horizon=2, local_bits=3, gas=qg.GasConfig(growth="paper"))
+        >>> config.policy, config.global_bits   # None: the problem grid's bits (config.for_problem)
+        ('shifted', None)
+        >>> config.window   # window t predicts to T and charges φ there
+        Window(control_horizon=2, prediction_horizon=None, terminal=True)
+        >>> qg.QuantGraphConfig(global_bits=(4, 4, 6)).bits_per_window(3)   # one M per window start t
+        (4, 4, 6)
+        >>> qg.QuantGraphConfig(time_budget=10.0) == qg.QuantGraphConfig()   # the budget is no compile key
+        True
+        >>> qg.QuantGraphConfig(local_lookahead="next-stage")
+        Traceback (most recent call last):
+        ...
+        ValueError: local_lookahead='next-stage' needs a local stage, but local_bits is None (set local_bits, or leave local_lookahead at 'terminal')
     """
 
     local_bits: int | None = None

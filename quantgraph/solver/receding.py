@@ -116,6 +116,24 @@ def solve(problem: TrajectoryProblem, key, config: QuantGraphConfig = QuantGraph
     (``systems.check_linear_loop``), or the solve is refused; with a plant or a noise the model's
     ``step`` is checked along the windows' predictions from their measured states instead
     (``check_model_loop``; the plant is never solved through ``A`` and ``B``, so it is not).
+
+    Examples:
+        Four steps of the double integrator towards ``x = (1, 0)``: ``W = T − N_c + 1 = 3``
+        windows of 4 bits, each searched by GroverMin and checked against its exhaustive optimum:
+
+        >>> import jax
+        >>> import jax.numpy as jnp
+        >>> import quantgraph as qg
+        >>> problem = qg.TrajectoryProblem(
+        ...     qg.double_integrator(0.1), qg.QuadraticCost(Q=jnp.eye(2), R=0.1, P=10 * jnp.eye(2), x_ref=[1.0, 0.0]),
+        ...     qg.ControlGrid(-1.0, 1.0, bits=2), horizon=4, x0=[0.0, 0.0])
+        >>> solution = qg.solve(problem, jax.random.key(0), qg.QuantGraphConfig(control_horizon=2))
+        >>> [round(float(u), 4) for u in solution.us[:, 0]]   # T = 4 controls
+        [1.0, 1.0, 0.3333, -1.0]
+        >>> print(f"{float(solution.cost):.4f}")   # the closed loop's true cost
+        13.2982
+        >>> solution.window_optimal.tolist(), bool(solution.feasible)
+        ([True, True, True], True)
     """
     plant = check_plant(plant, problem.system, problem.x0, problem.grid.u_min)
     process_noise = check_noise("process_noise", process_noise, problem.n_states)

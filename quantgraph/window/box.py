@@ -23,7 +23,28 @@ from quantgraph.window.spec import Window, as_window, check_state
 def box_constraints(problem, x, t, window: Window | int) -> tuple[np.ndarray, np.ndarray]:
     """``(C, d)``, float64 numpy: the window at ``(x, t)`` keeps every predicted state in the
     state box iff ``C b ≤ d`` (``b`` its bits, ``C`` ``(2·K·n_x, n)`` for ``K`` predicted steps);
-    no rows without a box.  ``problem`` must have a ``LinearSystem``."""
+    no rows without a box.  ``problem`` must have a ``LinearSystem``.
+
+    Examples:
+        The strings that ``C b ≤ d`` admits are those ``window_costs`` gives a finite cost:
+
+        >>> import numpy as np
+        >>> import jax.numpy as jnp
+        >>> import quantgraph as qg
+        >>> from quantgraph.window.box import box_constraints
+        >>> problem = qg.TrajectoryProblem(
+        ...     qg.double_integrator(0.1), qg.QuadraticCost(Q=jnp.eye(2), R=0.1, x_ref=[1.0, 0.0]),
+        ...     qg.ControlGrid(-1.0, 1.0, bits=2), horizon=2, x0=[0.0, 0.0],
+        ...     state_bounds=([-jnp.inf, -0.1], [jnp.inf, 0.1]))
+        >>> C, d = box_constraints(problem, problem.x0, t=0, window=1)
+        >>> C.shape   # v ≤ 0.1 and −v ≤ 0.1 at both predicted steps (the unbounded position adds none)
+        (4, 2)
+        >>> bits = np.asarray(qg.bits_from_index(jnp.arange(4), 2))
+        >>> (bits @ C.T <= d).all(axis=1).tolist()
+        [False, True, True, False]
+        >>> np.isfinite(qg.window_costs(problem, problem.x0, 0, 1)).tolist()
+        [False, True, True, False]
+    """
     window = as_window(window)
     system = problem.system
     if not (hasattr(system, "A") and hasattr(system, "B")) or not getattr(system, "is_linear", True):

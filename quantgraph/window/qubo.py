@@ -55,7 +55,20 @@ def make_qubo(Q, q, c=0.0) -> Qubo:
     every graph weight: ``_checks.real_values``), finite, none nonzero below ``2**-970``
     (``check_qubo_coefficients``: then no string's cost is subnormal, which XLA would flush to 0), magnitudes
     ``|c| + Σ|q| + Σ|Q|`` below ``1e300`` (``check_qubo_magnitude``: then no cost overflows), ``Q`` ``(n, n)``
-    and ``q`` ``(n,)``, ``n ≥ 1``."""
+    and ``q`` ``(n,)``, ``n ≥ 1``.
+
+    Examples:
+        ``L(b) = 3 b₀b₁ − b₀ − 2 b₁ + 0.5``, over two bits:
+
+        >>> import quantgraph as qg
+        >>> qubo = qg.make_qubo(Q=[[0.0, 3.0], [0.0, 0.0]], q=[-1.0, -2.0], c=0.5)
+        >>> qubo.n_bits
+        2
+        >>> qg.make_qubo(Q=[[0.0]], q=[float("inf")])
+        Traceback (most recent call last):
+        ...
+        ValueError: q must be finite (no NaN or inf), got array([inf])
+    """
     Q = as_real_array("Q", Q, ndim=2, exact_integers=True)   # an int float64 would round: refused
     q = as_real_array("q", q, ndim=1, exact_integers=True)
     c = as_real_array("c", c, ndim=0, exact_integers=True)
@@ -70,7 +83,16 @@ def make_qubo(Q, q, c=0.0) -> Qubo:
 
 def evaluate(qubo: Qubo, bits: jax.Array) -> jax.Array:
     """``L(b)`` for bits ``(..., n)`` of 0/1; returns ``(...)``.  A concrete ``qubo`` is held to
-    ``make_qubo``'s magnitude bound (``check_qubo_magnitude``), as ``all_costs`` and ``grover_min`` hold it."""
+    ``make_qubo``'s magnitude bound (``check_qubo_magnitude``), as ``all_costs`` and ``grover_min`` hold it.
+
+    Examples:
+        >>> import quantgraph as qg
+        >>> qubo = qg.make_qubo(Q=[[0.0, 3.0], [0.0, 0.0]], q=[-1.0, -2.0], c=0.5)
+        >>> float(qg.evaluate(qubo, [0, 1]))   # b₀ = 0, b₁ = 1: −2 + 0.5
+        -1.5
+        >>> qg.evaluate(qubo, [[0, 0], [1, 0], [0, 1], [1, 1]]).tolist()   # one cost per row
+        [0.5, -0.5, -1.5, 0.5]
+    """
     if all(is_concrete(part) for part in qubo):
         check_qubo_magnitude(*qubo, "evaluate")
     if is_concrete(bits):
@@ -96,6 +118,14 @@ def all_costs(qubo: Qubo, dtype=jnp.float64, out: jax.Array | None = None) -> ja
         11-bit significand ties and reorders them, so the argmin moves).  A float32
         call warns (``RuntimeWarning``) when the two cheapest strings lie within
         twice ``float32_error_bound`` of each other.
+
+    Examples:
+        Entry ``s`` is the cost of the string with bits ``b_j = (s >> j) & 1`` (``bits_from_index``):
+
+        >>> import quantgraph as qg
+        >>> qubo = qg.make_qubo(Q=[[0.0, 3.0], [0.0, 0.0]], q=[-1.0, -2.0], c=0.5)
+        >>> qg.all_costs(qubo).tolist()   # s = 0b00, 0b01 (b₀ = 1), 0b10 (b₁ = 1), 0b11
+        [0.5, -0.5, -1.5, 0.5]
     """
     if not isinstance(qubo, (tuple, list)) or len(qubo) != 3:
         raise TypeError(f"qubo must be a Qubo (Q, q, c), got {type(qubo).__name__}")
@@ -214,6 +244,24 @@ def window_qubo(problem, x, t, control_horizon: int | Window, prediction_horizon
         scripts' running-costs-only window.
     Returns:
       ``Qubo`` over ``n = M·n_u·N_c`` bits (``Q`` symmetric, zero diagonal).
+
+    Examples:
+        The first window of a four-step double integrator, ``N_c = 2`` steps of 2 bits:
+
+        >>> import jax.numpy as jnp
+        >>> import quantgraph as qg
+        >>> problem = qg.TrajectoryProblem(
+        ...     qg.double_integrator(0.1), qg.QuadraticCost(Q=jnp.eye(2), R=0.1, P=10 * jnp.eye(2), x_ref=[1.0, 0.0]),
+        ...     qg.ControlGrid(-1.0, 1.0, bits=2), horizon=4, x0=[0.0, 0.0])
+        >>> qubo = qg.window_qubo(problem, problem.x0, t=0, control_horizon=2)
+        >>> qubo.n_bits
+        4
+        >>> costs = qg.all_costs(qubo)
+        >>> best = int(costs.argmin())
+        >>> best, [round(float(u), 6) for u in problem.grid.controls_from_index(best, steps=2)[:, 0]]
+        (11, [1.0, 0.333333])
+        >>> bool(jnp.allclose(costs, qg.window_costs(problem, problem.x0, 0, 2)))   # the rollouts agree
+        True
     """
     if not problem.is_lti_quadratic:
         raise ValueError(

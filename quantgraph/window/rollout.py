@@ -40,6 +40,20 @@ def plan_cost(problem: TrajectoryProblem, x: jax.Array, t, plan: jax.Array,
     ``forward_only=True`` runs exactly the ``e_t − t`` steps the window predicts
     (a ``while_loop``; the same numbers, no reverse-mode derivative), where the
     masked scan over ``steps`` would pay for all of them.
+
+    Examples:
+        A plan that drives the velocity out of the state box ``|v| ≤ 0.1`` costs ``+inf``:
+
+        >>> import jax.numpy as jnp
+        >>> import quantgraph as qg
+        >>> problem = qg.TrajectoryProblem(
+        ...     qg.double_integrator(0.1), qg.QuadraticCost(Q=jnp.eye(2), R=0.1, x_ref=[1.0, 0.0]),
+        ...     qg.ControlGrid(-1.0, 1.0, bits=2), horizon=2, x0=[0.0, 0.0],
+        ...     state_bounds=([-jnp.inf, -0.1], [jnp.inf, 0.1]))
+        >>> print(f"{float(qg.plan_cost(problem, problem.x0, 0, jnp.array([[1 / 3]]))):.6f}")   # u = 1/3, held
+        2.020003
+        >>> float(qg.plan_cost(problem, problem.x0, 0, jnp.array([[1.0]])))   # v reaches 0.2
+        inf
     """
     if not isinstance(forward_only, (bool, np.bool_)):
         raise TypeError(f"forward_only must be True or False, got {forward_only!r}")
@@ -126,6 +140,20 @@ def window_costs(problem: TrajectoryProblem, x, t, control_horizon: int | Window
       terminal: as in ``plan_cost``.
     Returns:
       float64 costs indexed by string index; ``+inf`` where infeasible.
+
+    Examples:
+        A state box (which no QUBO holds) on the double integrator: one-step windows of 2 bits,
+        ``u ∈ {−1, −1/3, 1/3, 1}``, and the strings that leave ``|v| ≤ 0.1`` cost ``+inf``:
+
+        >>> import jax.numpy as jnp
+        >>> import quantgraph as qg
+        >>> problem = qg.TrajectoryProblem(
+        ...     qg.double_integrator(0.1), qg.QuadraticCost(Q=jnp.eye(2), R=0.1, x_ref=[1.0, 0.0]),
+        ...     qg.ControlGrid(-1.0, 1.0, bits=2), horizon=2, x0=[0.0, 0.0],
+        ...     state_bounds=([-jnp.inf, -0.1], [jnp.inf, 0.1]))
+        >>> costs = qg.window_costs(problem, problem.x0, t=0, control_horizon=1)
+        >>> [round(float(c), 6) for c in costs]
+        [inf, 2.026669, 2.020003, inf]
     """
     window = as_window(control_horizon, prediction_horizon, terminal)
     window.check(problem, t)

@@ -201,3 +201,13 @@ def test_grids_compare_and_hash_by_value_and_refuse_it_when_traced():
         return lo
 
     jax.jit(traced)(-1.0)
+
+
+def test_index_from_levels_takes_a_plain_list_without_a_jax_deprecation():
+    """``jnp.size`` of a Python list warns (JAX will make it an error); a list of levels is a normal input."""
+    import warnings
+
+    grid = qg.ControlGrid(-1.0, 1.0, 2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)
+        assert int(grid.index_from_levels([[3], [1]])) == 3 + (1 << 2)

@@ -18,7 +18,7 @@ def test_every_operation_agrees_between_jax_and_casadi():
     x, y = rng.uniform(0.1, 3.0, 5), rng.normal(size=5)
     M, W = rng.normal(size=(5, 5)), rng.normal(size=(5, 5))
     calls = {"sin": (y,), "cos": (y,), "exp": (y,), "tanh": (y,), "sqrt": (x,), "abs": (y,), "atan2": (y, x),
-             "clip": (y, -0.5, 0.5), "matvec": (M, y), "quad": (y, W)}
+             "clip": (y, -0.5, 0.5), "matvec": (M, y), "quad": (y, W), "where": ((y > 0).astype(float), y, x)}
     for name, args in calls.items():
         want = np.asarray(getattr(jax_ops, name)(*args))
         got = np.asarray(ca.DM(getattr(casadi_ops, name)(*(ca.DM(a) if isinstance(a, np.ndarray) else a
@@ -38,6 +38,7 @@ class Saturated:
         torque = ops.clip(ops.tanh(u[0]) * ops.sqrt(1.0 + ops.abs(x[0])), -1.0, 1.0)
         damping = ops.exp(-0.1 * ops.abs(x[1]))
         angle = ops.atan2(ops.sin(x[0]), ops.cos(x[0]))
+        damping = ops.where(x[1] > 0, damping, 0.5 * damping)     # a choice on the state, not an if
         return ops.stack([x[0] + self.dt * x[1], x[1] + self.dt * (-ops.sin(angle) * damping + torque)])
 
 

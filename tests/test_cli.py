@@ -81,6 +81,13 @@ def test_demo_runs_both_local_stage_readings_and_says_which_matched(tmp_path):
     assert (tmp_path / "double-integrator.png").stat().st_size > 10_000
 
 
+def test_the_command_s_docstring_names_every_study():
+    from quantgraph import cli
+    from quantgraph.studies import STUDIES
+
+    assert [name for name in STUDIES if name not in cli.__doc__] == []
+
+
 def test_figure_titles_name_the_reading():
     from quantgraph.cli import _figure_title
 

@@ -679,8 +679,8 @@ def bench_peer(runs: int = PEER_RUNS) -> list[str]:
     rows += ["", f"{runs} seeds per row. GroverOptimizer: `num_iterations=3` (its default stop: three circuits in a "
              "row without improvement), `StatevectorSampler`, a value register wide enough for every threshold it "
              "can reach; its oracle calls are the Grover operators of the circuits it runs (counted by wrapping "
-             "its `Grover.construct_circuit`). GroverMin: the default `GasConfig` (Dürr–Høyer schedule, its "
-             "stop rule); queries are Grover iterations, measurements its rounds. Gate level: after one untimed "
+             "its `Grover.construct_circuit`). GroverMin: the default `GasConfig` (Dürr–Høyer threshold "
+             "descent with the BBHT growth λ = 6/5, its stop rule); queries are Grover iterations, measurements its rounds. Gate level: after one untimed "
              "run (compilation and its first Aer distributions), the cache kept across seeds."]
     return rows
 

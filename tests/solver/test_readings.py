@@ -1,4 +1,4 @@
-"""The scripts' readings of the paper (DESIGN.md §3a) against independent numpy code:
+"""The scripts' readings of the paper (docs/paper.md: where the text and the scripts differ) against independent numpy code:
 the local stage's next-stage lookahead, windows without the terminal cost, the
 double-integrator script's window and its last-stage weight."""
 

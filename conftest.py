@@ -17,11 +17,6 @@ from sybil.parsers.rest import DocTestParser
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("QDK_PYTHON_TELEMETRY", "none")
 os.environ["QUANTGRAPH_CACHE_DIR"] = "off"   # as in tests/conftest.py
-# XLA:CPU has aborted or crashed a long-lived test worker inside backend_compile_and_load, one or two
-# tests a full run, never reproducibly (a test that passes alone); XLA compiles a module's parts on
-# several threads by default, and one thread is tried here (before JAX starts its backend)
-if "xla_cpu_parallel_codegen_split_count" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_cpu_parallel_codegen_split_count=1").strip()
 
 
 def _in_empty_folder(namespace):

@@ -15,6 +15,17 @@ def _cli(*args, timeout=600):
                           timeout=timeout)
 
 
+def _main(capfd, *args):
+    """``quantgraph ARGS`` in this process (``cli.main``, what ``python -m quantgraph.cli`` calls): ``(exit
+    code, stdout, stderr)``, file descriptors included.  No start-up, and a second run of the same
+    shapes reuses the first's compiled programs; the command's own start is tested by the ``_cli`` runs."""
+    from quantgraph import cli
+
+    code = cli.main(list(args))
+    captured = capfd.readouterr()
+    return code, captured.out, captured.err
+
+
 def test_static_graph_json_reproduces_table_one():
     proc = _cli("run", "static-graph", "--json", "--seeds", "3")
     assert proc.returncode == 0, proc.stderr
@@ -40,18 +51,19 @@ def test_double_integrator_json_and_figure(tmp_path):
     assert json.loads((tmp_path / "double-integrator.json").read_text())["cost_mean"] == out["cost_mean"]
 
 
-def test_double_integrator_streams_wide_windows_from_the_command_line():
+def test_double_integrator_streams_wide_windows_from_the_command_line(capfd, monkeypatch):
     """--bits sets the global stage's M; --engine streaming streams every window, and a window too
-    large for QUANTGRAPH_MAX_BYTES streams by itself (the summary counts them)."""
-    proc = _cli("run", "double-integrator", "--json", "--seeds", "2", "--bits", "5", "--engine", "streaming")
-    assert proc.returncode == 0, proc.stderr
-    out = json.loads(proc.stdout)
+    large for QUANTGRAPH_MAX_BYTES streams by itself (the summary counts them).  In this process: the
+    limit is read when a solve starts, not when the command does."""
+    code, stdout, stderr = _main(capfd, "run", "double-integrator", "--json", "--seeds", "2", "--bits", "5",
+                                 "--engine", "streaming")
+    assert code == 0, stderr
+    out = json.loads(stdout)
     assert out["engine"] == "streaming" and out["streamed_windows"] == 2 * 11 and out["window_optimal_fraction"] > 0.8
-    limited = subprocess.run([sys.executable, "-m", "quantgraph.cli", "run", "double-integrator", "--json", "--seeds",
-                              "1", "--bits", "7"], capture_output=True, text=True, timeout=600,
-                             env={**__import__("os").environ, "QUANTGRAPH_MAX_BYTES": "720000"})
-    assert limited.returncode == 0, limited.stderr
-    out = json.loads(limited.stdout)
+    monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", "720000")
+    code, stdout, stderr = _main(capfd, "run", "double-integrator", "--json", "--seeds", "1", "--bits", "7")
+    assert code == 0, stderr
+    out = json.loads(stdout)
     assert out["engine"] == "analytic" and out["streamed_windows"] == 11
 
 
@@ -118,21 +130,22 @@ def test_cart_pole_readings_and_the_per_seed_report():
     assert out["swung_up_fraction"] == sum(r["swung_up"] for r in out["per_seed"]) / 2
 
 
-def test_cart_pole_default_reports_the_script_s_and_the_figure_s_dt(tmp_path):
+def test_cart_pole_default_reports_the_script_s_and_the_figure_s_dt(tmp_path, capfd):
     """Without --dt the cart pole runs at both candidate steps (a short horizon keeps this quick; the
-    swing-up itself at T = 60 is checked in tests/studies/test_studies.py::test_fidelity_study)."""
-    proc = _cli("run", "cart-pole", "--json", "--seeds", "1", "--horizon", "8", "--out", str(tmp_path))
-    assert proc.returncode == 0, proc.stderr
-    out = json.loads(proc.stdout)
+    swing-up itself at T = 60 is checked in tests/studies/test_paper_studies.py::test_fidelity_study).  In this
+    process: the text report's run reuses the JSON run's compiled loops."""
+    code, stdout, stderr = _main(capfd, "run", "cart-pole", "--json", "--seeds", "1", "--horizon", "8",
+                                 "--out", str(tmp_path))
+    assert code == 0, stderr
+    out = json.loads(stdout)
     assert [r["dt"] for r in out["runs"]] == [0.05, 0.1] and all(r["model"] == "paper" for r in out["runs"])
     assert not undocumented_json_keys(out)
     assert out["swung_up_fraction_by_dt"] == {str(r["dt"]): r["swung_up_fraction"] for r in out["runs"]}
     for dt in ("0.05", "0.1"):
         assert (tmp_path / f"cart-pole-dt{dt}.png").stat().st_size > 10_000
     assert json.loads((tmp_path / "cart-pole.json").read_text())["runs"][1]["dt"] == 0.1
-    text = _cli("run", "cart-pole", "--seeds", "1", "--horizon", "8")
-    assert text.returncode == 0 and "dt = 0.05 (the script file's step)" in text.stdout \
-        and "dt = 0.1 (the figure's step)" in text.stdout
+    code, stdout, _ = _main(capfd, "run", "cart-pole", "--seeds", "1", "--horizon", "8")
+    assert code == 0 and "dt = 0.05 (the script file's step)" in stdout and "dt = 0.1 (the figure's step)" in stdout
 
 
 def test_help_explains_every_option():

@@ -217,7 +217,23 @@ def _cli(*args):
                           capture_output=True, text=True, timeout=300)
 
 
-def test_solve_qubo_command(tmp_path):
+def _in_process(capfd, *args):
+    """``_cli`` in this process (``cli.main``, file descriptors captured): no start-up, and runs of one
+    table size share a compiled search."""
+    from quantgraph import cli
+
+    argv = ["solve-qubo", *map(str, args)]
+    try:
+        code = cli.main(argv)
+    except SystemExit as exit_:   # argparse's refusals
+        code = exit_.code
+    captured = capfd.readouterr()
+    return subprocess.CompletedProcess(argv, code, captured.out, captured.err)
+
+
+def test_solve_qubo_command(tmp_path, capfd):
+    """The command in this process, but for one refusal in a process of its own (its start, and nothing
+    but the one line on its stderr)."""
     rng = np.random.default_rng(3)
     qubo = _random_qubo(rng, 8, integer=True)
     program = to_quadratic_program(qubo)
@@ -225,7 +241,7 @@ def test_solve_qubo_command(tmp_path):
                      quadratic=program.objective.quadratic.to_dict(use_name=True), constant=program.objective.constant)
     path = tmp_path / "max.lp"
     path.write_text(_lp_text(program))
-    proc = _cli(path, "--json", "--seed", 4)
+    proc = _in_process(capfd, path, "--json", "--seed", 4)
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
     values = {i: program.objective.evaluate(x) for i, x in enumerate(_strings(8))}
@@ -234,22 +250,22 @@ def test_solve_qubo_command(tmp_path):
     chosen = sum(v << i for i, v in enumerate(out["best"][f"x{i}"] for i in range(8)))
     assert out["objective"] == pytest.approx(values[chosen]) and out["queries"] > 0
     assert out["optimal"] == (out["objective"] == pytest.approx(out["exact_optimum"]))
-    text = _cli(path)
+    text = _in_process(capfd, path)
     assert text.returncode == 0 and "exact optimum by enumerating all 2^8 strings" in text.stdout
     bad = tmp_path / "bad.lp"
     bad.write_text("Minimize\n x + y\nSubject To\n c: x + y >= 1\nBinaries\n x y\nEnd\n")
-    for args, match in (((bad,), "line 4: a constraint"), ((tmp_path / "none.lp",), "cannot read the LP file")):
-        proc = _cli(*args)
+    for proc, match in ((_cli(bad), "line 4: a constraint"),   # a process of its own
+                        (_in_process(capfd, tmp_path / "none.lp"), "cannot read the LP file")):
         assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and match in proc.stderr
-    proc = _cli(path, "--seed", 2**70)
+    proc = _in_process(capfd, path, "--seed", 2**70)
     assert proc.returncode == 2 and "seed" in proc.stderr
     huge = tmp_path / "huge.lp"
     huge.write_text("Minimize\n x0\nBinaries\n " + " ".join(f"x{i}" for i in range(5000)) + "\nEnd\n")
-    proc = _cli(huge)
+    proc = _in_process(capfd, huge)
     assert proc.returncode == 2 and "more than 4096 binaries" in proc.stderr
     big = tmp_path / "big.lp"
     n = 30
     big.write_text("Minimize\n " + " + ".join(f"x{i}" for i in range(n)) + "\nBinaries\n "
                    + " ".join(f"x{i}" for i in range(n)) + "\nEnd\n")
-    proc = _cli(big, "--engine", "statevector")
+    proc = _in_process(capfd, big, "--engine", "statevector")
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "30" in proc.stderr, proc.stderr

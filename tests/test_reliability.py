@@ -268,8 +268,8 @@ def test_a_batch_too_large_for_memory_runs_in_chunks_with_the_same_results(monke
     with pytest.raises(ValueError, match=r"one key needs \d+ bytes, more than the limit of \d+ bytes"):
         qg.solve_batch(problem, keys, config)
     monkeypatch.delenv("QUANTGRAPH_MAX_BYTES")
-    as_list = qg.solve_batch(problem, [keys[0], keys[1]], config)
-    np.testing.assert_array_equal(np.asarray(as_list.us), np.asarray(whole.us[:2]))
+    as_list = qg.solve_batch(problem, list(keys), config)   # the same compiled batch as ``whole``
+    np.testing.assert_array_equal(np.asarray(as_list.us), np.asarray(whole.us))
 
 
 @pytest.mark.parametrize("build", ["double-integrator", "cart-pole"])

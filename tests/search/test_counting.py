@@ -170,9 +170,11 @@ def test_analytic_pivot_table_under_vmap_with_an_empty_set_terminates(rng):
     costs = jnp.asarray(rng.normal(size=2**17))
     thresholds = jnp.array([float(costs.min()) - 1.0, jnp.inf])
     config = GasConfig(max_rounds=64)
-    batched = jax.jit(jax.vmap(lambda k, t: grover_min_traced(costs, k, t, config)))(KEYS[:2], thresholds)
+    search = lambda k, t: grover_min_traced(costs, k, t, config)
+    batched = jax.jit(jax.vmap(search))(KEYS[:2], thresholds)
+    alone = jax.jit(search)   # one compiled single search for both (op by op it takes longer than compiling)
     for i in range(2):
-        single = grover_min_traced(costs, KEYS[i], thresholds[i], config)
+        single = alone(KEYS[i], thresholds[i])
         for a, b in zip(jax.tree.leaves(single), jax.tree.leaves(batched)):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b)[i])
     assert not bool(batched.improved[0]) and bool(batched.improved[1])

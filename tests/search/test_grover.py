@@ -58,15 +58,18 @@ def test_analytic_sampler_draws_the_exact_distribution(rng, monkeypatch, sorted_
     N = 2**10
     costs = rng.normal(size=N)
     costs[:8] = np.inf
-    table = grover.analytic_table(jnp.asarray(costs))
+    # compiled once per case (a fresh function: the patched sizes are read when it is traced)
+    table = jax.jit(lambda c: grover.analytic_table(c))(jnp.asarray(costs))
     assert table.whole == (sorted_cap_bits == 16)
     assert int(np.sum(np.isfinite(np.asarray(table.sorted_values)))) <= 2**sorted_cap_bits
     draws = 20_000
     keys = jax.random.split(jax.random.key(7), draws)
+    # one compiled sampler for every (τ, r) below: both are arguments, as in GroverMin's rounds
+    sample = jax.jit(jax.vmap(lambda k, th, r: grover.analytic_sample(table, k, th, r), in_axes=(0, None, None)))
     s = np.sort(costs)
     for th, r in [(s[3], 5), (s[40], 2), (s[100], 1), (s[600], 0), (s[900], 3), (np.inf, 4)]:
         assert int(grover.count_marked(table, th)) == int(np.sum(costs < th))
-        idx = np.asarray(jax.jit(jax.vmap(lambda k: grover.analytic_sample(table, k, th, r)))(keys))
+        idx = np.asarray(sample(keys, jnp.float64(th), r))
         probs = np.asarray(grover.outcome_probabilities(costs, th, r))
         marked = costs < th
         # set-level frequency, then uniformity inside each set over coarse bins

@@ -45,13 +45,14 @@ def test_streamed_closed_loop_equals_the_counting_engines(monkeypatch):
 
 def test_a_changed_memory_limit_recompiles(monkeypatch):
     """The memory limit decides at compile time whether a window streams, so solve and
-    solve_batch key their compiled loops by it: lowering it after a run streams the next."""
-    problem = qg.double_integrator_problem(horizon=4)
-    config = qg.QuantGraphConfig(global_bits=7)  # 14-bit windows: 768 KiB of analytic table each
+    solve_batch key their compiled loops by it: lowering it after a run streams the next.
+    The windows and the limit of the test above: its streamed solve is compiled once for both."""
+    problem = qg.double_integrator_problem()
+    config = qg.QuantGraphConfig(global_bits=8)  # 16-bit windows: 3.1 MB of analytic table each
     for run in (lambda: qg.solve(problem, KEYS[2], config), lambda: qg.solve_batch(problem, KEYS[:2], config)):
         monkeypatch.delenv("QUANTGRAPH_MAX_BYTES", raising=False)
         assert not np.asarray(run().streamed).any()
-        monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", "720000")  # the stream and history need 659 kB
+        monkeypatch.setenv("QUANTGRAPH_MAX_BYTES", "2600000")  # a window streams (as in the test above)
         assert np.asarray(run().streamed).all()
         monkeypatch.delenv("QUANTGRAPH_MAX_BYTES")
         assert not np.asarray(run().streamed).any()

@@ -16,7 +16,7 @@ from quick_study import run_quick_study as _study
 
 
 def test_fidelity_study(tmp_path):
-    """The readings of DESIGN.md §3a: each double-integrator row against what its lookahead and
+    """The readings of the paper (docs/paper.md, where the text and the scripts differ): each double-integrator row against what its lookahead and
     window must give (numpy-checked in test_readings), the cart pole at both time steps."""
     s = _study("fidelity", tmp_path, fresh_process=True)
     assert (tmp_path / "fidelity-quick-cart-pole.png").stat().st_size > 10_000

@@ -125,7 +125,7 @@ def test_resources_study_without_qiskit_is_one_line_naming_its_install(tmp_path)
     assert "the resources study needs qiskit" in proc.stderr and "pip install 'quantgraph[circuits]'" in proc.stderr
 
 
-# Table I's graph as printed in the paper (DESIGN.md §3): edge → weight
+# Table I's graph as printed in the paper (docs/paper.md): edge → weight
 PAPER_EDGES = {("a", "b"): 2, ("a", "d"): 8, ("b", "c"): 9, ("c", "f"): 7, ("c", "d"): 8, ("d", "e"): 5,
                ("e", "h"): 10, ("e", "f"): 1, ("f", "g"): 2, ("g", "h"): 2}
 

@@ -14,9 +14,10 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[all,test,docs]'
 	touch $(STAMP)
 
-# No persistent JAX compilation cache: sharing one between the workers and the processes the
-# tests start saved about a fifth of the suite's time, but XLA aborted the worker, twice in about
-# ten full runs and not reproducibly, inside the cache's executable.serialize().
+# No persistent JAX compilation cache in the tests (conftest.py sets QUANTGRAPH_CACHE_DIR=off, which
+# the processes they start inherit; tests/test_cache.py checks the cache in processes of its own):
+# sharing one between the workers saved about a fifth of the suite's time, but XLA aborted a worker,
+# twice in about ten full runs and not reproducibly, inside the cache's executable.serialize().
 test: $(STAMP)
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 

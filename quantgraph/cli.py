@@ -119,19 +119,19 @@ def _run(problem: str, seeds: int, policy: str, out: Path | None, show_progress:
             from quantgraph.studies.plotting import plot_closed_loops
 
             figure = plot_closed_loops(arrays, STATE_NAMES[problem], summary["dt"], out / f"{stem}.png",
-                                       title=_figure_title(summary, arrays),
+                                       title=_figure_title(summary),
                                        targets=dict(enumerate(FIG3_TARGET)) if problem == "double-integrator" else None)
             summary["figure"] = str(figure)
         _write_json(out / f"{stem}.json", summary)
     return summary
 
 
-def _figure_title(summary: dict, arrays: dict) -> str:
+def _figure_title(summary: dict) -> str:
     """A run's figure title: the problem, its step and seeds, and the readings of the paper it used."""
     head = f"{summary['problem']}, dt = {summary['dt']}, {summary['seeds']} seeds"
     if summary["problem"] == "cart-pole":
         return f"{head}; model {summary['model']}"
-    if len(arrays) > 2:
+    if "script_local_final_state_mean" in summary:   # the demo: both readings of the local stage
         return f"{head}\nLS under both readings of the local stage; GS after the text's"
     reading = "the script's (next-stage)" if summary.get("local_lookahead") == "next-stage" else "the text's (terminal P)"
     return f"{head}\nLS under {reading} reading of the local stage"

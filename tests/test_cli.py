@@ -104,11 +104,10 @@ def test_figure_titles_name_the_reading():
     from quantgraph.cli import _figure_title
 
     base = {"problem": "double-integrator", "dt": 0.1, "seeds": 3}
-    assert "the text's (terminal P) reading" in _figure_title({**base, "local_lookahead": "terminal"}, {"LS": 0, "GS": 0})
-    assert "the script's (next-stage) reading" in _figure_title({**base, "local_lookahead": "next-stage"},
-                                                                {"LS": 0, "GS": 0})
-    assert "both readings" in _figure_title(base, {"a": 0, "b": 0, "GS": 0})
-    assert "model rod" in _figure_title({**base, "problem": "cart-pole", "model": "rod"}, {"GS": 0})
+    assert "the text's (terminal P) reading" in _figure_title({**base, "local_lookahead": "terminal"})
+    assert "the script's (next-stage) reading" in _figure_title({**base, "local_lookahead": "next-stage"})
+    assert "both readings" in _figure_title({**base, "script_local_final_state_mean": [0.87, 0.0]})
+    assert "model rod" in _figure_title({**base, "problem": "cart-pole", "model": "rod"})
 
 
 def test_cart_pole_readings_and_the_per_seed_report():

@@ -223,7 +223,7 @@ def run_double_integrator_both_readings(seeds: int = 10, progress=None, **option
     """``run_double_integrator`` under the text's local stage (terminal P), and the local stage
     again under the script's reading (``local_lookahead="next-stage"``, Fig. 3's curve) from the
     same keys, so one figure shows both: the summary gains ``script_local_final_state_mean`` and
-    ``script_local_cost_mean``; the arrays, ``"LS, the script's reading"``.  ``options``: those of
+    ``script_local_cost_mean``; the arrays, ``"LS, the script's reading (next-stage)"`` beside the text's LS and the GS.  ``options``: those of
     ``run_double_integrator`` but ``local_lookahead``."""
     if "local_lookahead" in options:
         raise ValueError("run_double_integrator_both_readings runs both local-stage readings; local_lookahead "
